@@ -1,0 +1,349 @@
+//! The subcommands, over the library modules. Errors go up as `anyhow`
+//! with context; only `main` turns them into an exit code.
+
+use crate::cli::{Cli, Command, ConfigArgs, RosArgs};
+use crate::config::Config;
+use crate::model::statics::{self, StaticOptions};
+use crate::model::{ContactState, GearboxModel, MeshForce, StiffnessMode};
+use crate::sim::summary::{RunSummary, SummaryAccumulator};
+use crate::sim::Simulation;
+use crate::telemetry::Sample;
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::io::Write;
+
+pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
+    match cli.command {
+        Command::Modes { config, json } => modes(&load(&config, &ros)?, json),
+        Command::Static { config, json, sweep } => static_cmd(&load(&config, &ros)?, json, sweep),
+        Command::Config { config, json } => {
+            let cfg = load(&config, &ros)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&cfg)?);
+            } else {
+                println!("{cfg:#?}");
+            }
+            Ok(())
+        }
+        Command::Simulate { config, duration, summary_json, csv } => {
+            anyhow::ensure!(duration.is_finite() && duration > 0.0, "--duration must be a positive number of seconds, got {duration}");
+            simulate(&load(&config, &ros)?, duration, summary_json.as_deref(), csv.as_deref())
+        }
+    }
+}
+
+fn load(args: &ConfigArgs, ros: &RosArgs) -> Result<Config> {
+    Ok(args.source(ros).load()?)
+}
+
+#[derive(Serialize)]
+struct ModeRow {
+    mode: usize,
+    frequency_hz: f64,
+    kind: &'static str,
+}
+
+fn modes(cfg: &Config, json: bool) -> Result<()> {
+    let model = GearboxModel::new(cfg.model.clone());
+    let m = model.modes();
+    let rows: Vec<ModeRow> = m.frequencies_hz().zip(&m.kinds).enumerate().map(|(i, (f, k))| ModeRow { mode: i + 1, frequency_hz: f, kind: k.as_str() }).collect();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        println!("{:>4}  {:>12}  kind", "mode", "frequency_hz");
+        for r in rows {
+            println!("{:>4}  {:>12.3}  {}", r.mode, r.frequency_hz, r.kind);
+        }
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct StaticMesh {
+    planet: usize,
+    gear: &'static str,
+    drive_force_n: f64,
+    back_force_n: f64,
+    state: &'static str,
+    radial_closure_m: f64,
+}
+
+#[derive(Serialize)]
+struct StaticReport {
+    meshes: Vec<StaticMesh>,
+    nominal_mesh_load_n: f64,
+    load_sharing: Vec<f64>,
+    iterations: usize,
+    residual_n: f64,
+    smoothed_fallback: bool,
+}
+
+#[derive(Serialize)]
+struct SweepMesh {
+    planet: usize,
+    gear: &'static str,
+    /// Wedged intervals as fractions of the carrier cycle.
+    wedged_intervals: Vec<[f64; 2]>,
+    max_drive_force_n: f64,
+    max_back_force_n: f64,
+}
+
+fn mesh_rows(model: &GearboxModel, f: &[MeshForce]) -> Vec<StaticMesh> {
+    model
+        .elements()
+        .meshes
+        .iter()
+        .zip(f)
+        .map(|(m, f)| StaticMesh {
+            planet: m.planet + 1,
+            gear: m.gear.as_str(),
+            drive_force_n: f.drive_n,
+            back_force_n: f.back_n,
+            state: f.state.as_str(),
+            radial_closure_m: f.radial_closure_m,
+        })
+        .collect()
+}
+
+fn static_cmd(cfg: &Config, json: bool, sweep: Option<usize>) -> Result<()> {
+    let model = GearboxModel::new(cfg.model.clone());
+    let n_mesh = model.elements().meshes.len();
+    if let Some(points) = sweep {
+        anyhow::ensure!(points >= 2, "--sweep needs at least 2 points");
+        let rows = static_sweep(&model, points)?;
+        if json {
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            println!("quasi-static carrier-cycle sweep, {points} points");
+            for r in rows {
+                let iv: Vec<String> = r.wedged_intervals.iter().map(|[a, b]| format!("[{a:.3}, {b:.3}]")).collect();
+                println!(
+                    "planet {} {:<4}  max drive {:>9.1} kN  max back {:>9.1} kN  wedged {}",
+                    r.planet,
+                    r.gear,
+                    r.max_drive_force_n / 1e3,
+                    r.max_back_force_n / 1e3,
+                    if iv.is_empty() { "never".to_string() } else { iv.join(" ") }
+                );
+            }
+        }
+        return Ok(());
+    }
+    let sol = statics::solve(&model, 0.0, &StaticOptions::default(), None).context("static equilibrium")?;
+    let mut f = vec![MeshForce::default(); n_mesh];
+    model.mesh_forces_with_mode(0.0, &sol.x, StiffnessMode::Mean, &mut f);
+    let mut ls = vec![0.0; model.layout().planets()];
+    crate::telemetry::load_sharing(&f, &mut ls);
+    let report = StaticReport {
+        meshes: mesh_rows(&model, &f),
+        nominal_mesh_load_n: cfg.model.nominal_mesh_load_n(),
+        load_sharing: ls,
+        iterations: sol.iterations,
+        residual_n: sol.residual_n,
+        smoothed_fallback: sol.smoothed_fallback,
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!("static equilibrium at t = 0 ({} Newton iterations, residual {:.2e} N)", report.iterations, report.residual_n);
+        println!("nominal mesh load T / (N r_c (cos a_s + cos a_r)) = {:.1} kN", report.nominal_mesh_load_n / 1e3);
+        for m in &report.meshes {
+            println!("planet {} {:<4}  drive {:>9.2} kN  back {:>9.2} kN  {}", m.planet, m.gear, m.drive_force_n / 1e3, m.back_force_n / 1e3, m.state);
+        }
+        println!("load sharing: {:?}", report.load_sharing.iter().map(|v| (v * 1e4).round() / 1e4).collect::<Vec<_>>());
+    }
+    Ok(())
+}
+
+/// Equilibrium at `points` carrier angles over one cycle, warm-started.
+fn static_sweep(model: &GearboxModel, points: usize) -> Result<Vec<SweepMesh>> {
+    let n_mesh = model.elements().meshes.len();
+    let period = model.params().carrier_period_secs();
+    let opts = StaticOptions { stiffness: StiffnessMode::TimeVarying, ..Default::default() };
+    let mut x: Option<Vec<f64>> = None;
+    let mut f = vec![MeshForce::default(); n_mesh];
+    let mut wedged = vec![vec![false; points]; n_mesh];
+    let mut rows: Vec<SweepMesh> = model
+        .elements()
+        .meshes
+        .iter()
+        .map(|m| SweepMesh { planet: m.planet + 1, gear: m.gear.as_str(), wedged_intervals: vec![], max_drive_force_n: 0.0, max_back_force_n: 0.0 })
+        .collect();
+    for k in 0..points {
+        let t = period * k as f64 / points as f64;
+        let sol = statics::solve(model, t, &opts, x.as_deref()).with_context(|| format!("static equilibrium at {:.3} of the carrier cycle", k as f64 / points as f64))?;
+        model.mesh_forces(t, &sol.x, &mut f);
+        for (e, mf) in f.iter().enumerate() {
+            wedged[e][k] = mf.state == ContactState::Wedged;
+            rows[e].max_drive_force_n = rows[e].max_drive_force_n.max(mf.drive_n);
+            rows[e].max_back_force_n = rows[e].max_back_force_n.max(mf.back_n);
+        }
+        x = Some(sol.x);
+    }
+    for (e, w) in wedged.iter().enumerate() {
+        rows[e].wedged_intervals = intervals(w);
+    }
+    Ok(rows)
+}
+
+/// Runs of `true` in `flags` as `[start, end]` fractions of the whole.
+pub fn intervals(flags: &[bool]) -> Vec<[f64; 2]> {
+    let n = flags.len() as f64;
+    let mut out = Vec::new();
+    let mut start = None;
+    for (i, &f) in flags.iter().enumerate() {
+        match (f, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                out.push([s as f64 / n, i as f64 / n]);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push([s as f64 / n, 1.0]);
+    }
+    out
+}
+
+/// What `simulate --summary-json` writes.
+#[derive(Serialize)]
+pub struct SimulateReport {
+    pub summary: RunSummary,
+    pub integrator: crate::integrate::Statistics,
+    pub ticks: u64,
+    pub wall_secs: f64,
+    pub real_time_factor: f64,
+}
+
+/// Runs `duration` seconds; `on_tick` sees every tick's sample.
+pub fn simulate_with(cfg: &Config, duration: f64, mut on_tick: impl FnMut(&Sample) -> Result<()>, progress: bool) -> Result<SimulateReport> {
+    let mut sim = Simulation::new(cfg)?;
+    let ticks = (duration / sim.tick_secs()).round() as u64;
+    let mut acc = SummaryAccumulator::new(sim.model());
+    let mut sample = Sample::for_model(sim.model());
+    let bar = if progress && ticks > 10_000 {
+        let b = indicatif::ProgressBar::new(ticks);
+        b.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ticks, {elapsed} elapsed, {eta} left").unwrap());
+        Some(b)
+    } else {
+        None
+    };
+    let start = std::time::Instant::now();
+    for k in 0..ticks {
+        sim.advance_tick(&mut acc)?;
+        sim.fill_sample(&mut sample);
+        on_tick(&sample)?;
+        if let Some(b) = &bar {
+            if k % 1000 == 0 {
+                b.set_position(k);
+            }
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let wall = start.elapsed().as_secs_f64();
+    Ok(SimulateReport {
+        summary: acc.finish(),
+        integrator: sim.stats().clone(),
+        ticks,
+        wall_secs: wall,
+        real_time_factor: sim.t_secs() / wall.max(1e-12),
+    })
+}
+
+fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>, csv: Option<&std::path::Path>) -> Result<()> {
+    let mut writer = match csv {
+        Some(p) => {
+            let mut w = std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?);
+            csv_header(&mut w, cfg.model.planet_count())?;
+            Some(w)
+        }
+        None => None,
+    };
+    let report = simulate_with(
+        cfg,
+        duration,
+        |s| {
+            if let Some(w) = writer.as_mut() {
+                csv_row(w, s)?;
+            }
+            Ok(())
+        },
+        std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    )?;
+    if let Some(mut w) = writer {
+        w.flush()?;
+    }
+    print_summary(&report);
+    if let Some(p) = summary_json {
+        std::fs::write(p, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn print_summary(r: &SimulateReport) {
+    println!("simulated {:.3} s in {:.3} s wall ({:.1}x real time), {} ticks", r.summary.duration_secs, r.wall_secs, r.real_time_factor, r.ticks);
+    println!("meshes (forces in kN; fractions of the run):");
+    println!("  {:<14} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}", "mesh", "max_drv", "mean_drv", "max_back", "mean_bk", "wedged", "separ", "back", "events");
+    for m in &r.summary.meshes {
+        println!(
+            "  {:<14} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.4} {:>8.4} {:>8.4} {:>7}",
+            format!("planet_{}.{}", m.planet, m.gear),
+            m.max_drive_force_n / 1e3,
+            m.mean_drive_force_n / 1e3,
+            m.max_back_force_n / 1e3,
+            m.mean_back_force_n / 1e3,
+            m.wedged_fraction,
+            m.separated_fraction,
+            m.back_contact_fraction,
+            m.wedging_events
+        );
+    }
+    println!("bearings (kN):");
+    for b in &r.summary.bearings {
+        println!("  {:<14} max {:>9.2}  mean {:>9.2}  max radial {:>9.2}  max tangential {:>9.2}", b.name, b.max_force_n / 1e3, b.mean_force_n / 1e3, b.max_radial_n / 1e3, b.max_tangential_n / 1e3);
+    }
+    let s = &r.integrator;
+    println!(
+        "integrator: {} steps ({} rejected), {} rhs evaluations, {} breakpoint landings, step {:.3e}..{:.3e} s",
+        s.accepted_steps, s.rejected_steps, s.rhs_evaluations, s.breakpoint_landings, s.min_step_secs, s.max_step_secs
+    );
+}
+
+fn csv_header(w: &mut impl Write, planets: usize) -> Result<()> {
+    write!(w, "t_secs,carrier_angle_rad")?;
+    for j in 1..=planets {
+        for g in ["sun", "ring"] {
+            write!(w, ",planet_{j}.{g}.drive_n,planet_{j}.{g}.back_n,planet_{j}.{g}.state")?;
+        }
+    }
+    for j in 1..=planets {
+        write!(w, ",planet_{j}.bearing_radial_n,planet_{j}.bearing_tangential_n")?;
+    }
+    write!(w, ",carrier_ring.bearing_n,sun_ring.bearing_n")?;
+    for j in 1..=planets {
+        write!(w, ",planet_{j}.load_sharing")?;
+    }
+    writeln!(w)?;
+    Ok(())
+}
+
+fn csv_row(w: &mut impl Write, s: &Sample) -> Result<()> {
+    write!(w, "{:.6},{:.6}", s.t_secs, s.carrier_angle_rad)?;
+    for m in &s.meshes {
+        write!(w, ",{:.3},{:.3},{}", m.drive_n, m.back_n, m.state.as_str())?;
+    }
+    let p = s.load_sharing.len();
+    for b in &s.bearings[..p] {
+        write!(w, ",{:.3},{:.3}", b.first_n, b.second_n)?;
+    }
+    write!(w, ",{:.3},{:.3}", s.bearings[p].magnitude_n, s.bearings[p + 1].magnitude_n)?;
+    for l in &s.load_sharing {
+        write!(w, ",{l:.6}")?;
+    }
+    writeln!(w)?;
+    Ok(())
+}

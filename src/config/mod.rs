@@ -1,0 +1,448 @@
+//! Configuration in two stages: a ROS 2 parameter file (plus `-p name:=value`
+//! overrides) is read into [`raw::RawConfig`] exactly as written, then
+//! validated into typed parameters in SI ([`Config`]). Every error names the
+//! parameter (dotted ROS 2 name) and the constraint it breaks.
+
+pub mod raw;
+
+use crate::model::{AeroLoads, BearingParams, CentralMember, ContactLaw, GearboxParams, Geometry, MeshParams, PlanetBody, StiffnessVariation};
+use raw::*;
+use serde::Serialize;
+use serde_yaml_ng::{Mapping, Value};
+use std::f64::consts::PI;
+use std::fmt;
+use std::path::Path;
+use thiserror::Error;
+
+/// The paper's example, shipped as `launch_configs/paper_example.yaml`
+/// and embedded as the default configuration.
+pub const PAPER_EXAMPLE_YAML: &str = include_str!("../../launch_configs/paper_example.yaml");
+
+/// The node name whose parameters are read from a params file.
+pub const DEFAULT_NODE_NAME: &str = "gearbox_sim";
+
+/// One violated constraint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldError {
+    /// Dotted ROS 2 parameter name, e.g. `sun_mesh.contact_ratio`.
+    pub field: String,
+    /// The offending value as written.
+    pub value: String,
+    pub constraint: String,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {}: {}", self.field, self.value, self.constraint)
+    }
+}
+
+/// Errors of the configuration area.
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}")]
+    Read { path: String, source: std::io::Error },
+    #[error("{origin}: not valid YAML: {message}")]
+    Yaml { origin: String, message: String },
+    #[error("{origin}: no `ros__parameters` for node `{node}` (top-level keys: {keys})")]
+    NoParameters { origin: String, node: String, keys: String },
+    #[error("{origin}: parameter `{field}`: {message}")]
+    Field { origin: String, field: String, message: String },
+    #[error("bad override `{arg}`: {message}")]
+    Override { arg: String, message: String },
+    #[error("invalid configuration ({} problem{}):\n  {}", .0.len(), if .0.len() == 1 { "" } else { "s" }, .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("\n  "))]
+    Invalid(Vec<FieldError>),
+}
+
+/// Which integrator advances the model.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "method", rename_all = "snake_case")]
+pub enum IntegratorSettings {
+    Rk4 { step_secs: f64 },
+    Dopri5 { rel_tol: f64, abs_tol_m: f64, max_step_secs: f64 },
+}
+
+/// Simulation settings outside the physics.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimulationSettings {
+    pub tick_rate_hz: f64,
+}
+
+/// The validated configuration, SI throughout.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Config {
+    pub model: GearboxParams,
+    pub integrator: IntegratorSettings,
+    pub simulation: SimulationSettings,
+}
+
+/// Where the configuration comes from and what overrides it.
+#[derive(Debug, Clone, Default)]
+pub struct ConfigSource {
+    /// A params file; `None` = the embedded paper example.
+    pub file: Option<std::path::PathBuf>,
+    /// Further params files (`--params-file`), applied in order.
+    pub params_files: Vec<std::path::PathBuf>,
+    /// `name:=value` overrides (`-p`), applied last.
+    pub overrides: Vec<String>,
+}
+
+impl ConfigSource {
+    /// Reads, merges, overrides and validates.
+    pub fn load(&self) -> Result<Config, ConfigError> {
+        let (mut params, mut origin) = match &self.file {
+            Some(p) => (read_params_file(p)?, p.display().to_string()),
+            None => (params_of(PAPER_EXAMPLE_YAML, "embedded paper_example.yaml")?, "embedded paper_example.yaml".to_string()),
+        };
+        for f in &self.params_files {
+            merge(&mut params, read_params_file(f)?);
+            origin = format!("{origin} + {}", f.display());
+        }
+        for o in &self.overrides {
+            apply_override(&mut params, o)?;
+        }
+        if !self.overrides.is_empty() {
+            origin.push_str(" + overrides");
+        }
+        let raw = to_raw(params, &origin)?;
+        validate(&raw)
+    }
+}
+
+fn read_params_file(path: &Path) -> Result<Value, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
+    params_of(&text, &path.display().to_string())
+}
+
+/// Extracts and merges the `ros__parameters` of every entry that applies to
+/// our node: `/**`, `gearbox_sim`, `/gearbox_sim`, `/<ns>/gearbox_sim`.
+pub fn params_of(text: &str, origin: &str) -> Result<Value, ConfigError> {
+    let doc: Value = serde_yaml_ng::from_str(text).map_err(|e| ConfigError::Yaml { origin: origin.into(), message: e.to_string() })?;
+    let map = doc.as_mapping().ok_or_else(|| ConfigError::Yaml { origin: origin.into(), message: "top level is not a mapping of node names".into() })?;
+    let mut out = Value::Mapping(Mapping::new());
+    let mut found = false;
+    for (k, v) in map {
+        let key = k.as_str().unwrap_or_default();
+        let applies = key == "/**" || key == DEFAULT_NODE_NAME || key.trim_start_matches('/').rsplit('/').next() == Some(DEFAULT_NODE_NAME);
+        if !applies {
+            continue;
+        }
+        if let Some(p) = v.get("ros__parameters") {
+            merge(&mut out, p.clone());
+            found = true;
+        }
+    }
+    if !found {
+        let keys = map.keys().filter_map(|k| k.as_str()).collect::<Vec<_>>().join(", ");
+        return Err(ConfigError::NoParameters { origin: origin.into(), node: DEFAULT_NODE_NAME.into(), keys });
+    }
+    Ok(out)
+}
+
+/// Deep merge: mappings merge key by key, anything else replaces.
+fn merge(base: &mut Value, over: Value) {
+    match (base, over) {
+        (Value::Mapping(b), Value::Mapping(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o,
+    }
+}
+
+/// Applies `a.b.c:=value` (ROS 2 `-p` syntax; the value is read as YAML).
+pub fn apply_override(params: &mut Value, arg: &str) -> Result<(), ConfigError> {
+    let (name, value) = arg.split_once(":=").ok_or_else(|| ConfigError::Override { arg: arg.into(), message: "expected name:=value".into() })?;
+    if name.is_empty() || name.split('.').any(str::is_empty) {
+        return Err(ConfigError::Override { arg: arg.into(), message: "empty parameter name".into() });
+    }
+    let value: Value = serde_yaml_ng::from_str(value).map_err(|e| ConfigError::Override { arg: arg.into(), message: e.to_string() })?;
+    let mut slot = params;
+    for part in name.split('.') {
+        let map = match slot {
+            Value::Mapping(m) => m,
+            _ => return Err(ConfigError::Override { arg: arg.into(), message: format!("`{part}` is inside a value that is not a group") }),
+        };
+        let key = Value::String(part.to_string());
+        if !map.contains_key(&key) {
+            map.insert(key.clone(), Value::Mapping(Mapping::new()));
+        }
+        slot = map.get_mut(&key).expect("just inserted");
+    }
+    *slot = value;
+    Ok(())
+}
+
+fn to_raw(params: Value, origin: &str) -> Result<RawConfig, ConfigError> {
+    serde_path_to_error::deserialize(params).map_err(|e| {
+        let field = e.path().to_string();
+        ConfigError::Field { origin: origin.into(), field, message: e.into_inner().to_string() }
+    })
+}
+
+/// Collects violations; each check names the dotted parameter.
+struct Checker {
+    errors: Vec<FieldError>,
+}
+
+impl Checker {
+    fn fail(&mut self, field: &str, value: impl fmt::Display, constraint: &str) {
+        self.errors.push(FieldError { field: field.into(), value: value.to_string(), constraint: constraint.into() });
+    }
+    fn finite(&mut self, field: &str, v: f64) -> bool {
+        if !v.is_finite() {
+            self.fail(field, v, "must be a finite number");
+            return false;
+        }
+        true
+    }
+    fn positive(&mut self, field: &str, v: f64) {
+        if self.finite(field, v) && v <= 0.0 {
+            self.fail(field, v, "must be > 0");
+        }
+    }
+    fn non_negative(&mut self, field: &str, v: f64) {
+        if self.finite(field, v) && v < 0.0 {
+            self.fail(field, v, "must be >= 0");
+        }
+    }
+    fn range(&mut self, field: &str, v: f64, lo: f64, hi: f64) {
+        if self.finite(field, v) && !(lo..=hi).contains(&v) {
+            self.fail(field, v, &format!("must be in [{lo}, {hi}]"));
+        }
+    }
+}
+
+const MM: f64 = 1e-3;
+const DEG: f64 = PI / 180.0;
+
+/// Stage two: checks every constraint and converts to SI.
+pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
+    let mut c = Checker { errors: Vec::new() };
+
+    if r.planets.count < 2 {
+        c.fail("planets.count", r.planets.count, "must be >= 2");
+    }
+    let n = r.planets.count.max(0) as usize;
+    let angles_rad: Vec<f64> = match &r.planets.angles_deg {
+        None => crate::model::equally_spaced(n.max(2)),
+        Some(a) => {
+            if a.len() != n {
+                c.fail("planets.angles_deg", format!("{a:?}"), &format!("must list exactly planets.count = {n} angles"));
+            }
+            for (i, v) in a.iter().enumerate() {
+                c.finite(&format!("planets.angles_deg[{i}]"), *v);
+            }
+            a.iter().map(|d| d * DEG).collect()
+        }
+    };
+    for (name, z) in [("teeth.sun", r.teeth.sun), ("teeth.planet", r.teeth.planet), ("teeth.ring", r.teeth.ring)] {
+        if z < 3 {
+            c.fail(name, z, "must be >= 3");
+        }
+    }
+    if r.teeth.ring > 0 && r.teeth.ring != r.teeth.sun + 2 * r.teeth.planet {
+        c.fail("teeth.ring", r.teeth.ring, &format!("must equal teeth.sun + 2 teeth.planet = {} for a planetary stage", r.teeth.sun + 2 * r.teeth.planet));
+    }
+
+    let g = &r.geometry;
+    for (name, v) in [
+        ("geometry.module_mm", g.module_mm),
+        ("geometry.face_width_mm", g.face_width_mm),
+        ("geometry.centre_distance_mm", g.centre_distance_mm),
+        ("geometry.sun_pitch_diameter_mm", g.sun_pitch_diameter_mm),
+        ("geometry.planet_pitch_diameter_mm", g.planet_pitch_diameter_mm),
+        ("geometry.ring_pitch_diameter_mm", g.ring_pitch_diameter_mm),
+    ] {
+        c.positive(name, v);
+    }
+    let pitch_centre = 0.5 * (g.sun_pitch_diameter_mm + g.planet_pitch_diameter_mm);
+    if g.centre_distance_mm.is_finite() && (g.centre_distance_mm - pitch_centre).abs() > g.module_mm.abs().max(1e-9) {
+        c.fail("geometry.centre_distance_mm", g.centre_distance_mm, &format!("must be within one module of (sun + planet pitch diameter) / 2 = {pitch_centre} mm"));
+    }
+    // Planets must not overlap: neighbouring centres farther apart than a tip diameter.
+    let tip_diameter_mm = g.planet_pitch_diameter_mm + 2.0 * g.module_mm;
+    if n >= 2 && angles_rad.iter().all(|a| a.is_finite()) && g.centre_distance_mm.is_finite() {
+        let mut sorted: Vec<f64> = angles_rad.iter().map(|a| a.rem_euclid(2.0 * PI)).collect();
+        sorted.sort_by(f64::total_cmp);
+        let min_gap = (0..sorted.len())
+            .map(|i| {
+                let next = if i + 1 < sorted.len() { sorted[i + 1] } else { sorted[0] + 2.0 * PI };
+                next - sorted[i]
+            })
+            .fold(f64::INFINITY, f64::min);
+        let chord_mm = 2.0 * g.centre_distance_mm * (0.5 * min_gap).sin();
+        if chord_mm <= tip_diameter_mm {
+            let field = if r.planets.angles_deg.is_some() { "planets.angles_deg" } else { "planets.count" };
+            c.fail(
+                field,
+                if r.planets.angles_deg.is_some() { format!("{:?}", r.planets.angles_deg.as_ref().unwrap()) } else { n.to_string() },
+                &format!(
+                    "planets overlap: closest centres {chord_mm:.1} mm apart, must exceed the planet tip diameter {tip_diameter_mm:.1} mm (pitch diameter + 2 modules)"
+                ),
+            );
+        }
+    }
+
+    let central = |c: &mut Checker, name: &str, m: &RawCentral| {
+        c.positive(&format!("{name}.mass_kg"), m.mass_kg);
+        c.positive(&format!("{name}.equivalent_mass_kg"), m.equivalent_mass_kg);
+        c.non_negative(&format!("{name}.support_stiffness_n_per_m"), m.support_stiffness_n_per_m);
+        c.non_negative(&format!("{name}.torsional_stiffness_n_per_m"), m.torsional_stiffness_n_per_m);
+        CentralMember {
+            mass_kg: m.mass_kg,
+            equivalent_mass_kg: m.equivalent_mass_kg,
+            support_stiffness_n_per_m: m.support_stiffness_n_per_m,
+            torsional_stiffness_n_per_m: m.torsional_stiffness_n_per_m,
+        }
+    };
+    let carrier = central(&mut c, "carrier", &r.carrier);
+    let ring = central(&mut c, "ring", &r.ring);
+    let sun = central(&mut c, "sun", &r.sun);
+    c.positive("planet.mass_kg", r.planet.mass_kg);
+    c.positive("planet.equivalent_mass_kg", r.planet.equivalent_mass_kg);
+
+    let mesh = |c: &mut Checker, name: &str, m: &RawMesh| {
+        c.range(&format!("{name}.pressure_angle_deg"), m.pressure_angle_deg, 5.0, 45.0);
+        c.positive(&format!("{name}.mean_stiffness_n_per_m"), m.mean_stiffness_n_per_m);
+        c.range(&format!("{name}.contact_ratio"), m.contact_ratio, 1.0, 2.0);
+        if c.finite(&format!("{name}.two_pair_stiffness_ratio"), m.two_pair_stiffness_ratio) && m.two_pair_stiffness_ratio < 1.0 {
+            c.fail(&format!("{name}.two_pair_stiffness_ratio"), m.two_pair_stiffness_ratio, "must be >= 1 (two pairs are stiffer than one)");
+        }
+        c.non_negative(&format!("{name}.backlash_mm"), m.backlash_mm);
+        c.non_negative(&format!("{name}.radial_gap_mm"), m.radial_gap_mm);
+        MeshParams {
+            pressure_angle_rad: m.pressure_angle_deg * DEG,
+            mean_stiffness_n_per_m: m.mean_stiffness_n_per_m,
+            contact_ratio: m.contact_ratio,
+            two_pair_stiffness_ratio: m.two_pair_stiffness_ratio,
+            backlash_m: m.backlash_mm * MM,
+            radial_gap_m: m.radial_gap_mm * MM,
+        }
+    };
+    let sun_mesh = mesh(&mut c, "sun_mesh", &r.sun_mesh);
+    let ring_mesh = mesh(&mut c, "ring_mesh", &r.ring_mesh);
+
+    let stiffness_variation = match r.mesh_stiffness.variation.as_str() {
+        "rectangular" => StiffnessVariation::Rectangular,
+        "constant" => StiffnessVariation::Constant,
+        other => {
+            c.fail("mesh_stiffness.variation", other, "must be `rectangular` or `constant`");
+            StiffnessVariation::Constant
+        }
+    };
+    c.finite("mesh_stiffness.ring_sun_phase_offset_cycles", r.mesh_stiffness.ring_sun_phase_offset_cycles);
+
+    let bearing = |c: &mut Checker, name: &str, b: &RawBearing| {
+        c.non_negative(&format!("{name}.stiffness_n_per_m"), b.stiffness_n_per_m);
+        c.non_negative(&format!("{name}.clearance_mm"), b.clearance_mm);
+        BearingParams { stiffness_n_per_m: b.stiffness_n_per_m, clearance_m: b.clearance_mm * MM }
+    };
+    let planet_bearing = bearing(&mut c, "planet_bearing", &r.planet_bearing);
+    let carrier_ring_bearing = bearing(&mut c, "carrier_ring_bearing", &r.carrier_ring_bearing);
+    let sun_ring_bearing = bearing(&mut c, "sun_ring_bearing", &r.sun_ring_bearing);
+    if planet_bearing.stiffness_n_per_m == 0.0 {
+        c.fail("planet_bearing.stiffness_n_per_m", 0, "must be > 0 (the planets are held by nothing else)");
+    }
+
+    let contact = match r.contact.law.as_str() {
+        "exact" => ContactLaw::Exact,
+        "smoothed" => {
+            c.positive("contact.smoothing_sigma", r.contact.smoothing_sigma);
+            c.positive("contact.characteristic_length_m", r.contact.characteristic_length_m);
+            ContactLaw::Smoothed { sigma: r.contact.smoothing_sigma, characteristic_length_m: r.contact.characteristic_length_m }
+        }
+        other => {
+            c.fail("contact.law", other, "must be `exact` or `smoothed`");
+            ContactLaw::Exact
+        }
+    };
+
+    c.positive("operating.mesh_frequency_hz", r.operating.mesh_frequency_hz);
+    c.finite("operating.carrier_torque_n_m", r.operating.carrier_torque_n_m);
+    c.finite("operating.initial_carrier_angle_deg", r.operating.initial_carrier_angle_deg);
+    c.non_negative("gravity_m_per_s2", r.gravity_m_per_s2);
+    let a = &r.aero;
+    for (name, v) in [
+        ("aero.mean_force_x_n", a.mean_force_x_n),
+        ("aero.mean_force_y_n", a.mean_force_y_n),
+        ("aero.mean_torque_n_m", a.mean_torque_n_m),
+        ("aero.amplitude_force_x_n", a.amplitude_force_x_n),
+        ("aero.amplitude_force_y_n", a.amplitude_force_y_n),
+        ("aero.amplitude_torque_n_m", a.amplitude_torque_n_m),
+    ] {
+        c.finite(name, v);
+    }
+    c.range("damping.modal_damping_ratio", r.damping.modal_damping_ratio, 0.0, 1.0);
+
+    let i = &r.integrator;
+    let integrator = match i.method.as_str() {
+        "rk4" => {
+            c.positive("integrator.rk4_step_s", i.rk4_step_s);
+            IntegratorSettings::Rk4 { step_secs: i.rk4_step_s }
+        }
+        "dopri5" => {
+            c.range("integrator.rel_tol", i.rel_tol, 1e-14, 0.1);
+            c.positive("integrator.abs_tol_m", i.abs_tol_m);
+            c.positive("integrator.max_step_s", i.max_step_s);
+            IntegratorSettings::Dopri5 { rel_tol: i.rel_tol, abs_tol_m: i.abs_tol_m, max_step_secs: i.max_step_s }
+        }
+        other => {
+            c.fail("integrator.method", other, "must be `dopri5` or `rk4`");
+            IntegratorSettings::Rk4 { step_secs: 1e-5 }
+        }
+    };
+    c.range("simulation.tick_rate_hz", r.simulation.tick_rate_hz, 1.0, 100_000.0);
+
+    if !c.errors.is_empty() {
+        return Err(ConfigError::Invalid(c.errors));
+    }
+    let model = GearboxParams {
+        planet_angles_rad: angles_rad,
+        geometry: Geometry {
+            sun_teeth: r.teeth.sun as u32,
+            planet_teeth: r.teeth.planet as u32,
+            ring_teeth: r.teeth.ring as u32,
+            module_m: g.module_mm * MM,
+            face_width_m: g.face_width_mm * MM,
+            centre_distance_m: g.centre_distance_mm * MM,
+            sun_pitch_diameter_m: g.sun_pitch_diameter_mm * MM,
+            planet_pitch_diameter_m: g.planet_pitch_diameter_mm * MM,
+            ring_pitch_diameter_m: g.ring_pitch_diameter_mm * MM,
+        },
+        carrier,
+        ring,
+        sun,
+        planet: PlanetBody { mass_kg: r.planet.mass_kg, equivalent_mass_kg: r.planet.equivalent_mass_kg },
+        sun_mesh,
+        ring_mesh,
+        stiffness_variation,
+        ring_sun_phase_offset_cycles: r.mesh_stiffness.ring_sun_phase_offset_cycles,
+        planet_bearing,
+        carrier_ring_bearing,
+        sun_ring_bearing,
+        contact,
+        mesh_frequency_hz: r.operating.mesh_frequency_hz,
+        carrier_torque_n_m: r.operating.carrier_torque_n_m,
+        gravity_enabled: r.gravity_enabled,
+        gravity_m_per_s2: r.gravity_m_per_s2,
+        initial_carrier_angle_rad: r.operating.initial_carrier_angle_deg * DEG,
+        aero: AeroLoads {
+            enabled: a.enabled,
+            mean_force_x_n: a.mean_force_x_n,
+            mean_force_y_n: a.mean_force_y_n,
+            mean_torque_n_m: a.mean_torque_n_m,
+            amplitude_force_x_n: a.amplitude_force_x_n,
+            amplitude_force_y_n: a.amplitude_force_y_n,
+            amplitude_torque_n_m: a.amplitude_torque_n_m,
+        },
+        modal_damping_ratio: r.damping.modal_damping_ratio,
+    };
+    Ok(Config { model, integrator, simulation: SimulationSettings { tick_rate_hz: r.simulation.tick_rate_hz } })
+}

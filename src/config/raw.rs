@@ -1,0 +1,153 @@
+//! Stage one: the user's input as written (units in the names, mm and
+//! degrees where a person would use them). Every field is required and
+//! unknown keys are errors, so a typo never silently falls back to a default.
+
+use serde::Deserialize;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawConfig {
+    pub planets: RawPlanets,
+    pub teeth: RawTeeth,
+    pub geometry: RawGeometry,
+    pub carrier: RawCentral,
+    pub ring: RawCentral,
+    pub sun: RawCentral,
+    pub planet: RawPlanet,
+    pub sun_mesh: RawMesh,
+    pub ring_mesh: RawMesh,
+    pub mesh_stiffness: RawMeshStiffness,
+    pub planet_bearing: RawBearing,
+    pub carrier_ring_bearing: RawBearing,
+    pub sun_ring_bearing: RawBearing,
+    pub contact: RawContact,
+    pub operating: RawOperating,
+    pub gravity_enabled: bool,
+    pub gravity_m_per_s2: f64,
+    pub aero: RawAero,
+    pub damping: RawDamping,
+    pub integrator: RawIntegrator,
+    pub simulation: RawSimulation,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPlanets {
+    pub count: i64,
+    /// Planet angles in the carrier frame; omitted = equally spaced.
+    #[serde(default)]
+    pub angles_deg: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTeeth {
+    pub sun: i64,
+    pub planet: i64,
+    pub ring: i64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawGeometry {
+    pub module_mm: f64,
+    pub face_width_mm: f64,
+    pub centre_distance_mm: f64,
+    pub sun_pitch_diameter_mm: f64,
+    pub planet_pitch_diameter_mm: f64,
+    pub ring_pitch_diameter_mm: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCentral {
+    pub mass_kg: f64,
+    pub equivalent_mass_kg: f64,
+    pub support_stiffness_n_per_m: f64,
+    pub torsional_stiffness_n_per_m: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPlanet {
+    pub mass_kg: f64,
+    pub equivalent_mass_kg: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMesh {
+    pub pressure_angle_deg: f64,
+    pub mean_stiffness_n_per_m: f64,
+    pub contact_ratio: f64,
+    pub two_pair_stiffness_ratio: f64,
+    pub backlash_mm: f64,
+    pub radial_gap_mm: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMeshStiffness {
+    /// `rectangular` or `constant`.
+    pub variation: String,
+    pub ring_sun_phase_offset_cycles: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBearing {
+    pub stiffness_n_per_m: f64,
+    pub clearance_mm: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawContact {
+    /// `exact` or `smoothed`.
+    pub law: String,
+    pub smoothing_sigma: f64,
+    pub characteristic_length_m: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawOperating {
+    pub mesh_frequency_hz: f64,
+    pub carrier_torque_n_m: f64,
+    pub initial_carrier_angle_deg: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawAero {
+    pub enabled: bool,
+    pub mean_force_x_n: f64,
+    pub mean_force_y_n: f64,
+    pub mean_torque_n_m: f64,
+    pub amplitude_force_x_n: f64,
+    pub amplitude_force_y_n: f64,
+    pub amplitude_torque_n_m: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDamping {
+    pub modal_damping_ratio: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawIntegrator {
+    /// `dopri5` or `rk4`.
+    pub method: String,
+    pub rk4_step_s: f64,
+    pub rel_tol: f64,
+    pub abs_tol_m: f64,
+    pub max_step_s: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSimulation {
+    pub tick_rate_hz: f64,
+}

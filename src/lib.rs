@@ -1,0 +1,15 @@
+//! gearbox-sim: a nonlinear lumped-parameter planetary gear model (Guo &
+//! Parker, with tooth separation, back-side contact, tooth wedging, bearing
+//! clearances, gravity and time-varying mesh stiffness), advanced tick by
+//! tick for real-time use.
+//!
+//! Pipeline: [`config`] -> [`model`] -> [`integrate`] -> [`sim`] ->
+//! [`telemetry::Sample`] -> sinks.
+
+pub mod app;
+pub mod cli;
+pub mod config;
+pub mod integrate;
+pub mod model;
+pub mod sim;
+pub mod telemetry;

@@ -1,0 +1,128 @@
+//! The simulation loop: a model, a stepper and a tick clock. `advance_tick`
+//! moves the state to the next tick time exactly, reporting every
+//! integrator step to a [`StepHandler`] (for peaks that fall between ticks).
+
+pub mod summary;
+
+use crate::config::{Config, IntegratorSettings};
+use crate::integrate::{AnyStepper, Dopri5, Dopri5Options, IntegrateError, Rk4, Statistics, StopReason, Stepper};
+use crate::model::statics::{self, StaticOptions};
+use crate::model::{GearboxModel, Loads, ModelError};
+use crate::telemetry::Sample;
+use thiserror::Error;
+
+/// Errors of the simulation area.
+#[derive(Debug, Error)]
+pub enum SimError {
+    #[error("initial static equilibrium failed")]
+    Initial(#[source] ModelError),
+    #[error("integration failed at tick {tick}")]
+    Integrate {
+        tick: u64,
+        #[source]
+        source: IntegrateError,
+    },
+}
+
+/// Side effects of integrator steps (rapier's event-handler pattern).
+pub trait StepHandler {
+    /// After every accepted integrator step; `y` is the state at `t`.
+    fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]);
+}
+
+/// Ignores every step.
+pub struct NoHandler;
+impl StepHandler for NoHandler {
+    fn on_step(&mut self, _: &GearboxModel, _: f64, _: f64, _: &[f64]) {}
+}
+
+/// Builds a stepper for `model` from the settings, starting at `(t0, y0)`.
+pub fn build_stepper(settings: &IntegratorSettings, model: &GearboxModel, t0: f64, y0: &[f64]) -> AnyStepper {
+    match *settings {
+        IntegratorSettings::Rk4 { step_secs } => AnyStepper::Rk4(Rk4::new(step_secs, t0, y0)),
+        IntegratorSettings::Dopri5 { rel_tol, abs_tol_m, max_step_secs } => {
+            let n = model.dofs();
+            // Velocity tolerance: a displacement tolerance at the highest
+            // natural frequency.
+            let w = model.max_omega_rad_per_s().max(1.0);
+            let abs_tol = (0..2 * n).map(|i| if i < n { abs_tol_m } else { abs_tol_m * w }).collect();
+            AnyStepper::Dopri5(Dopri5::new(
+                Dopri5Options { rel_tol, abs_tol, initial_step_secs: 1e-5, max_step_secs, min_step_secs: 1e-13 },
+                t0,
+                y0,
+            ))
+        }
+    }
+}
+
+/// Static equilibrium at `t = 0` under the steady loads (mean stiffness,
+/// zero velocity): the state every run starts from.
+pub fn initial_state(model: &GearboxModel) -> Result<Vec<f64>, ModelError> {
+    let s = statics::solve(model, 0.0, &StaticOptions::default(), None)?;
+    let mut y = s.x;
+    y.resize(2 * model.dofs(), 0.0);
+    Ok(y)
+}
+
+/// A running simulation.
+pub struct Simulation {
+    model: GearboxModel,
+    stepper: AnyStepper,
+    tick_secs: f64,
+    tick: u64,
+}
+
+impl Simulation {
+    pub fn new(config: &Config) -> Result<Self, SimError> {
+        let model = GearboxModel::new(config.model.clone());
+        let y0 = initial_state(&model).map_err(SimError::Initial)?;
+        let stepper = build_stepper(&config.integrator, &model, 0.0, &y0);
+        Ok(Simulation { model, stepper, tick_secs: 1.0 / config.simulation.tick_rate_hz, tick: 0 })
+    }
+
+    pub fn model(&self) -> &GearboxModel {
+        &self.model
+    }
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+    pub fn tick_secs(&self) -> f64 {
+        self.tick_secs
+    }
+    pub fn t_secs(&self) -> f64 {
+        self.stepper.t()
+    }
+    pub fn state(&self) -> &[f64] {
+        self.stepper.y()
+    }
+    pub fn stats(&self) -> &Statistics {
+        self.stepper.stats()
+    }
+
+    /// New loads from the next step on.
+    pub fn set_loads(&mut self, loads: Loads) {
+        self.model.set_loads(loads);
+        self.stepper.invalidate();
+    }
+
+    /// Advances to the next tick time `(tick + 1) / rate`, exactly.
+    pub fn advance_tick<H: StepHandler>(&mut self, handler: &mut H) -> Result<(), SimError> {
+        // Tick times by multiplication: no accumulated drift.
+        let t_next = (self.tick + 1) as f64 * self.tick_secs;
+        loop {
+            let t_prev = self.stepper.t();
+            let reason = self.stepper.step(&mut self.model, t_next).map_err(|source| SimError::Integrate { tick: self.tick, source })?;
+            handler.on_step(&self.model, t_prev, self.stepper.t(), self.stepper.y());
+            if reason == StopReason::StopTimeReached {
+                break;
+            }
+        }
+        self.tick += 1;
+        Ok(())
+    }
+
+    /// Writes the current state into a preallocated sample.
+    pub fn fill_sample(&self, s: &mut Sample) {
+        s.fill(&self.model, self.tick, self.stepper.t(), self.stepper.y());
+    }
+}
