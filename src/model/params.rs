@@ -148,6 +148,8 @@ impl GearboxParams {
     /// 3-planet wind-turbine stage at 34 Hz mesh frequency and 180 kN m.
     pub fn paper_example() -> Self {
         let deg = PI / 180.0;
+        // Same conversions as the config stage, so the preset equals the parsed YAML bit for bit.
+        const MM: f64 = 1e-3;
         let n = 3;
         GearboxParams {
             planet_angles_rad: equally_spaced(n),
@@ -155,12 +157,12 @@ impl GearboxParams {
                 sun_teeth: 16,
                 planet_teeth: 26,
                 ring_teeth: 68,
-                module_m: 14e-3,
-                face_width_m: 180e-3,
-                centre_distance_m: 294e-3,
-                sun_pitch_diameter_m: 224e-3,
-                planet_pitch_diameter_m: 364e-3,
-                ring_pitch_diameter_m: 952e-3,
+                module_m: 14.0 * MM,
+                face_width_m: 180.0 * MM,
+                centre_distance_m: 294.0 * MM,
+                sun_pitch_diameter_m: 224.0 * MM,
+                planet_pitch_diameter_m: 364.0 * MM,
+                ring_pitch_diameter_m: 952.0 * MM,
             },
             carrier: CentralMember {
                 mass_kg: 1330.0,
@@ -186,21 +188,21 @@ impl GearboxParams {
                 mean_stiffness_n_per_m: 3.55e9,
                 contact_ratio: 1.6,
                 two_pair_stiffness_ratio: 1.3,
-                backlash_m: 0.482e-3,
-                radial_gap_m: 0.562e-3,
+                backlash_m: 0.482 * MM,
+                radial_gap_m: 0.562 * MM,
             },
             ring_mesh: MeshParams {
                 pressure_angle_rad: 24.6 * deg,
                 mean_stiffness_n_per_m: 4.56e9,
                 contact_ratio: 1.6,
                 two_pair_stiffness_ratio: 1.3,
-                backlash_m: 0.482e-3,
-                radial_gap_m: 0.562e-3,
+                backlash_m: 0.482 * MM,
+                radial_gap_m: 0.562 * MM,
             },
             stiffness_variation: StiffnessVariation::Rectangular,
             ring_sun_phase_offset_cycles: 0.0,
             planet_bearing: BearingParams { stiffness_n_per_m: 5.29e9, clearance_m: 0.0 },
-            carrier_ring_bearing: BearingParams { stiffness_n_per_m: 3.59e9, clearance_m: 1e-3 },
+            carrier_ring_bearing: BearingParams { stiffness_n_per_m: 3.59e9, clearance_m: 1.0 * MM },
             sun_ring_bearing: BearingParams { stiffness_n_per_m: 0.0, clearance_m: 0.0 },
             contact: ContactLaw::Exact,
             mesh_frequency_hz: 34.0,
