@@ -84,3 +84,27 @@ fn modes_json_from_the_binary() {
         assert!(matches!(m["kind"].as_str().unwrap(), "rotational" | "translational"));
     }
 }
+
+#[test]
+fn modal_damping_is_diagonal_in_modal_coordinates() {
+    let model = GearboxModel::new(common::config_with(&[]).model);
+    let modes = model.modes();
+    let m = model.mass_diag();
+    let n = m.len();
+    let xi = 0.02;
+    let c_over_m = modes.damping_over_mass(xi, m);
+    let u = &modes.shapes;
+    // U^T C U with C = M (M^-1 C) must be diag(2 xi w).
+    for a in 0..n {
+        for b in 0..n {
+            let mut s = 0.0;
+            for i in 0..n {
+                for j in 0..n {
+                    s += u[(i, a)] * m[i] * c_over_m[i * n + j] * u[(j, b)];
+                }
+            }
+            let want = if a == b { 2.0 * xi * modes.omegas_rad_per_s[a] } else { 0.0 };
+            assert!((s - want).abs() < 1e-6 * (1.0 + want), "modal damping [{a},{b}] = {s}, want {want}");
+        }
+    }
+}

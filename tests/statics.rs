@@ -103,7 +103,12 @@ fn gravity_solution_is_rotation_equivariant() {
 #[test]
 fn jacobian_matches_finite_differences() {
     // At a wedged, gravity-loaded equilibrium, away from kinks.
-    let cfg = common::config_with(&["carrier_ring_bearing.clearance_mm:=0.01", "planet_bearing.clearance_mm:=0.002"]);
+    let cfg = common::config_with(&[
+        "carrier_ring_bearing.clearance_mm:=0.01",
+        "planet_bearing.clearance_mm:=0.002",
+        "sun_ring_bearing.stiffness_n_per_m:=1.0e8",
+        "sun_ring_bearing.clearance_mm:=0.001",
+    ]);
     let model = GearboxModel::new(cfg.model);
     let sol = solve(&model, 0.0, &StaticOptions::default(), None).unwrap();
     let n = model.dofs();
@@ -161,4 +166,37 @@ fn static_json_from_the_binary_has_every_mesh() {
         assert!((m["drive_force_n"].as_f64().unwrap() - 113.87e3).abs() < 10.0);
         assert_eq!(m["back_force_n"].as_f64().unwrap(), 0.0);
     }
+}
+
+#[test]
+fn smoothed_contact_law_approaches_the_exact_one() {
+    let exact = common::config_with(&["mesh_stiffness.variation:=constant"]).model;
+    let smooth = common::config_with(&["mesh_stiffness.variation:=constant", "contact.law:=smoothed", "contact.smoothing_sigma:=500.0"]).model;
+    let (_, fe) = static_forces(exact, 0.0);
+    let (_, fs) = static_forces(smooth, 0.0);
+    for (a, b) in fe.iter().zip(&fs) {
+        assert!((a.drive_n - b.drive_n).abs() < 1e-3 * a.drive_n.max(1.0), "{a:?} vs {b:?}");
+        assert!((a.back_n - b.back_n).abs() < 1e-3 * 113.9e3, "{a:?} vs {b:?}");
+        assert_eq!(a.state, b.state);
+    }
+}
+
+#[test]
+fn external_carrier_force_moves_the_equilibrium() {
+    use gearbox_sim::model::Loads;
+    let mut model = GearboxModel::new(common::config_with(&["gravity_enabled:=false"]).model);
+    let base = solve(&model, 0.0, &StaticOptions::default(), None).unwrap();
+    let mut loads: Loads = model.loads().clone();
+    loads.external_force_x_n = 50e3;
+    loads.external_torque_n_m = 18e3;
+    model.set_loads(loads);
+    let moved = solve(&model, 0.0, &StaticOptions::default(), None).unwrap();
+    // 10% more torque: 10% more load on every mesh in the mean.
+    let mut f0 = vec![MeshForce::default(); 6];
+    let mut f1 = vec![MeshForce::default(); 6];
+    model.mesh_forces_with_mode(0.0, &base.x, StiffnessMode::Mean, &mut f0);
+    model.mesh_forces_with_mode(0.0, &moved.x, StiffnessMode::Mean, &mut f1);
+    let mean = |f: &[MeshForce]| f.iter().map(|m| m.drive_n - m.back_n).sum::<f64>() / 6.0;
+    assert!((mean(&f1) / mean(&f0) - 1.1).abs() < 1e-3, "{} {}", mean(&f1), mean(&f0));
+    assert!(moved.x[0] > base.x[0] + 1e-6, "carrier moved along +x");
 }

@@ -1,0 +1,51 @@
+//! Issue 2: the right-hand side, the steppers and the tick loop allocate
+//! nothing once built (counted by a global allocator).
+
+mod common;
+use gearbox_sim::integrate::OdeSystem;
+use gearbox_sim::sim::summary::SummaryAccumulator;
+use gearbox_sim::sim::Simulation;
+use gearbox_sim::telemetry::Sample;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn ticks_allocate_nothing() {
+    for method in ["dopri5", "rk4"] {
+        let cfg = common::config_with(&[&format!("integrator.method:={method}")]);
+        let mut sim = Simulation::new(&cfg).unwrap();
+        let mut acc = SummaryAccumulator::new(sim.model());
+        let mut sample = Sample::for_model(sim.model());
+        let y = sim.state().to_vec();
+        let mut dy = vec![0.0; y.len()];
+        sim.advance_tick(&mut acc).unwrap();
+        let before = ALLOCS.load(Ordering::Relaxed);
+        for _ in 0..300 {
+            sim.advance_tick(&mut acc).unwrap();
+            sim.fill_sample(&mut sample);
+            sim.model().rhs(0.1, &y, &mut dy);
+        }
+        let after = ALLOCS.load(Ordering::Relaxed);
+        assert_eq!(after - before, 0, "{method}: {} allocations in 300 ticks", after - before);
+    }
+}
