@@ -61,8 +61,16 @@ fn main() {
     println!();
     println!("{:<8} {:>12} {:>12} {:>10} {:>10} {:>12} {:>12}", "method", "setting", "x_realtime", "steps", "rhs_evals", "rms_err_%", "max_err_%");
     let mut cases: Vec<(String, IntegratorSettings)> = Vec::new();
-    for tol in [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8] {
+    for tol in [1e-3, 1e-4, 1e-5, 3e-6, 2e-6, 1e-6, 1e-7, 1e-8] {
         cases.push((format!("rtol {tol:.0e}"), IntegratorSettings::Dopri5 { rel_tol: tol, abs_tol_m: tol * 1e-3, max_step_secs: 1e-3 }));
+    }
+    // Extra DOPRI5 (rel_tol, abs_tol_m) pairs: GEARBOX_BENCH_DOPRI5="1e-4,1e-10;1e-3,3e-11".
+    if let Ok(extra) = std::env::var("GEARBOX_BENCH_DOPRI5") {
+        for pair in extra.split(';').filter(|p| !p.is_empty()) {
+            let (r, a) = pair.split_once(',').expect("rel_tol,abs_tol_m");
+            let (r, a): (f64, f64) = (r.parse().unwrap(), a.parse().unwrap());
+            cases.push((format!("{r:.0e}/{a:.0e}"), IntegratorSettings::Dopri5 { rel_tol: r, abs_tol_m: a, max_step_secs: 1e-3 }));
+        }
     }
     for h_us in [10.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0] {
         cases.push((format!("h {h_us} us"), IntegratorSettings::Rk4 { step_secs: h_us * 1e-6 }));
