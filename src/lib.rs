@@ -11,5 +11,6 @@ pub mod cli;
 pub mod config;
 pub mod integrate;
 pub mod model;
+pub mod msgdef;
 pub mod sim;
 pub mod telemetry;
