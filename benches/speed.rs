@@ -35,7 +35,7 @@ fn run(cfg: &Config, duration: f64) -> (Vec<f64>, f64, u64, u64) {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let duration = args.iter().position(|a| a == "--duration").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(2.0);
+    let duration = args.iter().position(|a| a == "--duration").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(10.0);
     let base = ConfigSource::default().load().expect("embedded config");
     let nominal = base.model.nominal_mesh_load_n();
 
@@ -72,10 +72,23 @@ fn main() {
             cases.push((format!("{r:.0e}/{a:.0e}"), IntegratorSettings::Dopri5 { rel_tol: r, abs_tol_m: a, max_step_secs: 1e-3 }));
         }
     }
+    for sub_us in [31.25, 62.5, 83.333, 100.0, 125.0, 250.0] {
+        cases.push((format!("sub {sub_us} us"), IntegratorSettings::Exact { substep_secs: sub_us * 1e-6, rel_tol: 1e-6, abs_tol_m: 1e-9, max_step_secs: 1e-3 }));
+    }
     for h_us in [10.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0] {
         cases.push((format!("h {h_us} us"), IntegratorSettings::Rk4 { step_secs: h_us * 1e-6 }));
     }
+    // GEARBOX_BENCH_ONLY=exact|dopri5|rk4 runs one family only.
+    let only = std::env::var("GEARBOX_BENCH_ONLY").ok();
     for (label, integ) in cases {
+        let family = match integ {
+            IntegratorSettings::Rk4 { .. } => "rk4",
+            IntegratorSettings::Dopri5 { .. } => "dopri5",
+            IntegratorSettings::Exact { .. } => "exact",
+        };
+        if only.as_deref().is_some_and(|o| o != family) {
+            continue;
+        }
         let mut cfg = base.clone();
         cfg.integrator = integ.clone();
         // Best wall time of three identical runs.
@@ -95,7 +108,11 @@ fn main() {
             max = max.max(d.abs());
         }
         let rms = (sum / f.len() as f64).sqrt() * 100.0;
-        let method = if matches!(integ, IntegratorSettings::Rk4 { .. }) { "rk4" } else { "dopri5" };
+        let method = match integ {
+            IntegratorSettings::Rk4 { .. } => "rk4",
+            IntegratorSettings::Dopri5 { .. } => "dopri5",
+            IntegratorSettings::Exact { .. } => "exact",
+        };
         if finite {
             println!("{method:<8} {label:>12} {:>12.1} {steps:>10} {rhs:>10} {rms:>12.4} {:>12.4}", duration / best, max * 100.0);
         } else {

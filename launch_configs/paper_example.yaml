@@ -85,9 +85,10 @@ gearbox_sim:
     damping:
       modal_damping_ratio: 0.02
     integrator:
-      method: dopri5            # dopri5 (adaptive) | rk4 (fixed step)
+      method: exact             # exact (piecewise-linear, exact between events) | dopri5 (adaptive) | rk4 (fixed step)
+      exact_substep_s: 1.0e-4   # exact: longest step; contact events are looked for at the end of each
       rk4_step_s: 5.0e-5
-      rel_tol: 1.0e-6
+      rel_tol: 1.0e-6           # dopri5, and exact where it falls back to dopri5
       abs_tol_m: 1.0e-9
       max_step_s: 1.0e-3
     simulation:

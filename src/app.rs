@@ -212,6 +212,8 @@ pub fn intervals(flags: &[bool]) -> Vec<[f64; 2]> {
 pub struct SimulateReport {
     pub summary: RunSummary,
     pub integrator: crate::integrate::Statistics,
+    /// Counters of the exact piecewise-linear stepper, when it is used.
+    pub exact_stepper: Option<crate::integrate::piecewise::PiecewiseStatistics>,
     pub ticks: u64,
     pub wall_secs: f64,
     pub real_time_factor: f64,
@@ -248,6 +250,10 @@ pub fn simulate_with(cfg: &Config, duration: f64, mut on_tick: impl FnMut(&Sampl
     Ok(SimulateReport {
         summary: acc.finish(),
         integrator: sim.stats().clone(),
+        exact_stepper: match sim.engine() {
+            crate::sim::Engine::Exact(e) => Some(e.piecewise_stats().clone()),
+            _ => None,
+        },
         ticks,
         wall_secs: wall,
         real_time_factor: sim.t_secs() / wall.max(1e-12),
@@ -311,6 +317,12 @@ fn print_summary(r: &SimulateReport) {
         "integrator: {} steps ({} rejected), {} rhs evaluations, {} breakpoint landings, step {:.3e}..{:.3e} s",
         s.accepted_steps, s.rejected_steps, s.rhs_evaluations, s.breakpoint_landings, s.min_step_secs, s.max_step_secs
     );
+    if let Some(e) = &r.exact_stepper {
+        println!(
+            "exact stepper: {} regimes built, {} events located, {} fallback (DOPRI5) steps, {} matrix-vector products",
+            e.regimes_built, e.events_located, e.fallback_steps, e.matvecs
+        );
+    }
 }
 
 fn csv_header(w: &mut impl Write, planets: usize) -> Result<()> {

@@ -41,7 +41,7 @@ fn each_bad_value_names_its_field_and_constraint() {
         ("planets.angles_deg:=[0.0, 30.0, 200.0]", "planets.angles_deg", "planets overlap"),
         ("planets.angles_deg:=[0.0, 180.0]", "planets.angles_deg", "exactly planets.count"),
         ("mesh_stiffness.variation:=square", "mesh_stiffness.variation", "rectangular"),
-        ("integrator.method:=euler", "integrator.method", "dopri5"),
+        ("integrator.method:=euler", "integrator.method", "`exact`, `dopri5` or `rk4`"),
         ("operating.mesh_frequency_hz:=.inf", "operating.mesh_frequency_hz", "finite"),
         ("teeth.ring:=70", "teeth.ring", "teeth.sun + 2 teeth.planet"),
     ];

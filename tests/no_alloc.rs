@@ -31,14 +31,19 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn ticks_allocate_nothing() {
-    for method in ["dopri5", "rk4"] {
+    for method in ["exact", "dopri5", "rk4"] {
         let cfg = common::config_with(&[&format!("integrator.method:={method}")]);
         let mut sim = Simulation::new(&cfg).unwrap();
         let mut acc = SummaryAccumulator::new(sim.model());
         let mut sample = Sample::for_model(sim.model());
         let y = sim.state().to_vec();
         let mut dy = vec![0.0; y.len()];
-        sim.advance_tick(&mut acc).unwrap();
+        // The exact stepper builds each regime's propagators once, when it
+        // first meets it; over one carrier cycle it meets them all.
+        let warm_up = if method == "exact" { 2100 } else { 1 };
+        for _ in 0..warm_up {
+            sim.advance_tick(&mut acc).unwrap();
+        }
         let before = ALLOCS.load(Ordering::Relaxed);
         for _ in 0..300 {
             sim.advance_tick(&mut acc).unwrap();

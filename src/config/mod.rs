@@ -60,6 +60,9 @@ pub enum ConfigError {
 pub enum IntegratorSettings {
     Rk4 { step_secs: f64 },
     Dopri5 { rel_tol: f64, abs_tol_m: f64, max_step_secs: f64 },
+    /// Exact solution of the piecewise-linear system between events, with
+    /// DOPRI5 (these tolerances) where the system is not piecewise linear.
+    Exact { substep_secs: f64, rel_tol: f64, abs_tol_m: f64, max_step_secs: f64 },
 }
 
 /// Simulation settings outside the physics.
@@ -393,8 +396,15 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             c.positive("integrator.max_step_s", i.max_step_s);
             IntegratorSettings::Dopri5 { rel_tol: i.rel_tol, abs_tol_m: i.abs_tol_m, max_step_secs: i.max_step_s }
         }
+        "exact" => {
+            c.range("integrator.exact_substep_s", i.exact_substep_s, 1e-6, 1e-3);
+            c.range("integrator.rel_tol", i.rel_tol, 1e-14, 0.1);
+            c.positive("integrator.abs_tol_m", i.abs_tol_m);
+            c.positive("integrator.max_step_s", i.max_step_s);
+            IntegratorSettings::Exact { substep_secs: i.exact_substep_s, rel_tol: i.rel_tol, abs_tol_m: i.abs_tol_m, max_step_secs: i.max_step_s }
+        }
         other => {
-            c.fail("integrator.method", other, "must be `dopri5` or `rk4`");
+            c.fail("integrator.method", other, "must be `exact`, `dopri5` or `rk4`");
             IntegratorSettings::Rk4 { step_secs: 1e-5 }
         }
     };

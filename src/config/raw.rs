@@ -138,8 +138,11 @@ pub struct RawDamping {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawIntegrator {
-    /// `dopri5` or `rk4`.
+    /// `exact`, `dopri5` or `rk4`.
     pub method: String,
+    /// Longest step of the exact piecewise-linear stepper (regime changes
+    /// are looked for at the end of each).
+    pub exact_substep_s: f64,
     pub rk4_step_s: f64,
     pub rel_tol: f64,
     pub abs_tol_m: f64,

@@ -4,9 +4,11 @@
 //! No allocation happens after construction.
 
 mod dopri5;
+pub mod piecewise;
 mod rk4;
 
 pub use dopri5::{Dopri5, Dopri5Options};
+pub use piecewise::{PiecewiseExact, PiecewiseOptions};
 pub use rk4::Rk4;
 
 use serde::Serialize;

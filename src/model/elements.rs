@@ -311,6 +311,53 @@ impl ToothMesh {
         }
     }
 
+    /// Regime bits under the exact law: bit 0 two-pair stiffness, bit 1
+    /// drive flank touching, bits 2-3 back flank: 0 open, 1 touching with
+    /// the backlash threshold, 2 touching with the wedged threshold.
+    #[inline]
+    pub(crate) fn regime_bits_from(&self, k_drive: f64, dd: f64, db: f64, dr: f64) -> u8 {
+        let mut bits = (k_drive > self.mean_stiffness_n_per_m) as u8 | (((dd > 0.0) as u8) << 1);
+        let wedged = dr > self.radial_gap_m;
+        let thr = if wedged { self.wedged_threshold_m } else { self.backlash_m };
+        if db > thr {
+            bits |= if wedged { 2 << 2 } else { 1 << 2 };
+        }
+        bits
+    }
+
+    /// Adds the linear system of a regime: `K += k g g^T` for each touching
+    /// flank, `c += k_b thr g_b` for a touching back flank (internal force
+    /// `k_b (g_b x - thr) g_b = K x - c`).
+    pub(crate) fn add_regime_system(&self, bits: u8, constant_stiffness: bool, k: &mut [f64], c: &mut [f64], n: usize) {
+        let kd = if constant_stiffness {
+            self.mean_stiffness_n_per_m
+        } else if bits & 1 != 0 {
+            self.k_two_pair
+        } else {
+            self.k_one_pair
+        };
+        let kb = self.mean_stiffness_n_per_m;
+        let back = (bits >> 2) & 3;
+        for a in 0..6 {
+            for b in 0..6 {
+                let mut v = 0.0;
+                if bits & 2 != 0 {
+                    v += kd * self.grad_drive[a] * self.grad_drive[b];
+                }
+                if back != 0 {
+                    v += kb * self.grad_back[a] * self.grad_back[b];
+                }
+                k[self.dofs[a] * n + self.dofs[b]] += v;
+            }
+        }
+        if back != 0 {
+            let thr = if back == 2 { self.wedged_threshold_m } else { self.backlash_m };
+            for a in 0..6 {
+                c[self.dofs[a]] += kb * thr * self.grad_back[a];
+            }
+        }
+    }
+
     /// Potential energy (exact law), for energy checks.
     pub(crate) fn potential(&self, k_drive: f64, x: &[f64]) -> f64 {
         let dd = self.dot(&self.grad_drive, x).max(0.0);

@@ -14,6 +14,7 @@ pub use layout::Layout;
 pub use modal::{ModeKind, Modes};
 pub use params::*;
 
+use crate::integrate::piecewise::{Harmonic, HarmonicForcing, PiecewiseLinear};
 use crate::integrate::OdeSystem;
 use elements::{Elements, Law};
 use thiserror::Error;
@@ -80,7 +81,57 @@ pub struct GearboxModel {
     /// interval (the stepper never crosses a switching instant).
     k_drive: Vec<f64>,
     carrier_speed_rad_per_s: f64,
-    sin_cos_psi: Vec<(f64, f64)>,
+    /// `F(t)` as constant plus harmonics, rebuilt whenever the loads change.
+    forcing: HarmonicForcing,
+    /// Dense deflection gradients for regime detection; `None` where the
+    /// model is never piecewise linear (smoothed law, too many meshes).
+    regime_probe: Option<RegimeProbe>,
+}
+
+/// Gradients of every regime-deciding deflection as one dense matrix
+/// (column-major): per mesh `dd, db, dR`, then `p, q` of each bearing that
+/// has a clearance.
+#[derive(Debug, Clone)]
+struct RegimeProbe {
+    rows: usize,
+    meshes: usize,
+    matrix: Vec<f64>,
+    /// (index into the element bearings, clearance) of clearance bearings.
+    bearings: Vec<(usize, f64)>,
+}
+
+impl RegimeProbe {
+    const MAX_ROWS: usize = 128;
+
+    fn new(elements: &Elements, law: Law, n: usize) -> Option<Self> {
+        if !matches!(law, Law::Exact) || elements.meshes.len() > 32 {
+            return None;
+        }
+        let bearings: Vec<(usize, f64)> =
+            elements.bearings().enumerate().filter(|(_, b)| b.stiffness_n_per_m > 0.0 && b.clearance_m > 0.0).map(|(i, b)| (i, b.clearance_m)).collect();
+        let meshes = elements.meshes.len();
+        let rows = 3 * meshes + 2 * bearings.len();
+        if rows > Self::MAX_ROWS {
+            return None;
+        }
+        let mut matrix = vec![0.0; rows * n];
+        for (e, m) in elements.meshes.iter().enumerate() {
+            for (r, g) in [&m.grad_drive, &m.grad_back, &m.grad_radial].into_iter().enumerate() {
+                for (a, &dof) in m.dofs.iter().enumerate() {
+                    matrix[dof * rows + 3 * e + r] += g[a];
+                }
+            }
+        }
+        let all: Vec<_> = elements.bearings().collect();
+        for (i, &(bi, _)) in bearings.iter().enumerate() {
+            let b = all[bi];
+            for (a, &dof) in b.dofs.iter().enumerate() {
+                matrix[dof * rows + 3 * meshes + 2 * i] += b.grad_p[a];
+                matrix[dof * rows + 3 * meshes + 2 * i + 1] += b.grad_q[a];
+            }
+        }
+        Some(RegimeProbe { rows, meshes, matrix, bearings })
+    }
 }
 
 impl GearboxModel {
@@ -107,7 +158,8 @@ impl GearboxModel {
             law: Law::new(&params.contact),
             loads: Loads::from_params(&params),
             carrier_speed_rad_per_s: params.carrier_speed_rad_per_s(),
-            sin_cos_psi: params.planet_angles_rad.iter().map(|p| p.sin_cos()).collect(),
+            forcing: Self::build_forcing(&params, &Loads::from_params(&params), &layout),
+            regime_probe: RegimeProbe::new(&elements, Law::new(&params.contact), n),
             params,
             layout,
             elements,
@@ -145,6 +197,7 @@ impl GearboxModel {
     /// Replaces the loads; takes effect at the next evaluation. Steppers
     /// must be told (`Stepper::invalidate`) since the right-hand side changed.
     pub fn set_loads(&mut self, loads: Loads) {
+        self.forcing = Self::build_forcing(&self.params, &loads, &self.layout);
         self.loads = loads;
     }
     pub fn elements(&self) -> &Elements {
@@ -170,37 +223,60 @@ impl GearboxModel {
 
     /// External generalised forces `F(t)` into `f` (overwrites).
     pub fn external_forces(&self, t: f64, f: &mut [f64]) {
-        f.fill(0.0);
-        let l = &self.loads;
-        let rc = self.params.geometry.centre_distance_m;
-        let phi = self.carrier_angle_rad(t);
-        let c = self.layout.carrier();
-        let mut torque = l.carrier_torque_n_m + l.external_torque_n_m;
-        f[c] += l.external_force_x_n;
-        f[c + 1] += l.external_force_y_n;
-        if l.aero.enabled {
-            let s3 = (3.0 * phi).sin();
-            f[c] += l.aero.mean_force_x_n + l.aero.amplitude_force_x_n * s3;
-            f[c + 1] += l.aero.mean_force_y_n + l.aero.amplitude_force_y_n * s3;
-            torque += l.aero.mean_torque_n_m + l.aero.amplitude_torque_n_m * s3;
+        self.forcing.evaluate(t, f);
+    }
+
+    /// The external forces as a constant plus harmonics of the carrier
+    /// angle: gravity (first harmonic) and aerodynamic loads (third).
+    /// Both harmonics are always present (zero when switched off), so the
+    /// layout of the forcing never changes at run time.
+    fn build_forcing(params: &GearboxParams, loads: &Loads, layout: &Layout) -> HarmonicForcing {
+        let n = layout.dim();
+        let rc = params.geometry.centre_distance_m;
+        let c = layout.carrier();
+        let mut constant = vec![0.0; n];
+        let mut torque = loads.carrier_torque_n_m + loads.external_torque_n_m;
+        constant[c] += loads.external_force_x_n;
+        constant[c + 1] += loads.external_force_y_n;
+        let mut aero_sin = vec![0.0; n];
+        if loads.aero.enabled {
+            constant[c] += loads.aero.mean_force_x_n;
+            constant[c + 1] += loads.aero.mean_force_y_n;
+            torque += loads.aero.mean_torque_n_m;
+            aero_sin[c] = loads.aero.amplitude_force_x_n;
+            aero_sin[c + 1] = loads.aero.amplitude_force_y_n;
+            aero_sin[c + 2] = -loads.aero.amplitude_torque_n_m / rc;
         }
         // A driving torque pushes the planets against the drive flanks,
         // i.e. along -uc with the deflection signs of MODEL.md.
-        f[c + 2] -= torque / rc;
-        if l.gravity_enabled {
-            let g = self.params.gravity_m_per_s2;
-            let (sp, cp) = phi.sin_cos();
-            for (base, m) in [(c, &self.params.carrier), (self.layout.ring(), &self.params.ring), (self.layout.sun(), &self.params.sun)] {
-                f[base] -= m.mass_kg * g * sp;
-                f[base + 1] -= m.mass_kg * g * cp;
+        constant[c + 2] -= torque / rc;
+        let (mut g_sin, mut g_cos) = (vec![0.0; n], vec![0.0; n]);
+        if loads.gravity_enabled {
+            let g = params.gravity_m_per_s2;
+            // Central members: -m g (sin phi, cos phi).
+            for (base, m) in [(c, &params.carrier), (layout.ring(), &params.ring), (layout.sun(), &params.sun)] {
+                g_sin[base] = -m.mass_kg * g;
+                g_cos[base + 1] = -m.mass_kg * g;
             }
-            let mp = self.params.planet.mass_kg * g;
-            for (j, &(s, co)) in self.sin_cos_psi.iter().enumerate() {
-                let b = self.layout.planet(j);
-                // sin(phi + psi), cos(phi + psi)
-                f[b] -= mp * (sp * co + cp * s);
-                f[b + 1] -= mp * (cp * co - sp * s);
+            // Planets: -m g (sin(phi + psi), cos(phi + psi)), expanded.
+            let mp = params.planet.mass_kg * g;
+            for (j, psi) in params.planet_angles_rad.iter().enumerate() {
+                let (s, co) = psi.sin_cos();
+                let b = layout.planet(j);
+                g_sin[b] = -mp * co;
+                g_cos[b] = -mp * s;
+                g_sin[b + 1] = mp * s;
+                g_cos[b + 1] = -mp * co;
             }
+        }
+        HarmonicForcing {
+            phase_rate_rad_per_s: params.carrier_speed_rad_per_s(),
+            phase0_rad: params.initial_carrier_angle_rad,
+            constant,
+            harmonics: vec![
+                Harmonic { multiple: 1.0, sin: g_sin, cos: g_cos },
+                Harmonic { multiple: 3.0, sin: aero_sin, cos: vec![0.0; n] },
+            ],
         }
     }
 
@@ -368,5 +444,66 @@ impl OdeSystem for GearboxModel {
         for e in 0..self.k_drive.len() {
             self.k_drive[e] = self.mesh_stiffness_at(e, tm, StiffnessMode::TimeVarying);
         }
+    }
+}
+
+impl PiecewiseLinear for GearboxModel {
+    fn dofs(&self) -> usize {
+        self.layout.dim()
+    }
+
+    /// Four bits per mesh: stiffness level, drive flank touching, back
+    /// flank touching (with the normal or the wedged threshold); `None`
+    /// with the smoothed law or a clearance bearing in contact.
+    fn regime(&self, x: &[f64]) -> Option<u128> {
+        let probe = self.regime_probe.as_ref()?;
+        // All deflections at once: one column sweep over the dense probe.
+        let mut d = [0.0f64; RegimeProbe::MAX_ROWS];
+        let d = &mut d[..probe.rows];
+        for (col, &xj) in probe.matrix.chunks_exact(probe.rows).zip(x) {
+            for (o, &g) in d.iter_mut().zip(col) {
+                *o += g * xj;
+            }
+        }
+        for (i, &(_, clearance)) in probe.bearings.iter().enumerate() {
+            let (p, q) = (d[3 * probe.meshes + 2 * i], d[3 * probe.meshes + 2 * i + 1]);
+            if p * p + q * q > clearance * clearance {
+                return None;
+            }
+        }
+        let mut key = 0u128;
+        for (e, m) in self.elements.meshes.iter().enumerate() {
+            key |= (m.regime_bits_from(self.k_drive[e], d[3 * e], d[3 * e + 1], d[3 * e + 2]) as u128) << (4 * e);
+        }
+        Some(key)
+    }
+
+    fn regime_system(&self, key: u128, k: &mut [f64], c: &mut [f64]) {
+        let n = self.dofs();
+        k.fill(0.0);
+        c.fill(0.0);
+        for (i, s) in self.elements.support_diag.iter().enumerate() {
+            k[i * n + i] += s;
+        }
+        for b in self.elements.bearings() {
+            // Open clearance bearings carry nothing; closed ones never reach here.
+            if b.clearance_m == 0.0 {
+                b.add_linear_stiffness(k, n);
+            }
+        }
+        let constant = self.params.stiffness_variation == StiffnessVariation::Constant;
+        for (e, m) in self.elements.meshes.iter().enumerate() {
+            m.add_regime_system(((key >> (4 * e)) & 0xf) as u8, constant, k, c, n);
+        }
+    }
+
+    fn inv_mass(&self) -> &[f64] {
+        &self.inv_mass
+    }
+    fn damping_over_mass(&self) -> &[f64] {
+        &self.damping_over_mass
+    }
+    fn forcing(&self) -> &HarmonicForcing {
+        &self.forcing
     }
 }

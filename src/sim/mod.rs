@@ -5,7 +5,7 @@
 pub mod summary;
 
 use crate::config::{Config, IntegratorSettings};
-use crate::integrate::{AnyStepper, Dopri5, Dopri5Options, IntegrateError, Rk4, Statistics, StopReason, Stepper};
+use crate::integrate::{AnyStepper, Dopri5, Dopri5Options, IntegrateError, PiecewiseExact, PiecewiseOptions, Rk4, Statistics, StopReason, Stepper};
 use crate::model::statics::{self, StaticOptions};
 use crate::model::{GearboxModel, Loads, ModelError};
 use crate::telemetry::Sample;
@@ -36,21 +36,72 @@ impl StepHandler for NoHandler {
     fn on_step(&mut self, _: &GearboxModel, _: f64, _: f64, _: &[f64]) {}
 }
 
-/// Builds a stepper for `model` from the settings, starting at `(t0, y0)`.
-pub fn build_stepper(settings: &IntegratorSettings, model: &GearboxModel, t0: f64, y0: &[f64]) -> AnyStepper {
+/// What advances the model: a generic ODE stepper, or the exact
+/// piecewise-linear stepper (which knows the model's structure).
+pub enum Engine {
+    Generic(AnyStepper),
+    Exact(Box<PiecewiseExact>),
+}
+
+impl Engine {
+    pub fn t(&self) -> f64 {
+        match self {
+            Engine::Generic(s) => s.t(),
+            Engine::Exact(s) => s.t(),
+        }
+    }
+    pub fn y(&self) -> &[f64] {
+        match self {
+            Engine::Generic(s) => s.y(),
+            Engine::Exact(s) => s.y(),
+        }
+    }
+    pub fn stats(&self) -> &Statistics {
+        match self {
+            Engine::Generic(s) => s.stats(),
+            Engine::Exact(s) => s.stats(),
+        }
+    }
+    pub fn step(&mut self, model: &mut GearboxModel, t_stop: f64) -> Result<StopReason, IntegrateError> {
+        match self {
+            Engine::Generic(s) => s.step(model, t_stop),
+            Engine::Exact(s) => s.step(model, t_stop),
+        }
+    }
+    /// The model's loads changed.
+    pub fn invalidate(&mut self, model: &GearboxModel) {
+        match self {
+            Engine::Generic(s) => s.invalidate(),
+            Engine::Exact(s) => s.invalidate(model),
+        }
+    }
+    pub fn reset(&mut self, t: f64, y: &[f64]) {
+        match self {
+            Engine::Generic(s) => s.reset(t, y),
+            Engine::Exact(s) => s.reset(t, y),
+        }
+    }
+}
+
+fn dopri5_for(model: &GearboxModel, rel_tol: f64, abs_tol_m: f64, max_step_secs: f64, t0: f64, y0: &[f64]) -> Dopri5 {
+    let n = model.dofs();
+    // Velocity tolerance: a displacement tolerance at the highest natural frequency.
+    let w = model.max_omega_rad_per_s().max(1.0);
+    let abs_tol = (0..2 * n).map(|i| if i < n { abs_tol_m } else { abs_tol_m * w }).collect();
+    Dopri5::new(Dopri5Options { rel_tol, abs_tol, initial_step_secs: 1e-5, max_step_secs, min_step_secs: 1e-13 }, t0, y0)
+}
+
+/// Builds the engine for `model` from the settings, starting at `(t0, y0)`.
+pub fn build_engine(settings: &IntegratorSettings, model: &GearboxModel, t0: f64, y0: &[f64]) -> Engine {
     match *settings {
-        IntegratorSettings::Rk4 { step_secs } => AnyStepper::Rk4(Rk4::new(step_secs, t0, y0)),
+        IntegratorSettings::Rk4 { step_secs } => Engine::Generic(AnyStepper::Rk4(Rk4::new(step_secs, t0, y0))),
         IntegratorSettings::Dopri5 { rel_tol, abs_tol_m, max_step_secs } => {
-            let n = model.dofs();
-            // Velocity tolerance: a displacement tolerance at the highest
-            // natural frequency.
-            let w = model.max_omega_rad_per_s().max(1.0);
-            let abs_tol = (0..2 * n).map(|i| if i < n { abs_tol_m } else { abs_tol_m * w }).collect();
-            AnyStepper::Dopri5(Dopri5::new(
-                Dopri5Options { rel_tol, abs_tol, initial_step_secs: 1e-5, max_step_secs, min_step_secs: 1e-13 },
-                t0,
-                y0,
-            ))
+            Engine::Generic(AnyStepper::Dopri5(dopri5_for(model, rel_tol, abs_tol_m, max_step_secs, t0, y0)))
+        }
+        IntegratorSettings::Exact { substep_secs, rel_tol, abs_tol_m, max_step_secs } => {
+            let fallback = dopri5_for(model, rel_tol, abs_tol_m, max_step_secs.min(substep_secs), t0, y0);
+            let opts = PiecewiseOptions { substep_secs, ..Default::default() };
+            Engine::Exact(Box::new(PiecewiseExact::new(model, opts, fallback, t0, y0)))
         }
     }
 }
@@ -67,7 +118,7 @@ pub fn initial_state(model: &GearboxModel) -> Result<Vec<f64>, ModelError> {
 /// A running simulation.
 pub struct Simulation {
     model: GearboxModel,
-    stepper: AnyStepper,
+    engine: Engine,
     tick_secs: f64,
     tick: u64,
 }
@@ -76,8 +127,8 @@ impl Simulation {
     pub fn new(config: &Config) -> Result<Self, SimError> {
         let model = GearboxModel::new(config.model.clone());
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
-        let stepper = build_stepper(&config.integrator, &model, 0.0, &y0);
-        Ok(Simulation { model, stepper, tick_secs: 1.0 / config.simulation.tick_rate_hz, tick: 0 })
+        let engine = build_engine(&config.integrator, &model, 0.0, &y0);
+        Ok(Simulation { model, engine, tick_secs: 1.0 / config.simulation.tick_rate_hz, tick: 0 })
     }
 
     pub fn model(&self) -> &GearboxModel {
@@ -90,19 +141,22 @@ impl Simulation {
         self.tick_secs
     }
     pub fn t_secs(&self) -> f64 {
-        self.stepper.t()
+        self.engine.t()
     }
     pub fn state(&self) -> &[f64] {
-        self.stepper.y()
+        self.engine.y()
     }
     pub fn stats(&self) -> &Statistics {
-        self.stepper.stats()
+        self.engine.stats()
+    }
+    pub fn engine(&self) -> &Engine {
+        &self.engine
     }
 
     /// New loads from the next step on.
     pub fn set_loads(&mut self, loads: Loads) {
         self.model.set_loads(loads);
-        self.stepper.invalidate();
+        self.engine.invalidate(&self.model);
     }
 
     /// Advances to the next tick time `(tick + 1) / rate`, exactly.
@@ -110,9 +164,9 @@ impl Simulation {
         // Tick times by multiplication: no accumulated drift.
         let t_next = (self.tick + 1) as f64 * self.tick_secs;
         loop {
-            let t_prev = self.stepper.t();
-            let reason = self.stepper.step(&mut self.model, t_next).map_err(|source| SimError::Integrate { tick: self.tick, source })?;
-            handler.on_step(&self.model, t_prev, self.stepper.t(), self.stepper.y());
+            let t_prev = self.engine.t();
+            let reason = self.engine.step(&mut self.model, t_next).map_err(|source| SimError::Integrate { tick: self.tick, source })?;
+            handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
             if reason == StopReason::StopTimeReached {
                 break;
             }
@@ -123,6 +177,6 @@ impl Simulation {
 
     /// Writes the current state into a preallocated sample.
     pub fn fill_sample(&self, s: &mut Sample) {
-        s.fill(&self.model, self.tick, self.stepper.t(), self.stepper.y());
+        s.fill(&self.model, self.tick, self.engine.t(), self.engine.y());
     }
 }

@@ -1,0 +1,615 @@
+//! Exact integration of a piecewise-linear mechanical system.
+//!
+//! With the exact contact law, frozen mesh stiffness and every clearance
+//! bearing either open or clearance-free, the gearbox is linear between
+//! events: `M x'' + C x' + K_r x = c_r + F(t)`, where the regime `r` (which
+//! flanks touch, which stiffness level each mesh has) fixes `K_r` and `c_r`,
+//! and `F(t)` is a constant plus sinusoids of the carrier angle (gravity,
+//! aerodynamic harmonics). Appending the forcing as states,
+//! `z = [x, v, sin(m phi), cos(m phi)..., u]` with `u` the constant force,
+//! makes the system autonomous, `z' = A_r z`, solved exactly by
+//! `z(t + s) = exp(A_r s) z(t)`. Per regime the stepper precomputes
+//! `exp(A_r h / 2^k)`, `k = 0..L`, by squaring from a tiny Taylor step; a
+//! step of any length is then a few matrix-vector products, with no
+//! truncation error and no stability limit, so the 2.8 kHz mesh modes cost
+//! nothing to resolve. Regime changes (state events) are detected at the
+//! end of every substep and located by bisection on the exact solution.
+//! Where the system is not piecewise linear (smoothed contact, a clearance
+//! bearing in contact), the stepper hands over to an embedded DOPRI5.
+
+use super::{Dopri5, IntegrateError, OdeSystem, Statistics, StopReason, Stepper};
+use nalgebra::DMatrix;
+use std::collections::HashMap;
+
+/// External force as a constant plus sinusoids of `phi = rate t + phase`:
+/// `F(t) = constant + sum_h (sin(m_h phi) S_h + cos(m_h phi) C_h)`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct HarmonicForcing {
+    pub phase_rate_rad_per_s: f64,
+    pub phase0_rad: f64,
+    pub constant: Vec<f64>,
+    pub harmonics: Vec<Harmonic>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Harmonic {
+    /// Multiple `m` of the base angle.
+    pub multiple: f64,
+    pub sin: Vec<f64>,
+    pub cos: Vec<f64>,
+}
+
+impl HarmonicForcing {
+    /// Writes `F(t)` into `out`.
+    #[inline]
+    pub fn evaluate(&self, t: f64, out: &mut [f64]) {
+        out.copy_from_slice(&self.constant);
+        let phi = self.phase_rate_rad_per_s * t + self.phase0_rad;
+        for h in &self.harmonics {
+            let (s, c) = (h.multiple * phi).sin_cos();
+            for ((o, a), b) in out.iter_mut().zip(&h.sin).zip(&h.cos) {
+                *o += s * a + c * b;
+            }
+        }
+    }
+
+    /// Same harmonic content (the part baked into the regime matrices)?
+    fn same_harmonics(&self, other: &HarmonicForcing) -> bool {
+        self.phase_rate_rad_per_s == other.phase_rate_rad_per_s && self.phase0_rad == other.phase0_rad && self.harmonics == other.harmonics
+    }
+}
+
+/// A second-order system that is linear within regimes.
+pub trait PiecewiseLinear: OdeSystem {
+    /// Degrees of freedom `n`; the ODE state is `[x; v]`.
+    fn dofs(&self) -> usize;
+    /// Regime at displacement `x` under the current interval's frozen
+    /// parts; `None` where the system is not linear (fallback to DOPRI5).
+    fn regime(&self, x: &[f64]) -> Option<u128>;
+    /// Internal force `K x - c` of a regime: writes `K` (row-major) and `c`.
+    fn regime_system(&self, key: u128, k: &mut [f64], c: &mut [f64]);
+    fn inv_mass(&self) -> &[f64];
+    /// `M^-1 C`, row-major, or empty when undamped.
+    fn damping_over_mass(&self) -> &[f64];
+    fn forcing(&self) -> &HarmonicForcing;
+}
+
+/// Settings of the exact stepper.
+#[derive(Debug, Clone)]
+pub struct PiecewiseOptions {
+    /// Longest step; regime changes are looked for at the end of each (s).
+    pub substep_secs: f64,
+    /// Precomputed powers `exp(A substep / 2^k)`, `k = 0..=levels`; shorter
+    /// remainders take a 4th-order Taylor step of the exact ODE.
+    pub levels: usize,
+    /// Bisection depth of event location: events are placed to
+    /// `substep / 2^event_bisections`.
+    pub event_bisections: usize,
+    /// At most this many events located per step (chatter guard).
+    pub max_events_per_step: usize,
+    /// Most regimes kept; the cache is cleared when full.
+    pub max_cached_regimes: usize,
+}
+
+impl Default for PiecewiseOptions {
+    fn default() -> Self {
+        PiecewiseOptions { substep_secs: 1e-4, levels: 4, event_bisections: 8, max_events_per_step: 32, max_cached_regimes: 4096 }
+    }
+}
+
+/// Counters specific to the exact stepper (the common ones are in `Statistics`).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct PiecewiseStatistics {
+    pub regimes_built: u64,
+    pub events_located: u64,
+    pub fallback_steps: u64,
+    pub matvecs: u64,
+}
+
+/// Propagators of one regime: `exp(A h / 2^k)` for `k = 0..=L`, the rows
+/// of `[x, v, harmonics]` only (the `u` rows are the identity), stored
+/// column-major so the product vectorises; and `A` itself for remainders.
+struct Regime {
+    levels: Vec<Vec<f64>>,
+    a: Vec<f64>,
+    c: Vec<f64>,
+    /// Per level, the response to the constant force `u` (the `u` columns
+    /// times `u`), valid while `forced_gen[k]` equals the stepper's `u_gen`.
+    forced: Vec<Vec<f64>>,
+    forced_gen: Vec<u64>,
+}
+
+/// Multiplicative hash for the `u128` regime keys (SipHash is needlessly
+/// slow for a private cache).
+#[derive(Default, Clone, Copy)]
+struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ *b as u64).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_u128(&mut self, v: u128) {
+        let x = (v as u64) ^ ((v >> 64) as u64).rotate_left(32);
+        self.0 = (x ^ (x >> 29)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        self.0 ^= self.0 >> 32;
+    }
+}
+
+type KeyMap = HashMap<u128, Regime, std::hash::BuildHasherDefault<KeyHasher>>;
+
+pub struct PiecewiseExact {
+    opts: PiecewiseOptions,
+    n: usize,
+    /// Rows propagated: `2n + 2H`.
+    rows: usize,
+    /// Column stride of the stored matrices: `rows` rounded up to 8.
+    stride: usize,
+    /// Augmented size `2n + 2H + n`.
+    na: usize,
+    t: f64,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    z_tmp: Vec<f64>,
+    z_lo: Vec<f64>,
+    z_end: Vec<f64>,
+    z_tay: Vec<f64>,
+    cache: KeyMap,
+    /// Bumped whenever the constant force `u` changes.
+    u_gen: u64,
+    forcing: HarmonicForcing,
+    fallback: Dopri5,
+    stats: Statistics,
+    pstats: PiecewiseStatistics,
+    k_scratch: Vec<f64>,
+    c_scratch: Vec<f64>,
+    /// Column-major matrix-vector product, chosen once for this CPU.
+    kernel: MatVec,
+    /// `z` holds the state (and `key` its regime) between steps.
+    z_valid: bool,
+    key: Option<u128>,
+    /// The system's parts are frozen for the current stretch between breakpoints.
+    segment_ready: bool,
+    /// Next breakpoint after `t`, cached (NaN: unknown).
+    next_bp: f64,
+}
+
+/// End of the next step: the grid point, cut at the stop time and at the
+/// breakpoint, with no sliver steps (as `super::step_end`).
+fn end_of_step(t: f64, h: f64, t_stop: f64, bp: f64) -> (f64, bool) {
+    let sliver = 1e-3 * h;
+    let mut end = t + h;
+    let mut on_bp = false;
+    if t_stop - end < sliver {
+        end = t_stop;
+    }
+    if bp < end || (bp - end < sliver && bp <= t_stop) {
+        end = bp;
+        on_bp = true;
+        if t_stop - end < sliver {
+            end = t_stop;
+        }
+    }
+    (end, on_bp)
+}
+
+/// The first `rows` rows of `m`, column-major with column stride `stride`
+/// (the padding rows stay zero).
+fn column_major_padded(m: &DMatrix<f64>, rows: usize, stride: usize) -> Vec<f64> {
+    let mut cm = vec![0.0; stride * m.ncols()];
+    for j in 0..m.ncols() {
+        for i in 0..rows {
+            cm[j * stride + i] = m[(i, j)];
+        }
+    }
+    cm
+}
+
+/// `out = M v`, `M` column-major with column stride `out.len()`.
+type MatVec = fn(&[f64], &[f64], &mut [f64]);
+
+fn matvec_generic(m: &[f64], v: &[f64], out: &mut [f64]) {
+    // Without a hardware FMA, `mul_add` would be a slow libm call.
+    out.fill(0.0);
+    for (col, &vj) in m.chunks_exact(out.len()).zip(v) {
+        for (o, &e) in out.iter_mut().zip(col) {
+            *o += e * vj;
+        }
+    }
+}
+
+/// `out = M v` with `M` column-major, column stride `out.len()` (a
+/// multiple of 8, rows zero-padded). Rows go in blocks whose sums stay in
+/// registers across all columns; blocks of 32 to 48 rows keep enough
+/// independent FMA chains in flight to hide the FMA latency.
+#[inline(always)]
+fn matvec_blocks(m: &[f64], v: &[f64], out: &mut [f64]) {
+    let stride = out.len();
+    let cols = m.len() / stride;
+    let mut r = 0;
+    while r < stride {
+        match stride - r {
+            48.. => r += block::<48>(m, v, out, r, stride, cols),
+            40 => r += block::<40>(m, v, out, r, stride, cols),
+            32 => r += block::<32>(m, v, out, r, stride, cols),
+            24 => r += block::<24>(m, v, out, r, stride, cols),
+            16 => r += block::<16>(m, v, out, r, stride, cols),
+            _ => r += block::<8>(m, v, out, r, stride, cols),
+        }
+    }
+}
+
+#[inline(always)]
+fn block<const B: usize>(m: &[f64], v: &[f64], out: &mut [f64], r: usize, stride: usize, cols: usize) -> usize {
+    let mut acc = [0.0f64; B];
+    for (j, &vj) in v.iter().enumerate().take(cols) {
+        let col = &m[j * stride + r..j * stride + r + B];
+        for i in 0..B {
+            acc[i] = col[i].mul_add(vj, acc[i]);
+        }
+    }
+    out[r..r + B].copy_from_slice(&acc);
+    B
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn matvec_avx2_fma_inner(m: &[f64], v: &[f64], out: &mut [f64]) {
+    matvec_blocks(m, v, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+fn matvec_avx2_fma(m: &[f64], v: &[f64], out: &mut [f64]) {
+    // SAFETY: only selected after `is_x86_feature_detected!` said yes.
+    unsafe { matvec_avx2_fma_inner(m, v, out) }
+}
+
+fn select_kernel() -> MatVec {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        return matvec_avx2_fma;
+    }
+    matvec_generic
+}
+
+impl PiecewiseExact {
+    pub fn new<S: PiecewiseLinear>(sys: &S, opts: PiecewiseOptions, fallback: Dopri5, t0: f64, y0: &[f64]) -> Self {
+        let n = sys.dofs();
+        let h = sys.forcing().harmonics.len();
+        let rows = 2 * n + 2 * h;
+        let na = rows + n;
+        let stride = rows.next_multiple_of(8);
+        PiecewiseExact {
+            opts,
+            n,
+            rows,
+            stride,
+            na,
+            t: t0,
+            y: y0.to_vec(),
+            z: vec![0.0; na],
+            z_tmp: vec![0.0; na.max(stride)],
+            z_tay: vec![0.0; stride],
+            z_lo: vec![0.0; na],
+            z_end: vec![0.0; na],
+            cache: KeyMap::default(),
+            u_gen: 1,
+            forcing: sys.forcing().clone(),
+            fallback,
+            stats: Statistics::default(),
+            pstats: PiecewiseStatistics::default(),
+            k_scratch: vec![0.0; n * n],
+            c_scratch: vec![0.0; n],
+            kernel: select_kernel(),
+            z_valid: false,
+            key: None,
+            segment_ready: false,
+            next_bp: f64::NAN,
+        }
+    }
+
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+    pub fn y(&self) -> &[f64] {
+        &self.y
+    }
+    pub fn stats(&self) -> &Statistics {
+        &self.stats
+    }
+    pub fn piecewise_stats(&self) -> &PiecewiseStatistics {
+        &self.pstats
+    }
+    pub fn reset(&mut self, t: f64, y: &[f64]) {
+        self.t = t;
+        self.y.copy_from_slice(y);
+        self.z_valid = false;
+        self.segment_ready = false;
+        self.next_bp = f64::NAN;
+    }
+
+    /// The system's loads changed: pick up the new forcing; regimes built
+    /// with other harmonics are dropped.
+    pub fn invalidate<S: PiecewiseLinear>(&mut self, sys: &S) {
+        let f = sys.forcing();
+        assert_eq!(f.harmonics.len(), self.forcing.harmonics.len(), "harmonic count is fixed per system");
+        if !f.same_harmonics(&self.forcing) {
+            self.cache.clear();
+        }
+        self.forcing = f.clone();
+        self.fallback.invalidate();
+        // New constant force: reload `z` (and `u`) at the next step.
+        self.z_valid = false;
+    }
+
+    fn build_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) -> Regime {
+        let (n, na, rows, stride) = (self.n, self.na, self.rows, self.stride);
+        sys.regime_system(key, &mut self.k_scratch, &mut self.c_scratch);
+        let inv_m = sys.inv_mass();
+        let d = sys.damping_over_mass();
+        let mut a = DMatrix::<f64>::zeros(na, na);
+        for i in 0..n {
+            a[(i, n + i)] = 1.0;
+            for j in 0..n {
+                a[(n + i, j)] = -inv_m[i] * self.k_scratch[i * n + j];
+                if !d.is_empty() {
+                    a[(n + i, n + j)] = -d[i * n + j];
+                }
+            }
+            a[(n + i, rows + i)] = inv_m[i];
+        }
+        let w = self.forcing.phase_rate_rad_per_s;
+        for (hi, h) in self.forcing.harmonics.iter().enumerate() {
+            let (s, c) = (2 * n + 2 * hi, 2 * n + 2 * hi + 1);
+            for i in 0..n {
+                a[(n + i, s)] = inv_m[i] * h.sin[i];
+                a[(n + i, c)] = inv_m[i] * h.cos[i];
+            }
+            // d/dt sin(m phi) = m w cos(m phi), d/dt cos(m phi) = -m w sin(m phi)
+            a[(s, c)] = h.multiple * w;
+            a[(c, s)] = -h.multiple * w;
+        }
+        // exp(A h_min) by Taylor (|A h_min| ~ 1e-5), then square up.
+        let l = self.opts.levels;
+        let h_min = self.opts.substep_secs / (1u64 << l) as f64;
+        let ah = &a * h_min;
+        let mut e = DMatrix::<f64>::identity(na, na);
+        let mut term = DMatrix::<f64>::identity(na, na);
+        for k in 1..=6 {
+            term = &term * &ah / k as f64;
+            e += &term;
+        }
+        let mut levels = vec![Vec::new(); l + 1];
+        for k in (0..=l).rev() {
+            if k < l {
+                e = &e * &e;
+            }
+            levels[k] = column_major_padded(&e, rows, stride);
+        }
+        let a_cm = column_major_padded(&a, rows, stride);
+        self.pstats.regimes_built += 1;
+        let forced = vec![vec![0.0; stride]; l + 1];
+        Regime { levels, a: a_cm, c: self.c_scratch.clone(), forced, forced_gen: vec![0; l + 1] }
+    }
+
+    fn ensure_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) {
+        if !self.cache.contains_key(&key) {
+            if self.cache.len() >= self.opts.max_cached_regimes {
+                self.cache.clear();
+            }
+            let r = self.build_regime(sys, key);
+            self.cache.insert(key, r);
+        }
+    }
+
+    /// Loads `z` from `(t, y)` with the constant force of regime `key`.
+    fn load_z(&mut self, t: f64, key: u128) {
+        let n = self.n;
+        self.z[..2 * n].copy_from_slice(&self.y);
+        let phi = self.forcing.phase_rate_rad_per_s * t + self.forcing.phase0_rad;
+        for (hi, h) in self.forcing.harmonics.iter().enumerate() {
+            let (s, c) = (h.multiple * phi).sin_cos();
+            self.z[2 * n + 2 * hi] = s;
+            self.z[2 * n + 2 * hi + 1] = c;
+        }
+        self.set_u(key);
+        self.z_valid = true;
+    }
+
+    fn set_u(&mut self, key: u128) {
+        let c = &self.cache[&key].c;
+        let rows = self.rows;
+        let mut changed = false;
+        for i in 0..self.n {
+            let u = self.forcing.constant[i] + c[i];
+            changed |= self.z[rows + i] != u;
+            self.z[rows + i] = u;
+        }
+        // Cached forced responses stay valid while `u` is unchanged.
+        if changed {
+            self.u_gen += 1;
+        }
+    }
+
+    /// `z_end = exp(A s) src` for `0 < s <= substep` in regime `key`, with
+    /// `src` = `z` or `z_lo`: the binary digits of `s / substep` pick the
+    /// precomputed powers; what is left below the finest one is an Euler step.
+    fn propagate(&mut self, key: u128, s: f64, src_is_z: bool) {
+        let (rows, stride) = (self.rows, self.stride);
+        let regime = self.cache.get_mut(&key).expect("regime built before use");
+        let src = if src_is_z { &self.z } else { &self.z_lo };
+        self.z_end.copy_from_slice(src);
+        let u = &src[rows..];
+        let kernel = self.kernel;
+        let u_gen = self.u_gen;
+        let (z_end, z_tmp, count) = (&mut self.z_end, &mut self.z_tmp, &mut self.pstats.matvecs);
+        let mut apply = |k: usize| {
+            let m = &regime.levels[k];
+            if regime.forced_gen[k] != u_gen {
+                kernel(&m[stride * rows..], u, &mut regime.forced[k]);
+                regime.forced_gen[k] = u_gen;
+            }
+            kernel(&m[..stride * rows], &z_end[..rows], &mut z_tmp[..stride]);
+            for ((o, t), g) in z_end[..rows].iter_mut().zip(&z_tmp[..rows]).zip(&regime.forced[k]) {
+                *o = t + g;
+            }
+            *count += 1;
+        };
+        let mut q = s / self.opts.substep_secs;
+        // A full substep up to rounding of `(t + h) - t`.
+        if q >= 1.0 - 1e-7 {
+            apply(0);
+            return;
+        }
+        let mut frac = 1.0;
+        for k in 1..=self.opts.levels {
+            frac *= 0.5;
+            if q >= frac {
+                apply(k);
+                q -= frac;
+            }
+        }
+        // What is left is below the finest power: a 4th-order Taylor step of
+        // the exact linear ODE, error ~ (w r)^5 / 120 (1e-8 at 2.8 kHz, 4 us).
+        let r = q * self.opts.substep_secs;
+        if r > 0.0 {
+            let (z_end, term, next) = (&mut self.z_end, &mut self.z_tmp, &mut self.z_tay);
+            kernel(&regime.a, &z_end[..], &mut term[..stride]);
+            let mut coef = r;
+            for k in 2..=5 {
+                for i in 0..rows {
+                    z_end[i] += coef * term[i];
+                }
+                if k == 5 {
+                    break;
+                }
+                // The u part of A^k z is zero for k >= 1 (u is constant).
+                kernel(&regime.a[..stride * rows], &term[..rows], &mut next[..stride]);
+                std::mem::swap(term, next);
+                coef *= r / k as f64;
+            }
+        }
+    }
+
+    /// One step towards `t_stop`, never past it nor past a breakpoint.
+    pub fn step<S: PiecewiseLinear>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
+        if t_stop < self.t {
+            return Err(IntegrateError::StopTimeBehind { t_secs: self.t, stop_secs: t_stop });
+        }
+        if t_stop == self.t {
+            return Ok(StopReason::StopTimeReached);
+        }
+        // Substeps on a fixed grid of multiples of `substep` (so ticks and
+        // full substeps coincide after a breakpoint), cut at breakpoints.
+        let h = self.opts.substep_secs;
+        let mut grid = ((self.t / h).floor() + 1.0) * h;
+        if grid - self.t < 1e-3 * h {
+            grid += h;
+        }
+        if !(self.next_bp > self.t) {
+            self.next_bp = sys.next_breakpoint(self.t);
+        }
+        let (end, on_bp) = end_of_step(self.t, grid - self.t, t_stop, self.next_bp);
+        if !self.segment_ready {
+            // Entering a new stretch between breakpoints: freeze its parts.
+            sys.prepare_interval(self.t, end);
+            self.segment_ready = true;
+        }
+        let n = self.n;
+        let mut key = match self.key {
+            Some(k) if self.z_valid => k,
+            _ => match sys.regime(&self.y[..n]) {
+                Some(k) => {
+                    self.ensure_regime(sys, k);
+                    self.load_z(self.t, k);
+                    self.key = Some(k);
+                    k
+                }
+                None => return self.fallback_to(sys, end, on_bp, t_stop),
+            },
+        };
+        let mut t = self.t;
+        let mut events = 0;
+        while end - t > 0.0 {
+            let remaining = end - t;
+            self.propagate(key, remaining, true);
+            let key_end = sys.regime(&self.z_end[..n]);
+            if key_end == Some(key) || events >= self.opts.max_events_per_step {
+                std::mem::swap(&mut self.z, &mut self.z_end);
+                break;
+            }
+            // Locate the first regime change by bisection on the exact solution.
+            self.z_lo.copy_from_slice(&self.z);
+            let mut lo = 0.0;
+            let mut span = remaining;
+            for _ in 0..self.opts.event_bisections {
+                span *= 0.5;
+                self.propagate(key, span, false);
+                if sys.regime(&self.z_end[..n]) == Some(key) {
+                    lo += span;
+                    std::mem::swap(&mut self.z_lo, &mut self.z_end);
+                }
+            }
+            // Just past the change.
+            self.propagate(key, span, false);
+            std::mem::swap(&mut self.z, &mut self.z_end);
+            t += lo + span;
+            events += 1;
+            self.pstats.events_located += 1;
+            match sys.regime(&self.z[..n]) {
+                Some(k) => {
+                    key = k;
+                    self.key = Some(k);
+                    self.ensure_regime(sys, key);
+                    self.set_u(key);
+                }
+                None => {
+                    // Not linear from here: DOPRI5 for the rest of the step.
+                    self.y.copy_from_slice(&self.z[..2 * n]);
+                    self.t = t;
+                    return self.fallback_to(sys, end, on_bp, t_stop);
+                }
+            }
+        }
+        self.y.copy_from_slice(&self.z[..2 * n]);
+        if !self.y.iter().all(|v| v.is_finite()) {
+            return Err(IntegrateError::NonFinite { t_secs: self.t });
+        }
+        self.stats.record_step(end - self.t);
+        self.t = end;
+        if on_bp {
+            self.stats.breakpoint_landings += 1;
+            self.segment_ready = false;
+            // The stiffness pattern changes here: the regime is read afresh.
+            self.z_valid = false;
+            self.next_bp = sys.next_breakpoint(end);
+        }
+        Ok(if end >= t_stop { StopReason::StopTimeReached } else { StopReason::InternalStep })
+    }
+
+    fn fallback_to<S: PiecewiseLinear>(&mut self, sys: &mut S, end: f64, on_bp: bool, t_stop: f64) -> Result<StopReason, IntegrateError> {
+        // DOPRI5 freezes the system's parts itself, step by step.
+        self.z_valid = false;
+        self.segment_ready = false;
+        self.fallback.reset(self.t, &self.y);
+        while self.fallback.t() < end {
+            self.fallback.step(sys, end)?;
+            self.pstats.fallback_steps += 1;
+        }
+        let f = self.fallback.stats();
+        self.stats.rhs_evaluations = f.rhs_evaluations;
+        self.stats.rejected_steps = f.rejected_steps;
+        self.y.copy_from_slice(self.fallback.y());
+        self.stats.record_step(end - self.t);
+        if on_bp {
+            self.stats.breakpoint_landings += 1;
+        }
+        self.next_bp = sys.next_breakpoint(end);
+        self.t = end;
+        Ok(if end >= t_stop { StopReason::StopTimeReached } else { StopReason::InternalStep })
+    }
+}
