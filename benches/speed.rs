@@ -72,7 +72,7 @@ fn main() {
             cases.push((format!("{r:.0e}/{a:.0e}"), IntegratorSettings::Dopri5 { rel_tol: r, abs_tol_m: a, max_step_secs: 1e-3 }));
         }
     }
-    for sub_us in [31.25, 62.5, 83.333, 100.0, 125.0, 250.0] {
+    for sub_us in [31.25, 62.5, 100.0, 125.0, 250.0] {
         cases.push((format!("sub {sub_us} us"), IntegratorSettings::Exact { substep_secs: sub_us * 1e-6, rel_tol: 1e-6, abs_tol_m: 1e-9, max_step_secs: 1e-3 }));
     }
     for h_us in [10.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0] {
