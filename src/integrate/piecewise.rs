@@ -474,7 +474,8 @@ impl PiecewiseExact {
             }
         }
         // What is left is below the finest power: a 4th-order Taylor step of
-        // the exact linear ODE, error ~ (w r)^5 / 120 (1e-8 at 2.8 kHz, 4 us).
+        // the exact linear ODE, error ~ (w r)^5 / 120 (about 1e-7 at 2.8 kHz
+        // with the default finest power of 100 us / 16).
         let r = q * self.opts.substep_secs;
         if r > 0.0 {
             let (z_end, term, next) = (&mut self.z_end, &mut self.z_tmp, &mut self.z_tay);
