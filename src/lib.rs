@@ -12,5 +12,6 @@ pub mod config;
 pub mod integrate;
 pub mod model;
 pub mod msgdef;
+pub mod ros;
 pub mod sim;
 pub mod telemetry;
