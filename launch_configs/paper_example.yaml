@@ -93,3 +93,6 @@ gearbox_sim:
       max_step_s: 1.0e-3
     simulation:
       tick_rate_hz: 1000.0
+      real_time_factor: 1.0       # run: 1 = real time, 0 = as fast as possible (settable while running)
+      publish_rate_hz: 1000.0     # run: telemetry rate, divides the tick rate (settable while running)
+      vibration_sample_rate_hz: 10000.0   # housing accelerometer, published in batches

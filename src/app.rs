@@ -25,6 +25,7 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
             }
             Ok(())
         }
+        Command::Run { config, duration, quiet, report_json } => run_node(&config, &ros, duration, quiet, report_json.as_deref()),
         Command::Simulate { config, duration, summary_json, csv } => {
             anyhow::ensure!(duration.is_finite() && duration > 0.0, "--duration must be a positive number of seconds, got {duration}");
             simulate(&load(&config, &ros)?, duration, summary_json.as_deref(), csv.as_deref())
@@ -357,5 +358,65 @@ fn csv_row(w: &mut impl Write, s: &Sample) -> Result<()> {
         write!(w, ",{l:.6}")?;
     }
     writeln!(w)?;
+    Ok(())
+}
+
+/// `gearbox-sim run`: the ROS 2 node (see `crate::node`).
+fn run_node(args: &ConfigArgs, ros: &RosArgs, duration: Option<f64>, quiet: bool, report_json: Option<&std::path::Path>) -> Result<()> {
+    if let Some(d) = duration {
+        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be a positive number of seconds, got {d}");
+    }
+    let (cfg, parameters) = args.source(ros).load_with_parameters()?;
+    let mut settings = crate::node::NodeSettings {
+        namespace: "/gearbox".into(),
+        node_name: crate::config::DEFAULT_NODE_NAME.into(),
+        remaps: Vec::new(),
+        frame_id: "gearbox_carrier".into(),
+        // Commands beyond five times the rated torque are refused as absurd.
+        max_torque_n_m: 5.0 * cfg.model.carrier_torque_n_m.abs().max(1.0),
+        max_force_n: 1e7,
+        status_line: !quiet,
+        service_mapping: match std::env::var("GEARBOX_SERVICE_MAPPING").as_deref() {
+            Ok("cyclone") => ros2_client::ServiceMapping::Cyclone,
+            Ok("basic") => ros2_client::ServiceMapping::Basic,
+            _ => ros2_client::ServiceMapping::Enhanced,
+        },
+    };
+    for (from, to) in &ros.remaps {
+        match from.as_str() {
+            "__ns" => settings.namespace = if to.starts_with('/') { to.clone() } else { format!("/{to}") },
+            "__node" | "__name" => settings.node_name = to.clone(),
+            _ => settings.remaps.push((from.trim_start_matches('~').trim_start_matches('/').to_string(), to.clone())),
+        }
+    }
+    let s = &cfg.simulation;
+    let opts = crate::node::PhysicsOptions {
+        duration_secs: duration,
+        real_time_factor: s.real_time_factor,
+        publish_every_ticks: (s.tick_rate_hz / s.publish_rate_hz).round() as u64,
+        vibration_rate_hz: s.vibration_sample_rate_hz,
+        blowup_displacement_m: 0.05,
+    };
+    let report = crate::node::run(cfg, parameters, settings, opts)?;
+    eprintln!(
+        "gearbox-sim run: {:.3} s simulated in {:.3} s wall, {} ticks, {} overruns, {} dropped samples, {} rejected commands, {} wedging events, tick lateness p50 {:.0} us p99 {:.0} us max {:.0} us, drift {:.3} ms",
+        report.sim_secs,
+        report.wall_secs,
+        report.ticks,
+        report.overruns,
+        report.dropped_samples,
+        report.rejected_commands,
+        report.wedging_events,
+        report.lateness_p50_us,
+        report.lateness_p99_us,
+        report.lateness_max_us,
+        report.final_drift_ms
+    );
+    if let Some(p) = report_json {
+        std::fs::write(p, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let Some(f) = report.fault {
+        anyhow::bail!("{f}");
+    }
     Ok(())
 }

@@ -47,6 +47,20 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The real-time ROS 2 node: publishes the gearbox, takes load commands.
+    Run {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Stop after this much simulated time (s); default: until SIGINT/SIGTERM.
+        #[arg(long, value_name = "SECS")]
+        duration: Option<f64>,
+        /// No status line on the terminal.
+        #[arg(long)]
+        quiet: bool,
+        /// Write the end-of-run report (JSON) here.
+        #[arg(long, value_name = "FILE")]
+        report_json: Option<PathBuf>,
+    },
     /// Simulate as fast as possible and summarise.
     Simulate {
         #[command(flatten)]

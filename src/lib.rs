@@ -12,6 +12,7 @@ pub mod config;
 pub mod integrate;
 pub mod model;
 pub mod msgdef;
+pub mod node;
 pub mod ros;
 pub mod sim;
 pub mod telemetry;

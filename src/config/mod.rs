@@ -69,6 +69,9 @@ pub enum IntegratorSettings {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SimulationSettings {
     pub tick_rate_hz: f64,
+    pub real_time_factor: f64,
+    pub publish_rate_hz: f64,
+    pub vibration_sample_rate_hz: f64,
 }
 
 /// The validated configuration, SI throughout.
@@ -93,6 +96,12 @@ pub struct ConfigSource {
 impl ConfigSource {
     /// Reads, merges, overrides and validates.
     pub fn load(&self) -> Result<Config, ConfigError> {
+        Ok(self.load_with_parameters()?.0)
+    }
+
+    /// As `load`, plus every parameter as a dotted ROS 2 name and its value
+    /// as written (for declaring them on the node).
+    pub fn load_with_parameters(&self) -> Result<(Config, Vec<(String, Value)>), ConfigError> {
         let (mut params, mut origin) = match &self.file {
             Some(p) => (read_params_file(p)?, p.display().to_string()),
             None => (params_of(PAPER_EXAMPLE_YAML, "embedded paper_example.yaml")?, "embedded paper_example.yaml".to_string()),
@@ -107,8 +116,10 @@ impl ConfigSource {
         if !self.overrides.is_empty() {
             origin.push_str(" + overrides");
         }
+        let mut flat = Vec::new();
+        flatten("", &params, &mut flat);
         let raw = to_raw(params, &origin)?;
-        validate(&raw)
+        Ok((validate(&raw)?, flat))
     }
 }
 
@@ -140,6 +151,20 @@ pub fn params_of(text: &str, origin: &str) -> Result<Value, ConfigError> {
         return Err(ConfigError::NoParameters { origin: origin.into(), node: DEFAULT_NODE_NAME.into(), keys });
     }
     Ok(out)
+}
+
+/// `a: {b: 1}` becomes `("a.b", 1)`, as ROS 2 names nested parameters.
+fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
+    match v {
+        Value::Mapping(m) => {
+            for (k, v) in m {
+                let key = k.as_str().map(str::to_string).unwrap_or_else(|| format!("{k:?}"));
+                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                flatten(&name, v, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.clone())),
+    }
 }
 
 /// Deep merge: mappings merge key by key, anything else replaces.
@@ -408,7 +433,16 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             IntegratorSettings::Rk4 { step_secs: 1e-5 }
         }
     };
-    c.range("simulation.tick_rate_hz", r.simulation.tick_rate_hz, 1.0, 100_000.0);
+    let s = &r.simulation;
+    c.range("simulation.tick_rate_hz", s.tick_rate_hz, 1.0, 100_000.0);
+    c.range("simulation.real_time_factor", s.real_time_factor, 0.0, 1000.0);
+    if c.finite("simulation.publish_rate_hz", s.publish_rate_hz) && s.tick_rate_hz.is_finite() {
+        let k = s.tick_rate_hz / s.publish_rate_hz;
+        if !(s.publish_rate_hz > 0.0 && s.publish_rate_hz <= s.tick_rate_hz && (k - k.round()).abs() < 1e-9) {
+            c.fail("simulation.publish_rate_hz", s.publish_rate_hz, &format!("must divide simulation.tick_rate_hz = {}", s.tick_rate_hz));
+        }
+    }
+    c.range("simulation.vibration_sample_rate_hz", s.vibration_sample_rate_hz, 1.0, 1e6);
 
     if !c.errors.is_empty() {
         return Err(ConfigError::Invalid(c.errors));
@@ -454,5 +488,11 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         },
         modal_damping_ratio: r.damping.modal_damping_ratio,
     };
-    Ok(Config { model, integrator, simulation: SimulationSettings { tick_rate_hz: r.simulation.tick_rate_hz } })
+    Ok(Config { model, integrator, simulation: SimulationSettings {
+            tick_rate_hz: s.tick_rate_hz,
+            real_time_factor: s.real_time_factor,
+            publish_rate_hz: s.publish_rate_hz,
+            vibration_sample_rate_hz: s.vibration_sample_rate_hz,
+        },
+    })
 }

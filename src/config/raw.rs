@@ -153,4 +153,10 @@ pub struct RawIntegrator {
 #[serde(deny_unknown_fields)]
 pub struct RawSimulation {
     pub tick_rate_hz: f64,
+    /// `run`: 1 = real time, 0 = as fast as possible.
+    pub real_time_factor: f64,
+    /// `run`: telemetry publish rate (a divisor of the tick rate).
+    pub publish_rate_hz: f64,
+    /// Housing accelerometer sample rate.
+    pub vibration_sample_rate_hz: f64,
 }

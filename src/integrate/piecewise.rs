@@ -324,6 +324,12 @@ impl PiecewiseExact {
     pub fn piecewise_stats(&self) -> &PiecewiseStatistics {
         &self.pstats
     }
+    /// Zeroes the counters (the regime cache stays).
+    pub fn reset_statistics(&mut self) {
+        self.stats = Statistics::default();
+        self.pstats = PiecewiseStatistics { regimes_built: self.pstats.regimes_built, ..Default::default() };
+    }
+
     pub fn reset(&mut self, t: f64, y: &[f64]) {
         self.t = t;
         self.y.copy_from_slice(y);

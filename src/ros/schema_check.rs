@@ -277,6 +277,7 @@ mod tests {
         check::<Float64>();
         check::<Wrench>();
         check::<Clock>();
+        check::<DiagnosticArray>();
     }
 
     #[test]

@@ -263,3 +263,60 @@ fn refill<T>(v: &mut Vec<T>, it: impl Iterator<Item = T>) {
     v.clear();
     v.extend(it);
 }
+
+/// `diagnostic_msgs/KeyValue`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct KeyValue {
+    pub key: String,
+    pub value: String,
+}
+
+/// `diagnostic_msgs/DiagnosticStatus`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    pub level: u8,
+    pub name: String,
+    pub message: String,
+    pub hardware_id: String,
+    pub values: Vec<KeyValue>,
+}
+
+impl DiagnosticStatus {
+    pub const OK: u8 = 0;
+    pub const WARN: u8 = 1;
+    pub const ERROR: u8 = 2;
+    pub const STALE: u8 = 3;
+}
+
+/// `diagnostic_msgs/DiagnosticArray`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    pub header: Header,
+    pub status: Vec<DiagnosticStatus>,
+}
+
+message!(DiagnosticArray, "diagnostic_msgs/msg/DiagnosticArray", DiagnosticArray {
+    header: h(),
+    status: vec![DiagnosticStatus { level: 0, name: "n".into(), message: "m".into(), hardware_id: "h".into(), values: vec![KeyValue { key: "k".into(), value: "v".into() }] }],
+});
+
+/// `std_srvs/srv/Trigger` request (empty in the .srv; IDL gives empty
+/// structures this one placeholder member).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TriggerRequest {
+    pub structure_needs_at_least_one_member: u8,
+}
+
+/// `std_srvs/srv/Trigger` response.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TriggerResponse {
+    pub success: bool,
+    pub message: String,
+}
+
+macro_rules! ros2_message {
+    ($($t:ty),*) => {
+        $(impl ros2_client::Message for $t {})*
+    };
+}
+ros2_message!(Time, Header, ToothForces, BearingLoads, MeshStates, GearboxState, Vibration, Float64, Vector3, Wrench, Clock, KeyValue, DiagnosticStatus, DiagnosticArray, TriggerRequest, TriggerResponse);

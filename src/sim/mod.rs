@@ -175,6 +175,27 @@ impl Simulation {
         Ok(())
     }
 
+    /// Runs `secs` ahead and comes back to the current state, keeping only
+    /// what the engine learnt (the exact stepper's regime propagators), so a
+    /// real-time run does not pay for building them on its first cycle.
+    /// A no-op for the generic steppers.
+    pub fn prewarm(&mut self, secs: f64) -> Result<(), SimError> {
+        if !matches!(self.engine, Engine::Exact(_)) {
+            return Ok(());
+        }
+        let (t, y, tick) = (self.t_secs(), self.state().to_vec(), self.tick);
+        let ticks = (secs / self.tick_secs).round() as u64;
+        for _ in 0..ticks {
+            self.advance_tick(&mut NoHandler)?;
+        }
+        self.engine.reset(t, &y);
+        if let Engine::Exact(e) = &mut self.engine {
+            e.reset_statistics();
+        }
+        self.tick = tick;
+        Ok(())
+    }
+
     /// Writes the current state into a preallocated sample.
     pub fn fill_sample(&self, s: &mut Sample) {
         s.fill(&self.model, self.tick, self.engine.t(), self.engine.y());

@@ -1,0 +1,488 @@
+//! The DDS I/O thread: the ROS 2 node with its publishers, subscriptions,
+//! world-control services and parameters. It validates every command before
+//! it reaches the physics thread and counts what it rejects.
+
+use super::env::DdsEnvironment;
+use super::{Control, Counters, Lateness, NodeError, TickOut};
+use crate::config::Config;
+use crate::model::{AeroLoads, ContactState};
+use crate::ros::wire::*;
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::dds::{Publisher, Server, ServiceMapping, Subscription};
+use ros2_client::log::LogLevel;
+use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile, ServiceTypeName};
+use std::io::{IsTerminal, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Names and limits of the node.
+#[derive(Debug, Clone)]
+pub struct NodeSettings {
+    /// Node namespace (`-r __ns:=`), default `/gearbox`.
+    pub namespace: String,
+    /// Node name (`-r __node:=`), default `gearbox_sim`.
+    pub node_name: String,
+    /// Topic remaps `from:=to` on base names.
+    pub remaps: Vec<(String, String)>,
+    /// `header.frame_id` of the telemetry.
+    pub frame_id: String,
+    /// Largest accepted |carrier torque| command (N m).
+    pub max_torque_n_m: f64,
+    /// Largest accepted |force| of an aero command (N).
+    pub max_force_n: f64,
+    pub status_line: bool,
+    /// Service mapping for the world-control services.
+    pub service_mapping: ServiceMapping,
+}
+
+/// QoS of each topic (documented in the README).
+fn telemetry_qos() -> QosProfile {
+    // What `ros2 topic echo` and rosbag2 request by default.
+    QosProfile::publisher_default().reliability_reliable(WhenFull::Fail).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+}
+
+fn clock_qos() -> QosProfile {
+    // rclcpp's ClockQoS: best effort, keep last 1.
+    QosProfile::publisher_default().reliability_best_effort().durability(Durability::Volatile).history(History::KeepLast { depth: 1 })
+}
+
+fn command_qos() -> QosProfile {
+    QosProfile::subscription_default().reliability_reliable(WhenFull::Fail).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+}
+
+fn service_qos() -> QosProfile {
+    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+}
+
+/// Parameters that may change while running; everything else is structural.
+const RUNTIME_PARAMETERS: [&str; 7] = [
+    "simulation.real_time_factor",
+    "simulation.publish_rate_hz",
+    "gravity_enabled",
+    "aero.enabled",
+    "aero.amplitude_force_x_n",
+    "aero.amplitude_force_y_n",
+    "aero.amplitude_torque_n_m",
+];
+
+fn to_parameter(v: &serde_yaml_ng::Value) -> Option<ParameterValue> {
+    use serde_yaml_ng::Value as V;
+    Some(match v {
+        V::Bool(b) => ParameterValue::Boolean(*b),
+        V::Number(n) if n.is_i64() => ParameterValue::Integer(n.as_i64()?),
+        V::Number(n) => ParameterValue::Double(n.as_f64()?),
+        V::String(s) => ParameterValue::String(s.clone()),
+        V::Sequence(items) if items.iter().all(|i| i.is_number()) => ParameterValue::DoubleArray(items.iter().filter_map(|i| i.as_f64()).collect()),
+        V::Sequence(items) => ParameterValue::StringArray(items.iter().map(|i| format!("{i:?}")).collect()),
+        _ => return None,
+    })
+}
+
+fn as_f64(v: &ParameterValue) -> Option<f64> {
+    match v {
+        ParameterValue::Double(d) => Some(*d),
+        ParameterValue::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+/// Checks a parameter change; the refusal text reaches `ros2 param set`.
+fn validate_parameter(name: &str, value: &ParameterValue, tick_rate_hz: f64) -> Result<(), String> {
+    if !RUNTIME_PARAMETERS.contains(&name) {
+        return Err(format!("`{name}` is structural and read-only while running; restart with --ros-args -p {name}:=<value>"));
+    }
+    match name {
+        "gravity_enabled" | "aero.enabled" => match value {
+            ParameterValue::Boolean(_) => Ok(()),
+            _ => Err(format!("`{name}` must be a boolean")),
+        },
+        "simulation.real_time_factor" => match as_f64(value) {
+            Some(f) if f.is_finite() && (0.0..=1000.0).contains(&f) => Ok(()),
+            _ => Err(format!("`{name}` must be a number in [0, 1000] (0 = as fast as possible)")),
+        },
+        "simulation.publish_rate_hz" => match as_f64(value) {
+            Some(f) if f > 0.0 && f <= tick_rate_hz && ((tick_rate_hz / f) - (tick_rate_hz / f).round()).abs() < 1e-9 => Ok(()),
+            _ => Err(format!("`{name}` must divide the tick rate {tick_rate_hz} Hz")),
+        },
+        _ => match as_f64(value) {
+            Some(f) if f.is_finite() && f.abs() <= 1e7 => Ok(()),
+            _ => Err(format!("`{name}` must be a finite number with magnitude <= 1e7")),
+        },
+    }
+}
+
+struct Topics {
+    tooth_forces: Publisher<ToothForces>,
+    bearing_loads: Publisher<BearingLoads>,
+    mesh_states: Publisher<MeshStates>,
+    state: Publisher<GearboxState>,
+    vibration: Publisher<Vibration>,
+    clock: Publisher<Clock>,
+    diagnostics: Publisher<DiagnosticArray>,
+}
+
+struct Services {
+    pause: Server<TriggerRequest, TriggerResponse>,
+    resume: Server<TriggerRequest, TriggerResponse>,
+    step: Server<TriggerRequest, TriggerResponse>,
+    reset: Server<TriggerRequest, TriggerResponse>,
+}
+
+fn dds_err(e: impl std::fmt::Debug) -> NodeError {
+    NodeError::Dds(format!("{e:?}"))
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(super) fn run(
+    config: &Config,
+    parameters: Vec<(String, serde_yaml_ng::Value)>,
+    settings: NodeSettings,
+    samples: Receiver<TickOut>,
+    pool: Sender<TickOut>,
+    controls: Sender<Control>,
+    counters: Arc<Counters>,
+    shutdown: Arc<AtomicBool>,
+) -> Result<Lateness, NodeError> {
+    let env = DdsEnvironment::from_env()?;
+    let ctx = Context::from_domain_participant(env.participant()?).map_err(dds_err)?;
+    let tick_rate = config.simulation.tick_rate_hz;
+
+    // Parameters: the whole configuration, dotted names as in the YAML.
+    let aero = Arc::new(Mutex::new(config.model.aero.clone()));
+    let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+    for (name, value) in &parameters {
+        if let Some(v) = to_parameter(value) {
+            options = options.declare_parameter(name, v);
+        }
+    }
+    let validator_rate = tick_rate;
+    // Declarations pass through the validator too: only changes after
+    // start-up are checked.
+    let started = Arc::new(AtomicBool::new(false));
+    let validator_started = started.clone();
+    let action_started = started.clone();
+    let action_controls = controls.clone();
+    let action_aero = aero.clone();
+    options = options
+        .parameter_validator(Box::new(move |name, value| {
+            if !validator_started.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            validate_parameter(name, value, validator_rate)
+        }))
+        .parameter_set_action(Box::new(move |name, value| {
+            if !action_started.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            let send = |c| action_controls.try_send(c).map_err(|_| "the simulation is not accepting changes".to_string());
+            match name {
+                "simulation.real_time_factor" => send(Control::RealTimeFactor(as_f64(value).unwrap_or(1.0))),
+                "simulation.publish_rate_hz" => send(Control::PublishEveryTicks((tick_rate / as_f64(value).unwrap_or(tick_rate)).round() as u64)),
+                "gravity_enabled" => send(Control::Gravity(matches!(value, ParameterValue::Boolean(true)))),
+                _ if name.starts_with("aero.") => {
+                    let mut a = action_aero.lock().map_err(|_| "poisoned".to_string())?;
+                    let f = as_f64(value);
+                    match name {
+                        "aero.enabled" => a.enabled = matches!(value, ParameterValue::Boolean(true)),
+                        "aero.amplitude_force_x_n" => a.amplitude_force_x_n = f.unwrap_or(0.0),
+                        "aero.amplitude_force_y_n" => a.amplitude_force_y_n = f.unwrap_or(0.0),
+                        "aero.amplitude_torque_n_m" => a.amplitude_torque_n_m = f.unwrap_or(0.0),
+                        _ => {}
+                    }
+                    send(Control::Aero(AeroLoads { ..a.clone() }))
+                }
+                // use_sim_time and other built-ins need nothing from us.
+                _ => Ok(()),
+            }
+        }));
+    let node_name = NodeName::new(&settings.namespace, &settings.node_name).map_err(|e| NodeError::Environment(format!("node name {}/{}: {e:?}", settings.namespace, settings.node_name)))?;
+    let mut node = ctx.new_node(node_name, options).map_err(dds_err)?;
+    started.store(true, Ordering::Relaxed);
+    let spinner = node.spinner().map_err(dds_err)?;
+    std::thread::Builder::new()
+        .name("ros2-spinner".into())
+        .spawn(move || {
+            let _ = futures::executor::block_on(spinner.spin());
+        })
+        .map_err(|e| NodeError::Dds(e.to_string()))?;
+
+    let ns = settings.namespace.clone();
+    let remap = |base: &str| settings.remaps.iter().find(|(f, _)| f == base).map(|(_, t)| t.clone()).unwrap_or_else(|| base.to_string());
+    let name = |base: &str| -> Result<Name, NodeError> {
+        let target = remap(base);
+        match target.strip_prefix('/') {
+            Some(abs) => {
+                let (n, b) = abs.rsplit_once('/').map(|(n, b)| (format!("/{n}"), b.to_string())).unwrap_or(("/".into(), abs.to_string()));
+                Name::new(&n, &b)
+            }
+            None => Name::new(&ns, &target),
+        }
+        .map_err(|e| NodeError::Environment(format!("topic name {target}: {e:?}")))
+    };
+    macro_rules! publisher {
+        ($t:ty, $base:expr, $pkg:expr, $ty:expr, $qos:expr) => {{
+            let topic = node.create_topic(&name($base)?, MessageTypeName::new($pkg, $ty), &$qos).map_err(dds_err)?;
+            node.create_publisher::<$t>(&topic, None).map_err(dds_err)?
+        }};
+    }
+    let q = telemetry_qos();
+    let topics = Topics {
+        tooth_forces: publisher!(ToothForces, "tooth_forces", "gearbox_msgs", "ToothForces", q),
+        bearing_loads: publisher!(BearingLoads, "bearing_loads", "gearbox_msgs", "BearingLoads", q),
+        mesh_states: publisher!(MeshStates, "mesh_states", "gearbox_msgs", "MeshStates", q),
+        state: publisher!(GearboxState, "state", "gearbox_msgs", "GearboxState", q),
+        vibration: publisher!(Vibration, "vibration", "gearbox_msgs", "Vibration", q),
+        clock: publisher!(Clock, "/clock", "rosgraph_msgs", "Clock", clock_qos()),
+        diagnostics: publisher!(DiagnosticArray, "/diagnostics", "diagnostic_msgs", "DiagnosticArray", q),
+    };
+    let torque_topic = node.create_topic(&name("carrier_torque")?, MessageTypeName::new("std_msgs", "Float64"), &command_qos()).map_err(dds_err)?;
+    let torque_sub: Subscription<Float64> = node.create_subscription(&torque_topic, None).map_err(dds_err)?;
+    let aero_topic = node.create_topic(&name("aero_load")?, MessageTypeName::new("geometry_msgs", "Wrench"), &command_qos()).map_err(dds_err)?;
+    let aero_sub: Subscription<Wrench> = node.create_subscription(&aero_topic, None).map_err(dds_err)?;
+    let trigger = ServiceTypeName::new("std_srvs", "Trigger");
+    let mut server = |base: &str| -> Result<Server<TriggerRequest, TriggerResponse>, NodeError> {
+        node.create_server(settings.service_mapping, &name(base)?, &trigger, service_qos(), service_qos()).map_err(dds_err)
+    };
+    let services = Services { pause: server("pause")?, resume: server("resume")?, step: server("step")?, reset: server("reset")? };
+
+    let names: Vec<String> = {
+        let m = crate::model::GearboxModel::new(config.model.clone());
+        (0..m.dofs()).map(|i| m.layout().dof_name(i)).collect()
+    };
+    let mut msgs = TickMessages::new(names);
+    let mut lateness = Lateness::default();
+    let mut last_states: Vec<ContactState> = Vec::new();
+    let mut last_diag = Instant::now();
+    let mut last_status = Instant::now();
+    let mut last_warn: Option<Instant> = None;
+    let mut suppressed_warnings = 0u64;
+    let status_line = settings.status_line && std::io::stderr().is_terminal();
+    let mut latest = None::<TickOut>;
+    let vibration_rate = config.simulation.vibration_sample_rate_hz;
+    let mut paused = false;
+    let mut fault_sent = false;
+    ros2_client::rosout!(node, LogLevel::Info, "gearbox_sim started: domain {}, namespace {}, tick {} Hz", env.domain_id, settings.namespace, tick_rate);
+
+    loop {
+        let mut disconnected = false;
+        match samples.recv_timeout(Duration::from_millis(1)) {
+            Ok(out) => {
+                let mut out = out;
+                // Publish everything queued, oldest first.
+                loop {
+                    lateness.record(out.lateness_ns);
+                    publish_tick(&topics, &mut msgs, &out, &settings.frame_id, vibration_rate, &mut last_states, &counters);
+                    match samples.try_recv() {
+                        Ok(next) => {
+                            if let Some(prev) = latest.replace(out) {
+                                let _ = pool.try_send(prev);
+                            }
+                            out = next;
+                        }
+                        Err(_) => break,
+                    }
+                }
+                if let Some(prev) = latest.replace(out) {
+                    let _ = pool.try_send(prev);
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => disconnected = true,
+        }
+
+        // Commands: drain, validate, keep the last good one of each kind.
+        let mut torque_cmd = None;
+        while let Ok(Some((m, _))) = torque_sub.take() {
+            match validate_torque(m.data, settings.max_torque_n_m) {
+                Ok(t) => torque_cmd = Some(t),
+                Err(why) => reject(&node, &counters, &mut last_warn, &mut suppressed_warnings, &format!("carrier_torque rejected: {why}")),
+            }
+        }
+        if let Some(t) = torque_cmd {
+            send_command(&controls, &counters, Control::CarrierTorque(t));
+        }
+        let mut aero_cmd = None;
+        while let Ok(Some((w, _))) = aero_sub.take() {
+            match validate_wrench(&w, settings.max_force_n, settings.max_torque_n_m) {
+                Ok(c) => aero_cmd = Some(c),
+                Err(why) => reject(&node, &counters, &mut last_warn, &mut suppressed_warnings, &format!("aero_load rejected: {why}")),
+            }
+        }
+        if let Some(c) = aero_cmd {
+            send_command(&controls, &counters, c);
+        }
+
+        // World control.
+        for (srv, what) in [(&services.pause, "pause"), (&services.resume, "resume"), (&services.step, "step"), (&services.reset, "reset")] {
+            while let Ok(Some((id, _))) = srv.receive_request() {
+                let (control, ok, message) = match what {
+                    "pause" => {
+                        paused = true;
+                        (Some(Control::Pause), true, "paused".to_string())
+                    }
+                    "resume" => {
+                        paused = false;
+                        (Some(Control::Resume), true, "running".to_string())
+                    }
+                    "step" if paused => (Some(Control::Step), true, "stepped one tick".to_string()),
+                    "step" => (None, false, "step needs a paused simulation (call pause first)".to_string()),
+                    _ => (Some(Control::Reset), true, "reset to the initial static state at t = 0".to_string()),
+                };
+                let ok = match control {
+                    Some(c) => ok && controls.try_send(c).is_ok(),
+                    None => ok,
+                };
+                let _ = srv.send_response(id, TriggerResponse { success: ok, message });
+            }
+        }
+
+        let fault = disconnected && counters.fault.lock().map(|f| f.is_some()).unwrap_or(false);
+        if fault && !fault_sent {
+            let why = counters.fault.lock().ok().and_then(|f| f.clone()).unwrap_or_default();
+            ros2_client::rosout!(node, LogLevel::Error, "{why}");
+        }
+        if last_diag.elapsed() >= Duration::from_secs(1) || (disconnected && !fault_sent) {
+            last_diag = Instant::now();
+            let _ = topics.diagnostics.publish(diagnostics(&counters, latest.as_ref(), &lateness, paused, disconnected, fault));
+            if disconnected {
+                fault_sent = true;
+            }
+        }
+        if status_line && last_status.elapsed() >= Duration::from_millis(500) {
+            last_status = Instant::now();
+            let t = counters.sim_time_ns.load(Ordering::Relaxed) as f64 * 1e-9;
+            eprint!(
+                "\r t = {t:10.3} s  overruns {}  dropped {}  rejected {}  wedging events {}{}   ",
+                counters.overruns.load(Ordering::Relaxed),
+                counters.dropped_samples.load(Ordering::Relaxed),
+                counters.rejected_commands.load(Ordering::Relaxed),
+                counters.wedging_events.load(Ordering::Relaxed),
+                if paused { "  [paused]" } else { "" }
+            );
+            let _ = std::io::stderr().flush();
+        }
+        if disconnected || shutdown.load(Ordering::Relaxed) && samples.is_empty() {
+            if status_line {
+                eprintln!();
+            }
+            ros2_client::rosout!(node, LogLevel::Info, "gearbox_sim stopping");
+            return Ok(lateness);
+        }
+    }
+}
+
+fn publish_tick(topics: &Topics, msgs: &mut TickMessages, out: &TickOut, frame_id: &str, vibration_rate_hz: f64, last_states: &mut Vec<ContactState>, counters: &Counters) {
+    let s = &out.sample;
+    msgs.fill(s, frame_id);
+    // Wedging onsets (for diagnostics and the status line).
+    if last_states.len() != s.meshes.len() {
+        *last_states = s.meshes.iter().map(|m| m.state).collect();
+    }
+    for (last, m) in last_states.iter_mut().zip(&s.meshes) {
+        if m.state == ContactState::Wedged && *last != ContactState::Wedged {
+            counters.wedging_events.fetch_add(1, Ordering::Relaxed);
+        }
+        *last = m.state;
+    }
+    let _ = topics.clock.publish(Clock { clock: Time::from_secs(s.t_secs) });
+    let _ = topics.tooth_forces.publish(msgs.tooth_forces.clone());
+    let _ = topics.bearing_loads.publish(msgs.bearing_loads.clone());
+    let _ = topics.mesh_states.publish(msgs.mesh_states.clone());
+    let _ = topics.state.publish(msgs.state.clone());
+    if !out.vibration_x.is_empty() {
+        let _ = topics.vibration.publish(Vibration {
+            header: Header::at(out.vibration_start_secs, frame_id),
+            sample_rate_hz: vibration_rate_hz,
+            accel_x_m_per_s2: out.vibration_x.clone(),
+            accel_y_m_per_s2: out.vibration_y.clone(),
+        });
+    }
+}
+
+fn validate_torque(t: f64, max: f64) -> Result<f64, String> {
+    if !t.is_finite() {
+        return Err(format!("{t} is not a finite number"));
+    }
+    if t.abs() > max {
+        return Err(format!("|{t}| N m exceeds the limit {max} N m"));
+    }
+    Ok(t)
+}
+
+fn validate_wrench(w: &Wrench, max_force: f64, max_torque: f64) -> Result<Control, String> {
+    let all = [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z];
+    if let Some(v) = all.iter().find(|v| !v.is_finite()) {
+        return Err(format!("{v} is not a finite number"));
+    }
+    if w.force.x.hypot(w.force.y) > max_force {
+        return Err(format!("|force| {} N exceeds the limit {max_force} N", w.force.x.hypot(w.force.y)));
+    }
+    if w.torque.z.abs() > max_torque {
+        return Err(format!("|torque.z| {} N m exceeds the limit {max_torque} N m", w.torque.z.abs()));
+    }
+    if w.force.z != 0.0 || w.torque.x != 0.0 || w.torque.y != 0.0 {
+        return Err("force.z, torque.x and torque.y must be 0 (the model is planar)".into());
+    }
+    Ok(Control::AeroWrench { force_x_n: w.force.x, force_y_n: w.force.y, torque_n_m: w.torque.z })
+}
+
+fn send_command(controls: &Sender<Control>, counters: &Counters, c: Control) {
+    if controls.try_send(c).is_ok() {
+        counters.accepted_commands.fetch_add(1, Ordering::Relaxed);
+    } else {
+        counters.rejected_commands.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// Counts a rejected command and logs it to rosout, at most one line a
+/// second (a flood of bad commands must not flood the log).
+fn reject(node: &Node, counters: &Counters, last: &mut Option<Instant>, suppressed: &mut u64, why: &str) {
+    counters.rejected_commands.fetch_add(1, Ordering::Relaxed);
+    if last.is_none_or(|l| l.elapsed() >= Duration::from_secs(1)) {
+        let extra = if *suppressed > 0 { format!(" ({} more since the last warning)", suppressed) } else { String::new() };
+        ros2_client::rosout!(*node, LogLevel::Warn, "{why}; keeping the last good command{extra}");
+        *last = Some(Instant::now());
+        *suppressed = 0;
+    } else {
+        *suppressed += 1;
+    }
+}
+
+fn diagnostics(counters: &Counters, latest: Option<&TickOut>, lateness: &Lateness, paused: bool, stopped: bool, fault: bool) -> DiagnosticArray {
+    let c = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed).to_string();
+    let t = counters.sim_time_ns.load(Ordering::Relaxed) as f64 * 1e-9;
+    let mut values = vec![
+        KeyValue { key: "sim_time_s".into(), value: format!("{t:.6}") },
+        KeyValue { key: "ticks".into(), value: c(&counters.ticks) },
+        KeyValue { key: "tick_overruns".into(), value: c(&counters.overruns) },
+        KeyValue { key: "dropped_samples".into(), value: c(&counters.dropped_samples) },
+        KeyValue { key: "rejected_commands".into(), value: c(&counters.rejected_commands) },
+        KeyValue { key: "accepted_commands".into(), value: c(&counters.accepted_commands) },
+        KeyValue { key: "wedging_events".into(), value: c(&counters.wedging_events) },
+        KeyValue { key: "tick_lateness_p99_us".into(), value: format!("{:.0}", lateness.percentile(0.99)) },
+        KeyValue { key: "paused".into(), value: paused.to_string() },
+    ];
+    let ticks = counters.ticks.load(Ordering::Relaxed).max(1);
+    values.push(KeyValue { key: "compute_per_tick_us".into(), value: format!("{:.1}", counters.compute_ns.load(Ordering::Relaxed) as f64 / ticks as f64 / 1e3) });
+    if let Some(l) = latest {
+        let s = &l.integrator;
+        values.push(KeyValue { key: "integrator_steps".into(), value: s.accepted_steps.to_string() });
+        values.push(KeyValue { key: "integrator_rejected_steps".into(), value: s.rejected_steps.to_string() });
+        values.push(KeyValue { key: "integrator_rhs_evaluations".into(), value: s.rhs_evaluations.to_string() });
+    }
+    let (level, message) = if fault {
+        (DiagnosticStatus::ERROR, "the simulation stopped on a fault (numerical blow-up); see /rosout".to_string())
+    } else if stopped {
+        (DiagnosticStatus::OK, "finished".to_string())
+    } else if counters.overruns.load(Ordering::Relaxed) > 0 || counters.dropped_samples.load(Ordering::Relaxed) > 0 {
+        (DiagnosticStatus::WARN, "running; ticks overran or samples were dropped".to_string())
+    } else {
+        (DiagnosticStatus::OK, "running".to_string())
+    };
+    DiagnosticArray {
+        header: Header::at(t, ""),
+        status: vec![DiagnosticStatus { level, name: "gearbox_sim: simulation".into(), message, hardware_id: "gearbox_sim".into(), values }],
+    }
+}

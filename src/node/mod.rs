@@ -1,0 +1,231 @@
+//! `gearbox-sim run`: the real-time ROS 2 node.
+//!
+//! Threads: physics (owns the model, paces ticks, never blocks on I/O),
+//! DDS I/O (publishers, subscriptions, services, parameters) and the
+//! ros2-client spinner (parameter services, graph). They talk through
+//! bounded crossbeam channels; sample buffers circulate through a fixed pool,
+//! so the physics thread does not allocate, and anything that cannot be
+//! delivered is dropped and counted, never silently.
+
+mod dds;
+pub mod env;
+mod physics;
+
+pub use dds::NodeSettings;
+pub use physics::PhysicsOptions;
+
+use crate::config::Config;
+use crate::integrate::Statistics;
+use crate::model::AeroLoads;
+use crate::telemetry::Sample;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+use thiserror::Error;
+
+/// Errors of the node area.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    #[error("ROS 2 environment: {0}")]
+    Environment(String),
+    #[error("cannot start DDS: {0}")]
+    Dds(String),
+    #[error("simulation fault: {0}")]
+    Fault(#[from] Fault),
+    #[error("a node thread panicked")]
+    Panicked,
+}
+
+/// Why the physics thread stopped early.
+#[derive(Debug, Error, Clone)]
+pub enum Fault {
+    #[error("cannot start the simulation: {0}")]
+    Start(String),
+    #[error("numerical blow-up at t = {t_secs:.6} s: {detail}; the model was stopped")]
+    BlowUp { t_secs: f64, detail: String },
+}
+
+/// What the I/O side asks of the physics thread; applied at the next tick.
+#[derive(Debug, Clone)]
+pub enum Control {
+    CarrierTorque(f64),
+    AeroWrench { force_x_n: f64, force_y_n: f64, torque_n_m: f64 },
+    Gravity(bool),
+    Aero(AeroLoads),
+    RealTimeFactor(f64),
+    PublishEveryTicks(u64),
+    Pause,
+    Resume,
+    Step,
+    Reset,
+}
+
+/// One published tick: the sample, the vibration batch since the last one,
+/// and timing. Buffers are reused through the pool.
+#[derive(Debug, Clone)]
+pub struct TickOut {
+    pub sample: Sample,
+    pub vibration_start_secs: f64,
+    pub vibration_x: Vec<f64>,
+    pub vibration_y: Vec<f64>,
+    pub integrator: Statistics,
+    /// Wall-clock lateness of this tick against its deadline (ns).
+    pub lateness_ns: u64,
+    /// Wall instant the sample was handed to the I/O thread.
+    pub due_wall: Instant,
+}
+
+/// Counters shared by the threads (lock-free).
+#[derive(Debug, Default)]
+pub struct Counters {
+    pub ticks: AtomicU64,
+    pub sim_time_ns: AtomicU64,
+    pub overruns: AtomicU64,
+    pub dropped_samples: AtomicU64,
+    pub rejected_commands: AtomicU64,
+    pub accepted_commands: AtomicU64,
+    pub wedging_events: AtomicU64,
+    pub compute_ns: AtomicU64,
+    pub resets: AtomicU64,
+    /// Simulated minus paced wall time at the last tick (ns).
+    pub drift_ns: std::sync::atomic::AtomicI64,
+    /// Set by the physics thread before it hangs up on a fault.
+    pub fault: std::sync::Mutex<Option<String>>,
+}
+
+/// What a run reports at the end.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RunReport {
+    pub ticks: u64,
+    pub sim_secs: f64,
+    pub wall_secs: f64,
+    pub overruns: u64,
+    pub dropped_samples: u64,
+    pub rejected_commands: u64,
+    pub accepted_commands: u64,
+    pub wedging_events: u64,
+    /// Tick lateness percentiles (us): p50, p99, max.
+    pub lateness_p50_us: f64,
+    pub lateness_p99_us: f64,
+    pub lateness_max_us: f64,
+    /// Simulated time minus paced wall time (since the pacing origin, times
+    /// the real-time factor) at the last tick (ms).
+    pub final_drift_ms: f64,
+    pub fault: Option<String>,
+}
+
+/// Runs the node until the duration is reached or SIGINT/SIGTERM.
+pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, settings: NodeSettings, opts: PhysicsOptions) -> Result<RunReport, NodeError> {
+    let shutdown = Arc::new(AtomicBool::new(false));
+    {
+        let s = shutdown.clone();
+        // SIGINT and SIGTERM (ctrlc's `termination` feature).
+        ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| NodeError::Environment(format!("signal handler: {e}")))?;
+    }
+    let counters = Arc::new(Counters::default());
+    let (control_tx, control_rx) = crossbeam_channel::bounded::<Control>(256);
+    let (out_tx, out_rx) = crossbeam_channel::bounded::<TickOut>(64);
+    let (pool_tx, pool_rx) = crossbeam_channel::bounded::<TickOut>(128);
+    {
+        let model = crate::model::GearboxModel::new(config.model.clone());
+        let per_batch = ((opts.vibration_rate_hz / config.simulation.tick_rate_hz).ceil() as usize + 2) * opts.publish_every_ticks as usize * 4;
+        for _ in 0..96 {
+            let _ = pool_tx.try_send(TickOut {
+                sample: Sample::for_model(&model),
+                vibration_start_secs: 0.0,
+                vibration_x: Vec::with_capacity(per_batch),
+                vibration_y: Vec::with_capacity(per_batch),
+                integrator: Statistics::default(),
+                lateness_ns: 0,
+                due_wall: Instant::now(),
+            });
+        }
+    }
+    let start = Instant::now();
+    let io = {
+        let (config, counters, shutdown, pool_tx) = (config.clone(), counters.clone(), shutdown.clone(), pool_tx.clone());
+        std::thread::Builder::new()
+            .name("dds-io".into())
+            .spawn(move || dds::run(&config, parameters, settings, out_rx, pool_tx, control_tx, counters, shutdown))
+            .expect("spawn dds thread")
+    };
+    let physics = {
+        let (config, counters, shutdown) = (config.clone(), counters.clone(), shutdown.clone());
+        std::thread::Builder::new()
+            .name("physics".into())
+            .spawn(move || {
+                let r = physics::run(&config, opts, control_rx, out_tx, pool_rx, pool_tx, counters, shutdown.clone());
+                r
+            })
+            .expect("spawn physics thread")
+    };
+    let physics_result = physics.join().map_err(|_| NodeError::Panicked)?;
+    let fault = physics_result.as_ref().err().map(|f| f.to_string());
+    // The I/O thread publishes what is queued, an ERROR diagnostic on a
+    // fault, then stops once the physics side has hung up.
+    let io_result = io.join().map_err(|_| NodeError::Panicked)?;
+    let lateness = io_result?;
+    let wall = start.elapsed().as_secs_f64();
+    let sim = counters.sim_time_ns.load(Ordering::Relaxed) as f64 * 1e-9;
+    let report = RunReport {
+        ticks: counters.ticks.load(Ordering::Relaxed),
+        sim_secs: sim,
+        wall_secs: wall,
+        overruns: counters.overruns.load(Ordering::Relaxed),
+        dropped_samples: counters.dropped_samples.load(Ordering::Relaxed),
+        rejected_commands: counters.rejected_commands.load(Ordering::Relaxed),
+        accepted_commands: counters.accepted_commands.load(Ordering::Relaxed),
+        wedging_events: counters.wedging_events.load(Ordering::Relaxed),
+        lateness_p50_us: lateness.percentile(0.50),
+        lateness_p99_us: lateness.percentile(0.99),
+        lateness_max_us: lateness.max_us(),
+        final_drift_ms: counters.drift_ns.load(Ordering::Relaxed) as f64 * 1e-6,
+        fault,
+    };
+    if let Err(f) = physics_result {
+        if !matches!(f, Fault::BlowUp { .. }) {
+            return Err(NodeError::Fault(f));
+        }
+    }
+    Ok(report)
+}
+
+/// Histogram of tick lateness in 1 us bins (up to 100 ms).
+#[derive(Debug, Clone)]
+pub struct Lateness {
+    bins: Vec<u64>,
+    count: u64,
+    max_ns: u64,
+}
+
+impl Default for Lateness {
+    fn default() -> Self {
+        Lateness { bins: vec![0; 100_001], count: 0, max_ns: 0 }
+    }
+}
+
+impl Lateness {
+    pub fn record(&mut self, ns: u64) {
+        let b = ((ns / 1000) as usize).min(self.bins.len() - 1);
+        self.bins[b] += 1;
+        self.count += 1;
+        self.max_ns = self.max_ns.max(ns);
+    }
+    pub fn percentile(&self, q: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let target = (q * self.count as f64).ceil() as u64;
+        let mut acc = 0;
+        for (i, b) in self.bins.iter().enumerate() {
+            acc += b;
+            if acc >= target {
+                return i as f64 + 1.0;
+            }
+        }
+        self.bins.len() as f64
+    }
+    pub fn max_us(&self) -> f64 {
+        self.max_ns as f64 / 1e3
+    }
+}

@@ -1,0 +1,295 @@
+//! The physics thread: owns the simulation, paces it against the wall
+//! clock on absolute deadlines, applies commands at tick boundaries and
+//! hands samples to the I/O thread through bounded channels. It never
+//! blocks on I/O: a sample that cannot be delivered is dropped and counted.
+
+use super::{Control, Counters, Fault, TickOut};
+use crate::config::Config;
+use crate::model::GearboxModel;
+use crate::sim::{SimError, Simulation, StepHandler};
+use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Settings of the physics loop.
+#[derive(Debug, Clone)]
+pub struct PhysicsOptions {
+    /// Simulated time after which the run ends (s); `None` = until shutdown.
+    pub duration_secs: Option<f64>,
+    /// 1.0 = real time, 0 = as fast as possible.
+    pub real_time_factor: f64,
+    /// Samples are published every this many ticks.
+    pub publish_every_ticks: u64,
+    /// Housing accelerometer sample rate (Hz).
+    pub vibration_rate_hz: f64,
+    /// Displacement beyond which the state counts as blown up (m).
+    pub blowup_displacement_m: f64,
+}
+
+/// Records ring accelerations in the fixed frame at the vibration sample
+/// times, at integrator step ends (the exact stepper's substep grid).
+struct VibrationHandler {
+    period_secs: f64,
+    next_index: u64,
+    dy: Vec<f64>,
+    ring: usize,
+    /// Carrier speed (rad/s), for the frame change.
+    omega: f64,
+    batch_x: Vec<f64>,
+    batch_y: Vec<f64>,
+    /// Time of the first sample in the batch.
+    batch_start_secs: f64,
+}
+
+impl VibrationHandler {
+    fn new(model: &GearboxModel, rate_hz: f64, capacity: usize) -> Self {
+        VibrationHandler {
+            period_secs: 1.0 / rate_hz,
+            next_index: 1,
+            dy: vec![0.0; 2 * model.dofs()],
+            ring: model.layout().ring(),
+            omega: model.params().carrier_speed_rad_per_s(),
+            batch_x: Vec::with_capacity(capacity),
+            batch_y: Vec::with_capacity(capacity),
+            batch_start_secs: 0.0,
+        }
+    }
+    fn restart(&mut self, t: f64) {
+        self.next_index = (t / self.period_secs).round() as u64 + 1;
+        self.batch_x.clear();
+        self.batch_y.clear();
+    }
+}
+
+impl StepHandler for VibrationHandler {
+    fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, y: &[f64]) {
+        let due = self.next_index as f64 * self.period_secs;
+        // Sample at the first step end at or past the due time (on the
+        // exact stepper's grid they coincide to rounding).
+        if t + 1e-9 * self.period_secs < due {
+            return;
+        }
+        self.next_index = (t / self.period_secs + 1e-6).floor() as u64 + 1;
+        use crate::integrate::OdeSystem;
+        model.rhs(t, y, &mut self.dy);
+        let n = model.dofs();
+        let r = self.ring;
+        let (x, yy) = (y[r], y[r + 1]);
+        let (vx, vy) = (y[n + r], y[n + r + 1]);
+        let (ax, ay) = (self.dy[n + r], self.dy[n + r + 1]);
+        // Carrier-frame coordinates to the fixed frame: a = R(phi) (a_c + 2 W x v_c - W^2 r_c).
+        let w = self.omega;
+        let (cx, cy) = (ax - 2.0 * w * vy - w * w * x, ay + 2.0 * w * vx - w * w * yy);
+        let (s, c) = model.carrier_angle_rad(t).sin_cos();
+        if self.batch_x.is_empty() {
+            self.batch_start_secs = t;
+        }
+        if self.batch_x.len() < self.batch_x.capacity() {
+            self.batch_x.push(c * cx - s * cy);
+            self.batch_y.push(s * cx + c * cy);
+        }
+    }
+}
+
+/// Runs until the duration is reached, shutdown is requested, or a fault
+/// (recorded in `counters.fault` while the sample channel is still open, so
+/// the I/O side can report it).
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    config: &Config,
+    opts: PhysicsOptions,
+    controls: Receiver<Control>,
+    out: Sender<TickOut>,
+    pool: Receiver<TickOut>,
+    pool_return: Sender<TickOut>,
+    counters: Arc<Counters>,
+    shutdown: Arc<AtomicBool>,
+) -> Result<(), Fault> {
+    let r = run_inner(config, opts, controls, &out, pool, pool_return, &counters, shutdown);
+    if let Err(f) = &r {
+        if let Ok(mut slot) = counters.fault.lock() {
+            *slot = Some(f.to_string());
+        }
+    }
+    drop(out);
+    r
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_inner(
+    config: &Config,
+    opts: PhysicsOptions,
+    controls: Receiver<Control>,
+    out: &Sender<TickOut>,
+    pool: Receiver<TickOut>,
+    pool_return: Sender<TickOut>,
+    counters: &Counters,
+    shutdown: Arc<AtomicBool>,
+) -> Result<(), Fault> {
+    let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
+    // One carrier cycle ahead and back: the first real-time cycle then
+    // finds every regime propagator built.
+    sim.prewarm(config.model.carrier_period_secs().min(10.0)).map_err(|e| Fault::Start(format!("{e:#}")))?;
+    let tick_secs = sim.tick_secs();
+    let per_tick = ((tick_secs * opts.vibration_rate_hz).ceil() as usize).max(1);
+    let mut vib = VibrationHandler::new(sim.model(), opts.vibration_rate_hz, per_tick * opts.publish_every_ticks as usize + 4);
+    let mut rtf = opts.real_time_factor;
+    let mut publish_every = opts.publish_every_ticks.max(1);
+    let mut paused = false;
+    let mut steps_pending = 0u64;
+    // Pacing origin: wall instant at which the simulation was at `origin_sim`.
+    let mut origin_wall = Instant::now();
+    let mut origin_sim = 0.0;
+    let mut loads = sim.model().loads().clone();
+    loop {
+        if shutdown.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        // Commands take effect at the next tick; all pending ones are applied.
+        let mut loads_changed = false;
+        loop {
+            let c = match controls.try_recv() {
+                Ok(c) => c,
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => return Ok(()),
+            };
+            match c {
+                Control::CarrierTorque(t) => {
+                    loads.carrier_torque_n_m = t;
+                    loads_changed = true;
+                }
+                Control::AeroWrench { force_x_n, force_y_n, torque_n_m } => {
+                    loads.external_force_x_n = force_x_n;
+                    loads.external_force_y_n = force_y_n;
+                    loads.external_torque_n_m = torque_n_m;
+                    loads_changed = true;
+                }
+                Control::Gravity(on) => {
+                    loads.gravity_enabled = on;
+                    loads_changed = true;
+                }
+                Control::Aero(a) => {
+                    loads.aero = a;
+                    loads_changed = true;
+                }
+                Control::RealTimeFactor(f) => {
+                    rtf = f;
+                    origin_wall = Instant::now();
+                    origin_sim = sim.t_secs();
+                }
+                Control::PublishEveryTicks(k) => publish_every = k.max(1),
+                Control::Pause => paused = true,
+                Control::Resume => {
+                    paused = false;
+                    origin_wall = Instant::now();
+                    origin_sim = sim.t_secs();
+                }
+                Control::Step => steps_pending += 1,
+                Control::Reset => {
+                    sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
+                    loads = sim.model().loads().clone();
+                    vib.restart(0.0);
+                    origin_wall = Instant::now();
+                    origin_sim = 0.0;
+                    counters.resets.fetch_add(1, Ordering::Relaxed);
+                    loads_changed = true;
+                }
+            }
+        }
+        if loads_changed {
+            sim.set_loads(loads.clone());
+        }
+        if paused && steps_pending == 0 {
+            // Idle without spinning; controls wake us within 5 ms.
+            std::thread::sleep(Duration::from_millis(5));
+            continue;
+        }
+        let stepping = paused && steps_pending > 0;
+        if stepping {
+            steps_pending -= 1;
+        }
+        let compute_start = Instant::now();
+        if let Err(e) = sim.advance_tick(&mut vib) {
+            return Err(blowup(&e, sim.t_secs()));
+        }
+        counters.compute_ns.fetch_add(compute_start.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        let t = sim.t_secs();
+        let x_max = sim.state()[..sim.model().dofs()].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if !x_max.is_finite() || x_max > opts.blowup_displacement_m {
+            return Err(Fault::BlowUp { t_secs: t, detail: format!("largest displacement {x_max:.3e} m exceeds {} m", opts.blowup_displacement_m) });
+        }
+        counters.ticks.fetch_add(1, Ordering::Relaxed);
+        counters.sim_time_ns.store((t * 1e9) as u64, Ordering::Relaxed);
+
+        // Pace: this tick's sample is due when the wall clock reaches its sim time.
+        let mut lateness_ns = 0u64;
+        if rtf > 0.0 && !stepping {
+            let due = origin_wall + Duration::from_secs_f64((t - origin_sim) / rtf);
+            let now = Instant::now();
+            if now < due {
+                sleep_until(due);
+            }
+            lateness_ns = Instant::now().saturating_duration_since(due).as_nanos() as u64;
+            if lateness_ns > (tick_secs / rtf * 1e9) as u64 {
+                // Behind by more than a tick: caught up by not sleeping, counted.
+                counters.overruns.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        let publish = stepping || sim.tick() % publish_every == 0;
+        if publish {
+            match pool.try_recv() {
+                Ok(mut buf) => {
+                    sim.fill_sample(&mut buf.sample);
+                    buf.lateness_ns = lateness_ns;
+                    buf.due_wall = Instant::now();
+                    buf.vibration_start_secs = vib.batch_start_secs;
+                    buf.vibration_x.clear();
+                    buf.vibration_x.extend_from_slice(&vib.batch_x);
+                    buf.vibration_y.clear();
+                    buf.vibration_y.extend_from_slice(&vib.batch_y);
+                    buf.integrator = sim.stats().clone();
+                    vib.batch_x.clear();
+                    vib.batch_y.clear();
+                    if let Err(TrySendError::Full(b)) | Err(TrySendError::Disconnected(b)) = out.try_send(buf) {
+                        counters.dropped_samples.fetch_add(1, Ordering::Relaxed);
+                        // Back to the pool, so no buffer is ever lost.
+                        let _ = pool_return.try_send(b);
+                    }
+                }
+                Err(_) => {
+                    // No free buffer: the I/O side is behind.
+                    counters.dropped_samples.fetch_add(1, Ordering::Relaxed);
+                    vib.batch_x.clear();
+                    vib.batch_y.clear();
+                }
+            }
+        }
+        if rtf > 0.0 {
+            let drift = (t - origin_sim) - origin_wall.elapsed().as_secs_f64() * rtf;
+            counters.drift_ns.store((drift * 1e9) as i64, Ordering::Relaxed);
+        }
+        if let Some(d) = opts.duration_secs {
+            if t >= d - 0.5 * tick_secs {
+                return Ok(());
+            }
+        }
+    }
+}
+
+fn blowup(e: &SimError, t: f64) -> Fault {
+    Fault::BlowUp { t_secs: t, detail: format!("{e:#}") }
+}
+
+/// Sleeps to shortly before `due`, then spins: `thread::sleep` overshoots by
+/// tens of microseconds, more than the lateness budget allows.
+fn sleep_until(due: Instant) {
+    const SPIN: Duration = Duration::from_micros(150);
+    let now = Instant::now();
+    if due > now + SPIN {
+        std::thread::sleep(due - now - SPIN);
+    }
+    while Instant::now() < due {
+        std::hint::spin_loop();
+    }
+}

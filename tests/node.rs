@@ -1,0 +1,242 @@
+//! Issue 3: `gearbox-sim run` started as a user would, talked to from a
+//! separate RustDDS participant: every topic subscribed, commands sent
+//! (good and bad), world-control services called, parameters read and set.
+//! DDS traffic stays inside a private network namespace: each test re-runs
+//! itself under `scripts/netns-run` (root only), never on the host network.
+
+use gearbox_sim::ros::wire::*;
+use ros2_client::log::Log;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::rcl_interfaces::{GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse};
+use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Runs the named test again inside a fresh network namespace; returns
+/// false when already inside one (the caller then does the real work).
+fn reexec_in_netns(test: &str) -> bool {
+    if std::env::var_os("GEARBOX_IN_NETNS").is_some() {
+        return false;
+    }
+    let exe = std::env::current_exe().unwrap();
+    let status = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
+        .arg(exe)
+        .args([test, "--exact", "--nocapture", "--test-threads=1"])
+        .env("GEARBOX_IN_NETNS", "1")
+        .status()
+        .expect("scripts/netns-run (needs root and util-linux unshare)");
+    assert!(status.success(), "{test} failed inside the network namespace");
+    true
+}
+
+/// Ends the process if the test hangs (DDS waits have no timeouts).
+fn watchdog(secs: u64) {
+    std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_secs(secs));
+        eprintln!("watchdog: test still running after {secs} s");
+        std::process::exit(3);
+    });
+}
+
+fn qos() -> QosProfile {
+    QosProfile::subscription_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 })
+}
+
+fn best_effort() -> QosProfile {
+    QosProfile::subscription_default().reliability_best_effort().durability(Durability::Volatile).history(History::KeepLast { depth: 100 })
+}
+
+struct Client {
+    node: Node,
+}
+
+impl Client {
+    fn new() -> Self {
+        let ctx = Context::new().unwrap();
+        let mut node = ctx.new_node(NodeName::new("/test", "gearbox_client").unwrap(), NodeOptions::new()).unwrap();
+        let spinner = node.spinner().unwrap();
+        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+        Client { node }
+    }
+
+    fn sub<T: 'static + serde::de::DeserializeOwned>(&mut self, ns: &str, base: &str, pkg: &str, ty: &str, q: &QosProfile) -> ros2_client::Subscription<T> {
+        let topic = self.node.create_topic(&Name::new(ns, base).unwrap(), MessageTypeName::new(pkg, ty), q).unwrap();
+        self.node.create_subscription::<T>(&topic, None).unwrap()
+    }
+
+    fn publisher<T: serde::Serialize>(&mut self, ns: &str, base: &str, pkg: &str, ty: &str) -> ros2_client::Publisher<T> {
+        let topic = self.node.create_topic(&Name::new(ns, base).unwrap(), MessageTypeName::new(pkg, ty), &qos()).unwrap();
+        self.node.create_publisher::<T>(&topic, None).unwrap()
+    }
+
+    /// Waits for the server, sends one request, waits for its response.
+    fn call<Req, Resp>(&mut self, ns: &str, base: &str, pkg: &str, ty: &str, req: Req) -> Resp
+    where
+        Req: ros2_client::Message + Clone + 'static,
+        Resp: ros2_client::Message + 'static,
+    {
+        let q = QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).history(History::KeepLast { depth: 10 });
+        let client = self.node.create_client::<Req, Resp>(ServiceMapping::Enhanced, &Name::new(ns, base).unwrap(), &ServiceTypeName::new(pkg, ty), q.clone(), q).unwrap();
+        futures::executor::block_on(client.wait_for_service(&self.node));
+        let id = client.send_request(req).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline {
+            if let Ok(Some((rid, resp))) = client.receive_response() {
+                if rid == id {
+                    return resp;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        panic!("no response from {ns}/{base}");
+    }
+}
+
+fn start_node(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
+        .args(["run", "--quiet"])
+        .args(args)
+        .stdout(Stdio::inherit())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap()
+}
+
+/// Takes everything available.
+fn drain<T: 'static + serde::de::DeserializeOwned>(s: &ros2_client::Subscription<T>) -> Vec<T> {
+    let mut v = Vec::new();
+    while let Ok(Some((m, _))) = s.take() {
+        v.push(m);
+    }
+    v
+}
+
+fn mean_sun_drive(msgs: &[ToothForces]) -> f64 {
+    let all: Vec<f64> = msgs.iter().flat_map(|m| m.sun_drive_force_n.iter().copied()).collect();
+    all.iter().sum::<f64>() / all.len().max(1) as f64
+}
+
+#[test]
+fn node_publishes_takes_commands_serves_world_control_and_parameters() {
+    if reexec_in_netns("node_publishes_takes_commands_serves_world_control_and_parameters") {
+        return;
+    }
+    watchdog(90);
+    let mut c = Client::new();
+    let ns = "/gearbox";
+    let tooth = c.sub::<ToothForces>(ns, "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
+    let bearings = c.sub::<BearingLoads>(ns, "bearing_loads", "gearbox_msgs", "BearingLoads", &qos());
+    let states = c.sub::<MeshStates>(ns, "mesh_states", "gearbox_msgs", "MeshStates", &qos());
+    let state = c.sub::<GearboxState>(ns, "state", "gearbox_msgs", "GearboxState", &qos());
+    let vib = c.sub::<Vibration>(ns, "vibration", "gearbox_msgs", "Vibration", &qos());
+    let clock = c.sub::<Clock>("/", "clock", "rosgraph_msgs", "Clock", &best_effort());
+    let diag = c.sub::<DiagnosticArray>("/", "diagnostics", "diagnostic_msgs", "DiagnosticArray", &qos());
+    let rosout = c.sub::<Log>("/", "rosout", "rcl_interfaces", "Log", &qos());
+    let torque = c.publisher::<Float64>(ns, "carrier_torque", "std_msgs", "Float64");
+    let aero = c.publisher::<Wrench>(ns, "aero_load", "geometry_msgs", "Wrench");
+
+    // Constant stiffness, no gravity: the mean mesh force is the nominal one.
+    let mut node = start_node(&["--duration", "30", "--ros-args", "-p", "gravity_enabled:=false", "-p", "mesh_stiffness.variation:=constant"]);
+
+    // Discovery, then a first batch of telemetry.
+    let start = Instant::now();
+    let mut tf = Vec::new();
+    while tf.len() < 200 {
+        tf.extend(drain(&tooth));
+        assert!(start.elapsed() < Duration::from_secs(20), "no tooth_forces within 20 s");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let base = mean_sun_drive(&tf[tf.len() - 100..]);
+    assert!((base - 113.87e3).abs() < 0.01 * 113.87e3, "mean drive force {base}");
+    let t0 = tf.last().unwrap().header.stamp.as_nanos();
+    for w in tf.windows(2) {
+        assert_eq!(w[1].header.stamp.as_nanos() - w[0].header.stamp.as_nanos(), 1_000_000, "1 kHz, no gaps");
+    }
+    assert_eq!(tf[0].header.frame_id, "gearbox_carrier");
+
+    // Every other topic arrives, with sane content.
+    std::thread::sleep(Duration::from_millis(300));
+    let b = drain(&bearings);
+    let m = drain(&states);
+    let s = drain(&state);
+    let v = drain(&vib);
+    let k = drain(&clock);
+    assert!(!b.is_empty() && b[0].planet_magnitude_n.len() == 3 && b[0].planet_magnitude_n[0] > 1e5);
+    assert!(!m.is_empty() && m[0].sun_state.iter().all(|s| *s == MeshStates::DRIVE));
+    assert!(!s.is_empty() && s[0].names.len() == 18 && s[0].position_m.len() == 18);
+    assert!(!v.is_empty() && v[0].sample_rate_hz == 10_000.0 && !v[0].accel_x_m_per_s2.is_empty());
+    assert!(!k.is_empty() && k.last().unwrap().clock.as_nanos() > t0);
+
+    // A torque step: the mean drive force follows in proportion.
+    torque.publish(Float64 { data: 270e3 }).unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    drain(&tooth);
+    std::thread::sleep(Duration::from_millis(300));
+    let after = mean_sun_drive(&drain(&tooth));
+    assert!((after / base - 1.5).abs() < 0.02, "after a 1.5x torque step: {after} vs {base}");
+
+    // Bad commands are rejected, logged and counted; the run goes on.
+    torque.publish(Float64 { data: f64::NAN }).unwrap();
+    aero.publish(Wrench { force: Vector3 { x: f64::INFINITY, y: 0.0, z: 0.0 }, torque: Vector3::default() }).unwrap();
+    torque.publish(Float64 { data: 1e12 }).unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let logs = drain(&rosout);
+    assert!(logs.iter().any(|l| l.level == 30 && l.msg.contains("rejected")), "no rejection warning in /rosout: {:?}", logs.iter().map(|l| &l.msg).collect::<Vec<_>>());
+    let d = drain(&diag);
+    let rejected: u64 = d
+        .iter()
+        .flat_map(|a| a.status.iter())
+        .flat_map(|s| s.values.iter())
+        .filter(|kv| kv.key == "rejected_commands")
+        .filter_map(|kv| kv.value.parse().ok())
+        .max()
+        .unwrap_or(0);
+    assert!(rejected >= 3, "diagnostics rejected_commands = {rejected}");
+    let still = mean_sun_drive(&drain(&tooth));
+    assert!((still / base - 1.5).abs() < 0.02, "last good command kept: {still}");
+
+    // World control: pause, single step (exactly one tick), resume.
+    let r: TriggerResponse = c.call(ns, "pause", "std_srvs", "Trigger", TriggerRequest::default());
+    assert!(r.success, "{r:?}");
+    std::thread::sleep(Duration::from_millis(200));
+    drain(&tooth);
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(drain(&tooth).is_empty(), "paused, yet publishing");
+    let r: TriggerResponse = c.call(ns, "step", "std_srvs", "Trigger", TriggerRequest::default());
+    assert!(r.success, "{r:?}");
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(drain(&tooth).len(), 1, "one step, one sample");
+    let r: TriggerResponse = c.call(ns, "resume", "std_srvs", "Trigger", TriggerRequest::default());
+    assert!(r.success);
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(drain(&tooth).len() > 50, "running again");
+
+    // Parameters: read one, set a run-time one, refuse a structural one.
+    let node_ns = "/gearbox/gearbox_sim";
+    let g: GetParametersResponse = c.call(node_ns, "get_parameters", "rcl_interfaces", "GetParameters", GetParametersRequest { names: vec!["simulation.tick_rate_hz".into(), "sun.mass_kg".into()] });
+    let vals: Vec<ParameterValue> = g.values.into_iter().map(ParameterValue::from).collect();
+    assert_eq!(vals, vec![ParameterValue::Double(1000.0), ParameterValue::Double(51.0)]);
+    let set = |name: &str, value: ParameterValue| SetParametersRequest { parameter: vec![Parameter { name: name.into(), value }.into()] };
+    let r: SetParametersResponse = c.call(node_ns, "set_parameters", "rcl_interfaces", "SetParameters", set("aero.enabled", ParameterValue::Boolean(true)));
+    assert!(r.results[0].successful, "{:?}", r.results[0]);
+    let r: SetParametersResponse = c.call(node_ns, "set_parameters", "rcl_interfaces", "SetParameters", set("sun.mass_kg", ParameterValue::Double(60.0)));
+    assert!(!r.results[0].successful && r.results[0].reason.contains("structural"), "{:?}", r.results[0]);
+
+    // Aero loads now on: the drive force varies with the 3rd carrier harmonic.
+    std::thread::sleep(Duration::from_millis(600));
+    let tf = drain(&tooth);
+    let (lo, hi) = tf.iter().flat_map(|m| m.sun_drive_force_n.iter()).fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+    assert!(hi - lo > 1e3, "aero on: spread {}", hi - lo);
+
+    // SIGTERM shuts down cleanly.
+    unsafe {
+        libc_kill(node.id() as i32, 15);
+    }
+    let status = node.wait().unwrap();
+    assert!(status.success(), "exit after SIGTERM: {status:?}");
+}
+
+unsafe extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
