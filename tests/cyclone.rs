@@ -1,0 +1,35 @@
+//! Issue 3: a peer that is not RustDDS (Eclipse Cyclone DDS from PyPI,
+//! types built from msg/) receives the telemetry and commands the node: a
+//! torque step changes the mean drive-side mesh force in proportion.
+//! Runs inside a private network namespace (re-executed under
+//! scripts/netns-run); `.ci/run` installs `cyclonedds`.
+
+use std::process::Command;
+use std::time::Duration;
+
+#[test]
+fn cyclone_dds_peer_sees_a_torque_step_in_proportion() {
+    if std::env::var_os("GEARBOX_IN_NETNS").is_none() {
+        let status = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
+            .arg(std::env::current_exe().unwrap())
+            .args(["cyclone_dds_peer_sees_a_torque_step_in_proportion", "--exact", "--nocapture"])
+            .env("GEARBOX_IN_NETNS", "1")
+            .status()
+            .expect("scripts/netns-run");
+        assert!(status.success());
+        return;
+    }
+    let mut node = Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
+        .args(["run", "--quiet", "--duration", "40", "--ros-args", "-p", "gravity_enabled:=false", "-p", "mesh_stiffness.variation:=constant"])
+        .spawn()
+        .unwrap();
+    let out = Command::new("python3").arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/cyclone_peer.py")).output().expect("python3");
+    let _ = node.kill();
+    let _ = node.wait();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    eprintln!("cyclone peer: {stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "the Cyclone DDS peer failed: {stdout}");
+    let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(v["ok"], true);
+    std::thread::sleep(Duration::from_millis(10));
+}
