@@ -25,7 +25,7 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
             }
             Ok(())
         }
-        Command::Run { config, duration, quiet, report_json } => run_node(&config, &ros, duration, quiet, report_json.as_deref()),
+        Command::Run { config, duration, quiet, paused, report_json } => run_node(&config, &ros, duration, quiet, paused, report_json.as_deref()),
         Command::Simulate { config, duration, summary_json, csv } => {
             anyhow::ensure!(duration.is_finite() && duration > 0.0, "--duration must be a positive number of seconds, got {duration}");
             simulate(&load(&config, &ros)?, duration, summary_json.as_deref(), csv.as_deref())
@@ -362,7 +362,7 @@ fn csv_row(w: &mut impl Write, s: &Sample) -> Result<()> {
 }
 
 /// `gearbox-sim run`: the ROS 2 node (see `crate::node`).
-fn run_node(args: &ConfigArgs, ros: &RosArgs, duration: Option<f64>, quiet: bool, report_json: Option<&std::path::Path>) -> Result<()> {
+fn run_node(args: &ConfigArgs, ros: &RosArgs, duration: Option<f64>, quiet: bool, paused: bool, report_json: Option<&std::path::Path>) -> Result<()> {
     if let Some(d) = duration {
         anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be a positive number of seconds, got {d}");
     }
@@ -376,6 +376,7 @@ fn run_node(args: &ConfigArgs, ros: &RosArgs, duration: Option<f64>, quiet: bool
         max_torque_n_m: 5.0 * cfg.model.carrier_torque_n_m.abs().max(1.0),
         max_force_n: 1e7,
         status_line: !quiet,
+        start_paused: paused,
         service_mapping: match std::env::var("GEARBOX_SERVICE_MAPPING").as_deref() {
             Ok("cyclone") => ros2_client::ServiceMapping::Cyclone,
             Ok("basic") => ros2_client::ServiceMapping::Basic,
@@ -395,7 +396,10 @@ fn run_node(args: &ConfigArgs, ros: &RosArgs, duration: Option<f64>, quiet: bool
         real_time_factor: s.real_time_factor,
         publish_every_ticks: (s.tick_rate_hz / s.publish_rate_hz).round() as u64,
         vibration_rate_hz: s.vibration_sample_rate_hz,
-        blowup_displacement_m: 0.05,
+        // A centimetre is far beyond any physical deflection here (mesh
+        // deflections are tens of micrometres, the ring sags about a millimetre).
+        blowup_displacement_m: 0.01,
+        start_paused: paused,
     };
     let report = crate::node::run(cfg, parameters, settings, opts)?;
     eprintln!(

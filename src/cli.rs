@@ -57,6 +57,9 @@ pub enum Command {
         /// No status line on the terminal.
         #[arg(long)]
         quiet: bool,
+        /// Start paused (resume or step through the services).
+        #[arg(long)]
+        paused: bool,
         /// Write the end-of-run report (JSON) here.
         #[arg(long, value_name = "FILE")]
         report_json: Option<PathBuf>,

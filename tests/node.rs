@@ -240,3 +240,46 @@ unsafe extern "C" {
     #[link_name = "kill"]
     fn libc_kill(pid: i32, sig: i32) -> i32;
 }
+
+#[test]
+fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
+    if reexec_in_netns("numerical_blowup_stops_cleanly_with_an_error_diagnostic") {
+        return;
+    }
+    watchdog(60);
+    let mut c = Client::new();
+    let tooth = c.sub::<ToothForces>("/gearbox", "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
+    let diag = c.sub::<DiagnosticArray>("/", "diagnostics", "diagnostic_msgs", "DiagnosticArray", &qos());
+    // RK4 far beyond its stability limit (w_max h = 8.8): the state explodes
+    // within a tick. Start paused, resume once discovery is done.
+    let mut node = start_node(&["--paused", "--duration", "20", "--ros-args", "-p", "integrator.method:=rk4", "-p", "integrator.rk4_step_s:=5.0e-4"]);
+    let start = Instant::now();
+    while drain(&diag).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(20), "no diagnostics while paused");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let r: TriggerResponse = c.call("/gearbox", "resume", "std_srvs", "Trigger", TriggerRequest::default());
+    assert!(r.success);
+    let mut forces = Vec::new();
+    let mut diags = Vec::new();
+    let status = loop {
+        forces.extend(drain(&tooth));
+        diags.extend(drain(&diag));
+        if let Some(s) = node.try_wait().unwrap() {
+            std::thread::sleep(Duration::from_millis(300));
+            forces.extend(drain(&tooth));
+            diags.extend(drain(&diag));
+            break s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "node did not stop");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert!(!status.success(), "a blow-up must exit non-zero");
+    for m in &forces {
+        for v in m.sun_drive_force_n.iter().chain(&m.ring_drive_force_n) {
+            assert!(v.is_finite() && v.abs() < 1e9, "garbage on the topic: {v}");
+        }
+    }
+    let error = diags.iter().flat_map(|d| d.status.iter()).find(|s| s.level == DiagnosticStatus::ERROR);
+    assert!(error.is_some(), "no ERROR diagnostic: {diags:?}");
+}

@@ -33,6 +33,8 @@ pub struct NodeSettings {
     /// Largest accepted |force| of an aero command (N).
     pub max_force_n: f64,
     pub status_line: bool,
+    /// The physics thread starts paused.
+    pub start_paused: bool,
     /// Service mapping for the world-control services.
     pub service_mapping: ServiceMapping,
 }
@@ -261,7 +263,7 @@ pub(super) fn run(
     let status_line = settings.status_line && std::io::stderr().is_terminal();
     let mut latest = None::<TickOut>;
     let vibration_rate = config.simulation.vibration_sample_rate_hz;
-    let mut paused = false;
+    let mut paused = settings.start_paused;
     let mut fault_sent = false;
     ros2_client::rosout!(node, LogLevel::Info, "gearbox_sim started: domain {}, namespace {}, tick {} Hz", env.domain_id, settings.namespace, tick_rate);
 
@@ -368,6 +370,9 @@ pub(super) fn run(
                 eprintln!();
             }
             ros2_client::rosout!(node, LogLevel::Info, "gearbox_sim stopping");
+            // Let reliable delivery of the last samples, the final
+            // diagnostics and the log lines finish before the participant goes.
+            std::thread::sleep(Duration::from_millis(300));
             return Ok(lateness);
         }
     }

@@ -25,6 +25,8 @@ pub struct PhysicsOptions {
     pub vibration_rate_hz: f64,
     /// Displacement beyond which the state counts as blown up (m).
     pub blowup_displacement_m: f64,
+    /// Wait for resume or step before the first tick.
+    pub start_paused: bool,
 }
 
 /// Records ring accelerations in the fixed frame at the vibration sample
@@ -136,7 +138,7 @@ fn run_inner(
     let mut vib = VibrationHandler::new(sim.model(), opts.vibration_rate_hz, per_tick * opts.publish_every_ticks as usize + 4);
     let mut rtf = opts.real_time_factor;
     let mut publish_every = opts.publish_every_ticks.max(1);
-    let mut paused = false;
+    let mut paused = opts.start_paused;
     let mut steps_pending = 0u64;
     // Pacing origin: wall instant at which the simulation was at `origin_sim`.
     let mut origin_wall = Instant::now();
