@@ -19,13 +19,18 @@ fn reexec_in_netns(test: &str) -> bool {
         return false;
     }
     let exe = std::env::current_exe().unwrap();
-    let status = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
+    let out = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
         .arg(exe)
         .args([test, "--exact", "--nocapture", "--test-threads=1"])
         .env("GEARBOX_IN_NETNS", "1")
-        .status()
+        .stderr(Stdio::inherit())
+        .output()
         .expect("scripts/netns-run (needs root and util-linux unshare)");
-    assert!(status.success(), "{test} failed inside the network namespace");
+    // Prefixed, so the inner harness's summary is not read as a second run.
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        println!("  [netns] {line}");
+    }
+    assert!(out.status.success(), "{test} failed inside the network namespace");
     true
 }
 
