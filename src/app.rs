@@ -26,9 +26,14 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
             Ok(())
         }
         Command::Run { config, duration, quiet, paused, report_json } => run_node(&config, &ros, duration, quiet, paused, report_json.as_deref()),
-        Command::Simulate { config, duration, summary_json, csv } => {
+        Command::Simulate { config, duration, summary_json, csv, output, record } => {
             anyhow::ensure!(duration.is_finite() && duration > 0.0, "--duration must be a positive number of seconds, got {duration}");
-            simulate(&load(&config, &ros)?, duration, summary_json.as_deref(), csv.as_deref())
+            simulate(&load(&config, &ros)?, duration, summary_json.as_deref(), csv.as_deref(), output.as_deref().map(|o| (o, &record)))
+        }
+        Command::Info { bag, json } => bag_info(&bag, json),
+        Command::Repair { bag } => {
+            print!("{}", crate::record::repair(&bag)?);
+            Ok(())
         }
     }
 }
@@ -261,7 +266,12 @@ pub fn simulate_with(cfg: &Config, duration: f64, mut on_tick: impl FnMut(&Sampl
     })
 }
 
-fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>, csv: Option<&std::path::Path>) -> Result<()> {
+fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>, csv: Option<&std::path::Path>, record: Option<(&std::path::Path, &crate::cli::RecordArgs)>) -> Result<()> {
+    let mut recorder = match record {
+        Some((dir, args)) => Some(start_recording(cfg, dir, args)?),
+        None => None,
+    };
+    let mut record_error = None;
     let mut writer = match csv {
         Some(p) => {
             let mut w = std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?);
@@ -277,16 +287,51 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
             if let Some(w) = writer.as_mut() {
                 csv_row(w, s)?;
             }
+            if let Some(r) = recorder.as_mut() {
+                if let Err(e) = r.record(s) {
+                    record_error = Some(e);
+                    anyhow::bail!("recording failed");
+                }
+            }
             Ok(())
         },
         std::io::IsTerminal::is_terminal(&std::io::stderr()),
-    )?;
+    );
+    // Finalize the bag whatever happened, then report.
+    if let Some(r) = recorder {
+        let bag = r.finish()?;
+        eprintln!("recorded {} messages to {} ({} lost)", bag.message_count, bag.dir.display(), bag.lost_messages);
+        if let Some(f) = &bag.failure {
+            eprintln!("warning: recording stopped: {f}");
+        }
+    }
+    if let Some(e) = record_error {
+        return Err(e.into());
+    }
+    let report = report?;
     if let Some(mut w) = writer {
         w.flush()?;
     }
     print_summary(&report);
     if let Some(p) = summary_json {
         std::fs::write(p, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn start_recording(cfg: &Config, dir: &std::path::Path, args: &crate::cli::RecordArgs) -> Result<crate::record::TelemetryRecorder> {
+    let (sink, rec) = args.options(cfg.simulation.tick_rate_hz).map_err(anyhow::Error::msg)?;
+    let model = GearboxModel::new(cfg.model.clone());
+    let run = crate::record::RunInfo::for_config(cfg, args.seed);
+    Ok(crate::record::TelemetryRecorder::create(dir, crate::record::dof_names(&model), run, sink, rec)?)
+}
+
+fn bag_info(dir: &std::path::Path, json: bool) -> Result<()> {
+    let info = crate::record::info(dir)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&info)?);
+    } else {
+        print!("{info}");
     }
     Ok(())
 }

@@ -77,7 +77,95 @@ pub enum Command {
         /// Write the telemetry of every tick as CSV here.
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,
+        /// Record a rosbag2 MCAP bag into this directory (must not exist or be empty).
+        #[arg(long, value_name = "DIR")]
+        output: Option<PathBuf>,
+        #[command(flatten)]
+        record: RecordArgs,
     },
+    /// Summary of a bag like `ros2 bag info`: duration, topics, types,
+    /// counts, rates, wedging events found.
+    Info {
+        /// Bag directory.
+        bag: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rewrites the files of a bag cut by a killed process into complete
+    /// ones (every message up to the last complete chunk) and regenerates
+    /// metadata.yaml.
+    Repair {
+        /// Bag directory.
+        bag: PathBuf,
+    },
+}
+
+/// How to record (shared by the commands that record).
+#[derive(Debug, Args, Clone)]
+pub struct RecordArgs {
+    /// Record every tick (default) or at this lower rate (must divide the tick rate).
+    #[arg(long, value_name = "HZ")]
+    pub record_rate_hz: Option<f64>,
+    /// Close a chunk at least this often (wall time): what a killed process can lose.
+    #[arg(long, value_name = "MS", default_value_t = 1000)]
+    pub flush_interval_ms: u64,
+    /// Start a new file after this many MiB on disk.
+    #[arg(long, value_name = "MIB")]
+    pub max_file_size_mib: Option<u64>,
+    /// Start a new file after this much simulated time.
+    #[arg(long, value_name = "SECS")]
+    pub max_file_duration_secs: Option<f64>,
+    /// On a write failure: stop the simulation, or continue without recording.
+    #[arg(long, value_enum, default_value = "stop")]
+    pub on_write_error: OnWriteErrorArg,
+    /// Topic namespace of the telemetry topics.
+    #[arg(long, value_name = "NS", default_value = "/gearbox")]
+    pub namespace: String,
+    /// Record only topics matching these patterns (`*` wildcard; repeatable).
+    #[arg(long = "include", value_name = "TOPIC")]
+    pub include: Vec<String>,
+    /// Do not record topics matching these patterns (repeatable).
+    #[arg(long = "exclude", value_name = "TOPIC")]
+    pub exclude: Vec<String>,
+    /// Seed recorded with the run (the model uses no randomness yet).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Do not fsync after each chunk flush.
+    #[arg(long)]
+    pub no_sync: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum OnWriteErrorArg {
+    Stop,
+    Continue,
+}
+
+impl RecordArgs {
+    /// The recorder settings for a run ticking at `tick_rate_hz`.
+    pub fn options(&self, tick_rate_hz: f64) -> Result<(crate::record::SinkOptions, crate::record::RecordOptions), String> {
+        use crate::record::{OnWriteError, RecordOptions, SinkOptions};
+        let every_ticks = match self.record_rate_hz {
+            None => 1,
+            Some(r) => SinkOptions::every_ticks_for(tick_rate_hz, r).ok_or_else(|| format!("--record-rate-hz {r} must divide the tick rate {tick_rate_hz} Hz"))?,
+        };
+        if self.flush_interval_ms == 0 {
+            return Err("--flush-interval-ms must be positive".into());
+        }
+        let sink = SinkOptions { namespace: self.namespace.clone(), every_ticks, include: self.include.clone(), exclude: self.exclude.clone(), ..Default::default() };
+        let rec = RecordOptions {
+            flush_interval: Some(std::time::Duration::from_millis(self.flush_interval_ms)),
+            sync_on_flush: !self.no_sync,
+            max_file_size_bytes: self.max_file_size_mib.map(|m| m << 20),
+            max_file_duration_ns: self.max_file_duration_secs.map(|s| (s * 1e9).round() as u64),
+            on_write_error: match self.on_write_error {
+                OnWriteErrorArg::Stop => OnWriteError::Stop,
+                OnWriteErrorArg::Continue => OnWriteError::Continue,
+            },
+            ..Default::default()
+        };
+        Ok((sink, rec))
+    }
 }
 
 /// What followed `--ros-args` (up to `--` or the end).

@@ -13,6 +13,7 @@ pub mod integrate;
 pub mod model;
 pub mod msgdef;
 pub mod node;
+pub mod record;
 pub mod ros;
 pub mod sim;
 pub mod telemetry;

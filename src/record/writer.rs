@@ -1,0 +1,555 @@
+//! The bag writer: topics, splitting, wall-clock chunk flushing, the
+//! write-failure policy and `metadata.yaml`.
+
+use super::metadata::{BagMetadata, FileEntry, Qos, TopicEntry};
+use super::RecordError;
+use mcap::records::MessageHeader;
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// What happens when a write fails (disk full, file size limit, I/O error).
+/// Either way the files keep what was flushed before (readable up to the
+/// last complete chunk, repairable), `finish` still writes `metadata.yaml`
+/// if it can, and every message not on disk is counted as lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OnWriteError {
+    /// `write` returns [`RecordError::Write`] once, then
+    /// [`RecordError::Stopped`]: the caller should stop the simulation and
+    /// call `finish`.
+    #[default]
+    Stop,
+    /// `write` keeps returning `Ok`; recording is off from the failure on
+    /// ([`BagWriter::failure`] says why) and the simulation goes on.
+    Continue,
+}
+
+/// Recording settings.
+#[derive(Debug, Clone)]
+pub struct RecordOptions {
+    /// A chunk closes when its uncompressed content reaches this size.
+    pub chunk_size_bytes: u64,
+    /// A chunk closes at least this often (wall time), bounding what a
+    /// killed process loses. `None`: by size only.
+    pub flush_interval: Option<Duration>,
+    /// `fsync` after each chunk flush (power-loss safety; costs a sync a second).
+    pub sync_on_flush: bool,
+    /// Start a new file when the current one has this many bytes on disk
+    /// (checked per message; overshoots by at most one chunk).
+    pub max_file_size_bytes: Option<u64>,
+    /// Start a new file when a message is this much (simulation time) past the file's first.
+    pub max_file_duration_ns: Option<u64>,
+    pub on_write_error: OnWriteError,
+    /// zstd level; 0 = zstd's default (3).
+    pub zstd_level: u32,
+}
+
+impl Default for RecordOptions {
+    fn default() -> Self {
+        RecordOptions {
+            chunk_size_bytes: 1 << 20,
+            flush_interval: Some(Duration::from_secs(1)),
+            sync_on_flush: true,
+            max_file_size_bytes: None,
+            max_file_duration_ns: None,
+            on_write_error: OnWriteError::Stop,
+            zstd_level: 0,
+        }
+    }
+}
+
+/// How to reproduce the run: written into every file (attachment
+/// `gearbox_sim/config.json`, metadata record `gearbox_sim`) and into
+/// `metadata.yaml` `custom_data`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunInfo {
+    /// `gearbox-sim <version>`.
+    pub program_version: String,
+    /// The resolved configuration, `serde_json` of [`crate::config::Config`].
+    pub config_json: String,
+    /// The model uses no randomness yet; recorded so that noise models and
+    /// randomised command sequences can be replayed later.
+    pub seed: u64,
+}
+
+impl RunInfo {
+    pub fn for_config(cfg: &crate::config::Config, seed: u64) -> Self {
+        RunInfo {
+            program_version: format!("gearbox-sim {}", env!("CARGO_PKG_VERSION")),
+            config_json: serde_json::to_string(cfg).expect("config serialises"),
+            seed,
+        }
+    }
+
+    fn entries(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            ("gearbox_sim.version".to_string(), self.program_version.clone()),
+            ("gearbox_sim.seed".to_string(), self.seed.to_string()),
+            ("gearbox_sim.config_json".to_string(), self.config_json.clone()),
+            ("gearbox_sim.time_base".to_string(), "simulation time (log_time = publish_time = header stamp, ns)".to_string()),
+        ])
+    }
+}
+
+/// A topic of a [`BagWriter`] (the same in every file of the bag).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ChannelId(pub(crate) usize);
+
+/// Lost-message count, readable from another thread (e.g. for `/diagnostics`).
+#[derive(Debug, Clone, Default)]
+pub struct LossCounter(Arc<AtomicU64>);
+
+impl LossCounter {
+    pub fn get(&self) -> u64 {
+        self.0.load(Ordering::Relaxed)
+    }
+    fn add(&self, n: u64) {
+        self.0.fetch_add(n, Ordering::Relaxed);
+    }
+}
+
+/// What `finish` reports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BagSummary {
+    pub dir: PathBuf,
+    pub files: Vec<PathBuf>,
+    /// Messages on disk.
+    pub message_count: u64,
+    pub lost_messages: u64,
+    /// The write failure, if any.
+    pub failure: Option<String>,
+}
+
+struct Topic {
+    name: String,
+    type_name: String,
+    qos: Qos,
+    schema: String,
+    /// Committed (flushed) messages.
+    count: u64,
+    /// Committed in the open file.
+    file_count: u64,
+    /// In the open chunk.
+    pending: u64,
+    sequence: u32,
+}
+
+/// The output file under the mcap writer: buffered, counts its bytes (for
+/// size splitting) and optionally fsyncs on flush.
+struct DiskFile {
+    out: BufWriter<File>,
+    pos: u64,
+    size: Arc<AtomicU64>,
+    sync: bool,
+}
+
+impl Write for DiskFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.out.write(buf)?;
+        self.pos += n as u64;
+        self.size.store(self.pos, Ordering::Relaxed);
+        Ok(n)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()?;
+        if self.sync {
+            self.out.get_ref().sync_data()?;
+        }
+        Ok(())
+    }
+}
+
+impl Seek for DiskFile {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        // The writer only asks for its position (buffered chunks never seek back);
+        // answering from the count avoids a flush and an lseek per chunk.
+        if pos == SeekFrom::Current(0) {
+            return Ok(self.pos);
+        }
+        self.pos = self.out.seek(pos)?;
+        Ok(self.pos)
+    }
+    fn stream_position(&mut self) -> io::Result<u64> {
+        Ok(self.pos)
+    }
+}
+
+struct OpenFile {
+    path: PathBuf,
+    rel: String,
+    mcap: mcap::Writer<DiskFile>,
+    size: Arc<AtomicU64>,
+    /// mcap channel id per topic.
+    channels: Vec<u16>,
+    /// Committed messages and their time bounds.
+    count: u64,
+    bounds_ns: Option<(u64, u64)>,
+    /// Open chunk.
+    pending: u64,
+    pending_bounds_ns: Option<(u64, u64)>,
+    chunk_bytes: u64,
+}
+
+fn widen(b: Option<(u64, u64)>, t: u64) -> Option<(u64, u64)> {
+    Some(match b {
+        None => (t, t),
+        Some((s, e)) => (s.min(t), e.max(t)),
+    })
+}
+
+/// Writes a bag directory. Call [`finish`](Self::finish) to finalize.
+pub struct BagWriter {
+    dir: PathBuf,
+    name: String,
+    opts: RecordOptions,
+    run: RunInfo,
+    topics: Vec<Topic>,
+    file: Option<OpenFile>,
+    next_index: usize,
+    closed: Vec<FileEntry>,
+    last_flush: Instant,
+    lost: LossCounter,
+    failure: Option<String>,
+    finished: bool,
+}
+
+/// Per-message record overhead inside a chunk (opcode, length, header) plus its index entry.
+const MESSAGE_OVERHEAD_BYTES: u64 = 1 + 8 + 22 + 16;
+
+impl BagWriter {
+    /// Creates `dir` (which must not exist or be empty) and its first file.
+    pub fn create(dir: impl AsRef<Path>, run: RunInfo, opts: RecordOptions) -> Result<Self, RecordError> {
+        let dir = dir.as_ref().to_path_buf();
+        if opts.chunk_size_bytes == 0 || opts.max_file_duration_ns == Some(0) || opts.flush_interval == Some(Duration::ZERO) {
+            return Err(RecordError::Options { path: dir, message: "chunk size, flush interval and split duration must be positive".into() });
+        }
+        match std::fs::read_dir(&dir) {
+            Ok(mut entries) => {
+                if entries.next().is_some() {
+                    return Err(RecordError::DirNotEmpty { path: dir });
+                }
+            }
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                std::fs::create_dir_all(&dir).map_err(|source| RecordError::CreateDir { path: dir.clone(), source })?;
+            }
+            Err(source) => return Err(RecordError::CreateDir { path: dir, source }),
+        }
+        let name = dir.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_else(|| "bag".to_string());
+        let mut w = BagWriter {
+            dir,
+            name,
+            opts,
+            run,
+            topics: Vec::new(),
+            file: None,
+            next_index: 0,
+            closed: Vec::new(),
+            last_flush: Instant::now(),
+            lost: LossCounter::default(),
+            failure: None,
+            finished: false,
+        };
+        w.file = Some(w.open_file()?);
+        Ok(w)
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Adds a topic (any time; it is in every later file too). Adding the
+    /// same topic and type again returns the same id.
+    pub fn add_topic(&mut self, name: &str, type_name: &str, qos: Qos) -> Result<ChannelId, RecordError> {
+        if let Some(i) = self.topics.iter().position(|t| t.name == name) {
+            let t = &self.topics[i];
+            if t.type_name != type_name {
+                return Err(RecordError::TopicTypeConflict { topic: name.into(), existing: t.type_name.clone(), requested: type_name.into() });
+            }
+            return Ok(ChannelId(i));
+        }
+        let schema = crate::msgdef::schema_text(type_name).map_err(|source| RecordError::UnknownType { topic: name.into(), type_name: type_name.into(), source })?;
+        self.topics.push(Topic { name: name.into(), type_name: type_name.into(), qos, schema, count: 0, file_count: 0, pending: 0, sequence: 0 });
+        let i = self.topics.len() - 1;
+        if let Some(f) = self.file.as_mut() {
+            match add_channel(&mut f.mcap, &self.topics[i]) {
+                Ok(id) => f.channels.push(id),
+                Err(e) => return self.fail(e, 0).map(|_| ChannelId(i)),
+            }
+        }
+        Ok(ChannelId(i))
+    }
+
+    /// Records one message: `time_ns` (simulation time) is its log and
+    /// publish time; `payload` is CDR with the encapsulation header.
+    pub fn write(&mut self, ch: ChannelId, time_ns: u64, payload: &[u8]) -> Result<(), RecordError> {
+        if self.file.is_none() {
+            self.lost.add(1);
+            return match self.opts.on_write_error {
+                OnWriteError::Stop => Err(RecordError::Stopped { path: self.dir.clone() }),
+                OnWriteError::Continue => Ok(()),
+            };
+        }
+        if self.split_due(time_ns) {
+            self.split()?;
+            if self.file.is_none() {
+                return self.write(ch, time_ns, payload);
+            }
+        }
+        let f = self.file.as_mut().expect("open file");
+        let t = &mut self.topics[ch.0];
+        let header = MessageHeader { channel_id: f.channels[ch.0], sequence: t.sequence, log_time: time_ns, publish_time: time_ns };
+        if let Err(e) = f.mcap.write_to_known_channel(&header, payload) {
+            return self.fail(e, 1);
+        }
+        t.sequence = t.sequence.wrapping_add(1);
+        t.pending += 1;
+        f.pending += 1;
+        f.pending_bounds_ns = widen(f.pending_bounds_ns, time_ns);
+        f.chunk_bytes += payload.len() as u64 + MESSAGE_OVERHEAD_BYTES;
+        if f.chunk_bytes >= self.opts.chunk_size_bytes || self.opts.flush_interval.is_some_and(|i| self.last_flush.elapsed() >= i) {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Closes the open chunk and flushes it to the file (and fsyncs, if set).
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        let Some(f) = self.file.as_mut() else { return Ok(()) };
+        self.last_flush = Instant::now();
+        if let Err(e) = f.mcap.flush() {
+            return self.fail(e, 0);
+        }
+        f.count += f.pending;
+        f.pending = 0;
+        if let Some((s, e)) = f.pending_bounds_ns.take() {
+            f.bounds_ns = widen(widen(f.bounds_ns, s), e);
+        }
+        f.chunk_bytes = 0;
+        for t in &mut self.topics {
+            t.count += t.pending;
+            t.file_count += t.pending;
+            t.pending = 0;
+        }
+        Ok(())
+    }
+
+    /// Messages not recorded so far.
+    pub fn lost_messages(&self) -> u64 {
+        self.lost.get()
+    }
+
+    /// A handle on the lost-message count for another thread.
+    pub fn loss_counter(&self) -> LossCounter {
+        self.lost.clone()
+    }
+
+    /// The write failure, if recording has stopped.
+    pub fn failure(&self) -> Option<&str> {
+        self.failure.as_deref()
+    }
+
+    /// Finalizes the open file (summary, indexes, statistics, `rosbag2`
+    /// metadata record) and writes `metadata.yaml`.
+    pub fn finish(mut self) -> Result<BagSummary, RecordError> {
+        self.finish_impl()
+    }
+
+    fn finish_impl(&mut self) -> Result<BagSummary, RecordError> {
+        self.finished = true;
+        if self.file.is_some() {
+            // A close failure is counted and reported in the summary; metadata.yaml is still written.
+            let _ = self.close_file();
+        }
+        let meta = self.metadata(None);
+        let path = self.dir.join("metadata.yaml");
+        write_atomically(&path, meta.to_yaml().as_bytes()).map_err(|source| RecordError::WriteMetadata { path, source })?;
+        Ok(BagSummary {
+            dir: self.dir.clone(),
+            files: self.closed.iter().map(|f| self.dir.join(&f.path)).collect(),
+            message_count: meta.message_count(),
+            lost_messages: self.lost.get(),
+            failure: self.failure.clone(),
+        })
+    }
+
+    fn metadata(&self, current: Option<FileEntry>) -> BagMetadata {
+        let mut custom_data = self.run.entries();
+        custom_data.insert("gearbox_sim.lost_messages".into(), self.lost.get().to_string());
+        if let Some(f) = &self.failure {
+            custom_data.insert("gearbox_sim.write_failure".into(), f.clone());
+        }
+        BagMetadata {
+            topics: self.topics.iter().map(|t| TopicEntry { name: t.name.clone(), type_name: t.type_name.clone(), offered_qos_profiles: t.qos.profiles_yaml(), message_count: t.count }).collect(),
+            files: self.closed.iter().cloned().chain(current).collect(),
+            custom_data,
+        }
+    }
+
+    fn split_due(&self, time_ns: u64) -> bool {
+        let Some(f) = self.file.as_ref() else { return false };
+        let start = f.bounds_ns.or(f.pending_bounds_ns).map(|b| b.0);
+        let by_time = matches!((self.opts.max_file_duration_ns, start), (Some(d), Some(s)) if time_ns >= s.saturating_add(d));
+        let by_size = self.opts.max_file_size_bytes.is_some_and(|m| f.size.load(Ordering::Relaxed) >= m) && f.count + f.pending > 0;
+        by_time || by_size
+    }
+
+    fn split(&mut self) -> Result<(), RecordError> {
+        self.close_file()?;
+        match self.open_file() {
+            Ok(f) => {
+                self.file = Some(f);
+                Ok(())
+            }
+            Err(e) => {
+                self.failure = Some(chain(&e));
+                match self.opts.on_write_error {
+                    OnWriteError::Stop => Err(e),
+                    OnWriteError::Continue => Ok(()),
+                }
+            }
+        }
+    }
+
+    fn close_file(&mut self) -> Result<(), RecordError> {
+        self.flush()?;
+        let Some(f) = self.file.as_ref() else { return Ok(()) };
+        let (s, e) = f.bounds_ns.unwrap_or((0, 0));
+        let entry = FileEntry { path: f.rel.clone(), starting_time_ns: s, duration_ns: e - s, message_count: f.count };
+        let serialized = self.metadata(Some(entry.clone())).yaml_body("");
+        let mut f = self.file.take().expect("open file");
+        let closed = (|| {
+            f.mcap.write_metadata(&mcap::records::Metadata { name: "rosbag2".into(), metadata: BTreeMap::from([("serialized_metadata".to_string(), serialized)]) })?;
+            f.mcap.finish()?;
+            let mut disk = f.mcap.into_inner();
+            disk.sync = true; // the footer makes the file complete: always worth a sync
+            disk.flush().map_err(mcap::McapError::from)
+        })();
+        self.closed.push(entry);
+        if let Err(source) = closed {
+            let lost = self.lost.get();
+            self.failure = Some(format!("cannot finalize {}: {}", f.path.display(), chain(&source)));
+            return match self.opts.on_write_error {
+                OnWriteError::Stop => Err(RecordError::Write { path: f.path, lost, source }),
+                OnWriteError::Continue => Ok(()),
+            };
+        }
+        Ok(())
+    }
+
+    fn open_file(&mut self) -> Result<OpenFile, RecordError> {
+        let rel = format!("{}_{}.mcap", self.name, self.next_index);
+        let path = self.dir.join(&rel);
+        self.next_index += 1;
+        let file = File::options().write(true).create_new(true).open(&path).map_err(|source| RecordError::CreateFile { path: path.clone(), source })?;
+        let size = Arc::new(AtomicU64::new(0));
+        let disk = DiskFile { out: BufWriter::with_capacity(1 << 16, file), pos: 0, size: size.clone(), sync: self.opts.sync_on_flush };
+        let opts = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(format!("{} (mcap-rust {})", self.run.program_version, mcap::VERSION))
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(self.opts.zstd_level)
+            // Compress in the recording thread: predictable cost, no worker threads to compete with the simulation.
+            .compression_threads(0)
+            // Chunks are closed by this writer (size and wall clock), so it knows which messages are on disk.
+            .chunk_size(None)
+            // Buffered chunks: a chunk reaches the file whole, so a cut file ends at a chunk boundary or in the middle of one record.
+            .disable_seeking(true);
+        let write_err = |path: &Path, source| RecordError::Write { path: path.to_path_buf(), lost: self.lost.get(), source };
+        let mut mcap = mcap::Writer::with_options(disk, opts).map_err(|e| write_err(&path, e))?;
+        let start = (|| {
+            mcap.attach(&mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: "gearbox_sim/config.json".into(),
+                media_type: "application/json".into(),
+                data: Cow::Borrowed(self.run.config_json.as_bytes()),
+            })?;
+            mcap.write_metadata(&mcap::records::Metadata { name: "gearbox_sim".into(), metadata: self.run.entries() })?;
+            let mut channels = Vec::with_capacity(self.topics.len());
+            for t in &self.topics {
+                channels.push(add_channel(&mut mcap, t)?);
+            }
+            Ok::<_, mcap::McapError>(channels)
+        })();
+        let channels = start.map_err(|e| write_err(&path, e))?;
+        for t in &mut self.topics {
+            t.file_count = 0;
+        }
+        Ok(OpenFile { path, rel, mcap, size, channels, count: 0, bounds_ns: None, pending: 0, pending_bounds_ns: None, chunk_bytes: 0 })
+    }
+
+    /// Stops recording after `source`: messages of the open chunk (and
+    /// `extra` more) are lost; what was flushed stays in the file.
+    fn fail(&mut self, source: mcap::McapError, extra: u64) -> Result<(), RecordError> {
+        let f = self.file.take().expect("open file");
+        let attempted = f.count + f.pending + extra;
+        let path = f.path.clone();
+        let rel = f.rel.clone();
+        let (mut count, mut bounds) = (f.count, f.bounds_ns);
+        // Dropping a failed mcap writer writes nothing more.
+        drop(f);
+        // What is readable now is what counts: a chunk can be on disk while
+        // the index records after it failed, so read the file back once.
+        if let Ok(r) = super::read::readable(&path) {
+            count = r.total;
+            bounds = r.bounds_ns;
+            for t in &mut self.topics {
+                t.count = t.count - t.file_count + r.per_topic.get(&t.name).copied().unwrap_or(0);
+            }
+        }
+        for t in &mut self.topics {
+            t.pending = 0;
+            t.file_count = 0;
+        }
+        self.lost.add(attempted.saturating_sub(count));
+        let (s, e) = bounds.unwrap_or((0, 0));
+        self.closed.push(FileEntry { path: rel, starting_time_ns: s, duration_ns: e - s, message_count: count });
+        self.failure = Some(format!("cannot write {}: {}", path.display(), chain(&source)));
+        match self.opts.on_write_error {
+            OnWriteError::Stop => Err(RecordError::Write { path, lost: self.lost.get(), source }),
+            OnWriteError::Continue => Ok(()),
+        }
+    }
+}
+
+impl Drop for BagWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = self.finish_impl();
+        }
+    }
+}
+
+fn add_channel(mcap: &mut mcap::Writer<DiskFile>, t: &Topic) -> Result<u16, mcap::McapError> {
+    let schema = mcap.add_schema(&t.type_name, "ros2msg", t.schema.as_bytes())?;
+    let meta = BTreeMap::from([("offered_qos_profiles".to_string(), t.qos.profiles_yaml()), ("topic_type_hash".to_string(), String::new())]);
+    mcap.add_channel(schema, &t.name, "cdr", &meta)
+}
+
+/// Writes `path` via a temporary file and a rename, so a crash leaves the old or the new content.
+pub(crate) fn write_atomically(path: &Path, data: &[u8]) -> io::Result<()> {
+    let tmp = path.with_extension("yaml.tmp");
+    {
+        let mut f = File::create(&tmp)?;
+        f.write_all(data)?;
+        f.sync_data()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// `e` and its sources, `: `-separated (the failure is kept as text).
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(x) = src {
+        s.push_str(": ");
+        s.push_str(&x.to_string());
+        src = x.source();
+    }
+    s
+}
