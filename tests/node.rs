@@ -180,6 +180,43 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     let after = mean_sun_drive(&drain(&tooth));
     assert!((after / base - 1.5).abs() < 0.02, "after a 1.5x torque step: {after} vs {base}");
 
+    // A command flood far above the tick rate does not slow the physics:
+    // the node's own clock (in /diagnostics, at 1 Hz) keeps pace with the
+    // wall clock while 20 commands arrive per tick.
+    // (node wall time of publication, sim time) of the newest diagnostics.
+    let newest = |since: Instant| loop {
+        let mut last = None;
+        while let Ok(Some((d, info))) = diag.take() {
+            let t: Option<f64> = d.status.iter().flat_map(|s| s.values.iter()).find(|kv| kv.key == "sim_time_s").and_then(|kv| kv.value.parse().ok());
+            if let (Some(t), Some(src)) = (t, info.source_timestamp()) {
+                last = Some((src.to_nanos() as f64 * 1e-9, t));
+            }
+        }
+        if let Some(l) = last {
+            break l;
+        }
+        assert!(since.elapsed() < Duration::from_secs(5), "no diagnostics");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    drain(&diag);
+    let (p0, s0) = newest(Instant::now());
+    let w0 = Instant::now();
+    let mut sent = 0;
+    while w0.elapsed() < Duration::from_millis(1500) {
+        for _ in 0..20 {
+            let _ = torque.publish(Float64 { data: 270e3 });
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_micros(900));
+    }
+    std::thread::sleep(Duration::from_millis(1100));
+    let (p1, s1) = newest(Instant::now());
+    let pace = (s1 - s0) / (p1 - p0);
+    eprintln!("flood: {sent} commands; the node simulated {:.3} s in {:.3} s of its wall time", s1 - s0, p1 - p0);
+    assert!(sent > 10_000, "flood too slow to mean anything: {sent}");
+    // Diagnostics are stamped by the node's loop (1 ms granularity).
+    assert!((pace - 1.0).abs() < 0.1, "physics pace {pace} under a command flood");
+
     // Bad commands are rejected, logged and counted; the run goes on.
     torque.publish(Float64 { data: f64::NAN }).unwrap();
     aero.publish(Wrench { force: Vector3 { x: f64::INFINITY, y: 0.0, z: 0.0 }, torque: Vector3::default() }).unwrap();

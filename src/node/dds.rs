@@ -468,6 +468,7 @@ fn diagnostics(counters: &Counters, latest: Option<&TickOut>, lateness: &Latenes
         KeyValue { key: "wedging_events".into(), value: c(&counters.wedging_events) },
         KeyValue { key: "tick_lateness_p99_us".into(), value: format!("{:.0}", lateness.percentile(0.99)) },
         KeyValue { key: "paused".into(), value: paused.to_string() },
+        KeyValue { key: "realtime_priority".into(), value: counters.realtime_priority.load(Ordering::Relaxed).to_string() },
     ];
     let ticks = counters.ticks.load(Ordering::Relaxed).max(1);
     values.push(KeyValue { key: "compute_per_tick_us".into(), value: format!("{:.1}", counters.compute_ns.load(Ordering::Relaxed) as f64 / ticks as f64 / 1e3) });

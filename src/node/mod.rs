@@ -89,6 +89,8 @@ pub struct Counters {
     pub resets: AtomicU64,
     /// Simulated minus paced wall time at the last tick (ns).
     pub drift_ns: std::sync::atomic::AtomicI64,
+    /// The physics thread runs with SCHED_FIFO priority.
+    pub realtime_priority: AtomicBool,
     /// Set by the physics thread before it hangs up on a fault.
     pub fault: std::sync::Mutex<Option<String>>,
 }

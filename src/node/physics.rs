@@ -129,6 +129,7 @@ fn run_inner(
     counters: &Counters,
     shutdown: Arc<AtomicBool>,
 ) -> Result<(), Fault> {
+    counters.realtime_priority.store(raise_priority(), Ordering::Relaxed);
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // One carrier cycle ahead and back: the first real-time cycle then
     // finds every regime propagator built.
@@ -293,5 +294,23 @@ fn sleep_until(due: Instant) {
     }
     while Instant::now() < due {
         std::hint::spin_loop();
+    }
+}
+
+/// Asks for real-time (SCHED_FIFO) scheduling of this thread, so that a busy
+/// machine, or a flood of commands on the DDS side, does not delay ticks.
+/// Needs root or CAP_SYS_NICE; without it the thread runs at normal priority
+/// (reported in /diagnostics as `realtime_priority`).
+fn raise_priority() -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        // A middle priority: above normal threads, below kernel helpers.
+        let param = libc::sched_param { sched_priority: 20 };
+        // SAFETY: plain syscall on the calling thread with a valid param.
+        unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0 }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        false
     }
 }
