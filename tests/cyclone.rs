@@ -25,10 +25,17 @@ fn cyclone_dds_peer_sees_a_torque_step_in_proportion() {
         return;
     }
     let mut node = Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
-        .args(["run", "--quiet", "--duration", "40", "--ros-args", "-p", "gravity_enabled:=false", "-p", "mesh_stiffness.variation:=constant"])
+        // A non-default domain and namespace: both must be honoured.
+        .args(["run", "--quiet", "--duration", "40", "--ros-args", "-r", "__ns:=/turbine_07", "-p", "gravity_enabled:=false", "-p", "mesh_stiffness.variation:=constant"])
+        .env("ROS_DOMAIN_ID", "7")
         .spawn()
         .unwrap();
-    let out = Command::new("python3").arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/cyclone_peer.py")).output().expect("python3");
+    let out = Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/cyclone_peer.py"))
+        .env("ROS_DOMAIN_ID", "7")
+        .env("GEARBOX_NS", "/turbine_07")
+        .output()
+        .expect("python3");
     let _ = node.kill();
     let _ = node.wait();
     let stdout = String::from_utf8_lossy(&out.stdout);
