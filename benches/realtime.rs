@@ -36,7 +36,7 @@ fn main() {
     let topic = node.create_topic(&Name::new("/gearbox", "tooth_forces").unwrap(), MessageTypeName::new("gearbox_msgs", "ToothForces"), &qos).unwrap();
     let sub = node.create_subscription::<ToothForces>(&topic, None).unwrap();
     let mut child = Command::new(bin)
-        .args(["run", "--quiet", "--duration", &duration.to_string(), "--report-json", report.to_str().unwrap()])
+        .args(["run", "--quiet", "--no-record", "--duration", &duration.to_string(), "--report-json", report.to_str().unwrap()])
         .spawn()
         .expect("build first: cargo build --release");
     let mut latencies_us: Vec<f64> = Vec::new();

@@ -25,7 +25,10 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
             }
             Ok(())
         }
-        Command::Run { config, duration, quiet, paused, report_json } => run_node(&config, &ros, duration, quiet, paused, report_json.as_deref()),
+        Command::Run { config, duration, quiet, paused, report_json, record, no_record, recording } => {
+            let bag = if no_record { None } else { Some(record.unwrap_or_else(default_bag_dir)) };
+            run_node(&config, &ros, duration, quiet, paused, report_json.as_deref(), bag.as_deref(), &recording)
+        }
         Command::Simulate { config, duration, summary_json, csv, output, record } => {
             anyhow::ensure!(duration.is_finite() && duration > 0.0, "--duration must be a positive number of seconds, got {duration}");
             simulate(&load(&config, &ros)?, duration, summary_json.as_deref(), csv.as_deref(), output.as_deref().map(|o| (o, &record)))
@@ -407,7 +410,22 @@ fn csv_row(w: &mut impl Write, s: &Sample) -> Result<()> {
 }
 
 /// `gearbox-sim run`: the ROS 2 node (see `crate::node`).
-fn run_node(args: &ConfigArgs, ros: &RosArgs, duration: Option<f64>, quiet: bool, paused: bool, report_json: Option<&std::path::Path>) -> Result<()> {
+/// `bags/gearbox_<UTC date-time>` under the working directory.
+fn default_bag_dir() -> std::path::PathBuf {
+    std::path::PathBuf::from("bags").join(chrono::Utc::now().format("gearbox_%Y_%m_%d-%H_%M_%S").to_string())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_node(
+    args: &ConfigArgs,
+    ros: &RosArgs,
+    duration: Option<f64>,
+    quiet: bool,
+    paused: bool,
+    report_json: Option<&std::path::Path>,
+    bag: Option<&std::path::Path>,
+    record_args: &crate::cli::RecordArgs,
+) -> Result<()> {
     if let Some(d) = duration {
         anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be a positive number of seconds, got {d}");
     }
@@ -446,7 +464,19 @@ fn run_node(args: &ConfigArgs, ros: &RosArgs, duration: Option<f64>, quiet: bool
         blowup_displacement_m: 0.01,
         start_paused: paused,
     };
-    let report = crate::node::run(cfg, parameters, settings, opts)?;
+    // Open the bag before anything starts: a bad directory is an error up front.
+    let recording = match bag {
+        None => None,
+        Some(dir) => {
+            let mut rec_args = record_args.clone();
+            // The bag's topic names are the ones the node publishes.
+            rec_args.namespace = settings.namespace.clone();
+            let stop_on_error = matches!(rec_args.on_write_error, crate::cli::OnWriteErrorArg::Stop);
+            let recorder = start_recording(&cfg, dir, &rec_args).with_context(|| format!("cannot record to {}", dir.display()))?;
+            Some(crate::node::Recording { recorder, stop_on_error })
+        }
+    };
+    let report = crate::node::run(cfg, parameters, settings, opts, recording)?;
     eprintln!(
         "gearbox-sim run: {:.3} s simulated in {:.3} s wall, {} ticks, {} overruns, {} dropped samples, {} rejected commands, {} wedging events, tick lateness p50 {:.0} us p99 {:.0} us max {:.0} us, drift {:.3} ms",
         report.sim_secs,
@@ -461,11 +491,20 @@ fn run_node(args: &ConfigArgs, ros: &RosArgs, duration: Option<f64>, quiet: bool
         report.lateness_max_us,
         report.final_drift_ms
     );
+    if let Some(dir) = &report.bag_dir {
+        eprintln!("recorded {} messages to {} ({} lost, {} dropped)", report.bag_messages, dir.display(), report.bag_lost_messages, report.bag_dropped);
+    }
     if let Some(p) = report_json {
         std::fs::write(p, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let Some(f) = report.fault {
         anyhow::bail!("{f}");
+    }
+    if let Some(f) = &report.bag_failure {
+        if matches!(record_args.on_write_error, crate::cli::OnWriteErrorArg::Stop) {
+            anyhow::bail!("recording failed, run stopped: {f}");
+        }
+        eprintln!("warning: recording stopped, the run went on: {f}");
     }
     Ok(())
 }

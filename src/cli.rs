@@ -63,6 +63,14 @@ pub enum Command {
         /// Write the end-of-run report (JSON) here.
         #[arg(long, value_name = "FILE")]
         report_json: Option<PathBuf>,
+        /// Record to this bag directory (default: bags/gearbox_<UTC time>/).
+        #[arg(long, value_name = "DIR", conflicts_with = "no_record")]
+        record: Option<PathBuf>,
+        /// Do not record.
+        #[arg(long)]
+        no_record: bool,
+        #[command(flatten)]
+        recording: RecordArgs,
     },
     /// Simulate as fast as possible and summarise.
     Simulate {

@@ -98,8 +98,10 @@ impl Client {
 }
 
 fn start_node(args: &[&str]) -> Child {
+    let record: &[&str] = if args.contains(&"--record") { &[] } else { &["--no-record"] };
     Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
         .args(["run", "--quiet"])
+        .args(record)
         .args(args)
         .stdout(Stdio::inherit())
         .stderr(Stdio::inherit())
@@ -324,4 +326,48 @@ fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
     }
     let error = diags.iter().flat_map(|d| d.status.iter()).find(|s| s.level == DiagnosticStatus::ERROR);
     assert!(error.is_some(), "no ERROR diagnostic: {diags:?}");
+}
+
+#[test]
+fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
+    if reexec_in_netns("run_records_everything_published_and_received_and_finalizes_on_sigint") {
+        return;
+    }
+    watchdog(60);
+    let dir = std::env::temp_dir().join(format!("gearbox-run-bag-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut c = Client::new();
+    let tooth = c.sub::<ToothForces>("/gearbox", "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
+    let torque = c.publisher::<Float64>("/gearbox", "carrier_torque", "std_msgs", "Float64");
+    let mut node = start_node(&["--duration", "30", "--record", dir.to_str().unwrap(), "--flush-interval-ms", "200"]);
+    let start = Instant::now();
+    while drain(&tooth).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(20), "no telemetry");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    for v in [200e3, f64::NAN, 190e3] {
+        torque.publish(Float64 { data: v }).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_millis(1200));
+    unsafe {
+        libc_kill(node.id() as i32, 2);
+    }
+    assert!(node.wait().unwrap().success(), "SIGINT must end the run cleanly");
+    assert!(dir.join("metadata.yaml").exists(), "metadata.yaml written on SIGINT");
+    let out = Command::new(env!("CARGO_BIN_EXE_gearbox-sim")).args(["info", "--json", dir.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let count = |topic: &str| {
+        info["topics"].as_array().unwrap().iter().find(|t| t["name"] == topic).map(|t| t["message_count"].as_u64().unwrap()).unwrap_or(0)
+    };
+    let ticks = count("/gearbox/tooth_forces");
+    assert!(ticks > 1000, "{info}");
+    for t in ["/gearbox/bearing_loads", "/gearbox/mesh_states", "/gearbox/state", "/clock", "/gearbox/vibration"] {
+        assert_eq!(count(t), ticks, "{t}");
+    }
+    // Every received command, the rejected NaN included.
+    assert_eq!(count("/gearbox/carrier_torque"), 3, "{info}");
+    assert!(count("/diagnostics") >= 1);
+    let _ = std::fs::remove_dir_all(&dir);
 }

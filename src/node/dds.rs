@@ -3,6 +3,7 @@
 //! it reaches the physics thread and counts what it rejects.
 
 use super::env::DdsEnvironment;
+use super::recorder::{RecordCounters, RecordItem};
 use super::{Control, Counters, Lateness, NodeError, TickOut};
 use crate::config::Config;
 use crate::model::{AeroLoads, ContactState};
@@ -146,6 +147,8 @@ pub(super) fn run(
     controls: Sender<Control>,
     counters: Arc<Counters>,
     shutdown: Arc<AtomicBool>,
+    recorder: Option<Sender<RecordItem>>,
+    rec_counters: Arc<RecordCounters>,
 ) -> Result<Lateness, NodeError> {
     let env = DdsEnvironment::from_env()?;
     let ctx = Context::from_domain_participant(env.participant()?).map_err(dds_err)?;
@@ -261,7 +264,7 @@ pub(super) fn run(
     let mut last_warn: Option<Instant> = None;
     let mut suppressed_warnings = 0u64;
     let status_line = settings.status_line && std::io::stderr().is_terminal();
-    let mut latest = None::<TickOut>;
+    let mut last_integrator = crate::integrate::Statistics::default();
     let vibration_rate = config.simulation.vibration_sample_rate_hz;
     let mut paused = settings.start_paused;
     let mut fault_sent = false;
@@ -270,24 +273,16 @@ pub(super) fn run(
     loop {
         let mut disconnected = false;
         match samples.recv_timeout(Duration::from_millis(1)) {
-            Ok(out) => {
-                let mut out = out;
-                // Publish everything queued, oldest first.
-                loop {
+            Ok(first) => {
+                // Publish everything queued, oldest first, then hand each
+                // buffer to the recorder (or straight back to the pool).
+                let mut next = Some(first);
+                while let Some(out) = next {
                     lateness.record(out.lateness_ns);
                     publish_tick(&topics, &mut msgs, &out, &settings.frame_id, vibration_rate, &mut last_states, &counters);
-                    match samples.try_recv() {
-                        Ok(next) => {
-                            if let Some(prev) = latest.replace(out) {
-                                let _ = pool.try_send(prev);
-                            }
-                            out = next;
-                        }
-                        Err(_) => break,
-                    }
-                }
-                if let Some(prev) = latest.replace(out) {
-                    let _ = pool.try_send(prev);
+                    last_integrator = out.integrator.clone();
+                    forward(out, recorder.as_ref(), &pool, &rec_counters);
+                    next = samples.try_recv().ok();
                 }
             }
             Err(RecvTimeoutError::Timeout) => {}
@@ -295,8 +290,15 @@ pub(super) fn run(
         }
 
         // Commands: drain, validate, keep the last good one of each kind.
+        let now_ns = counters.sim_time_ns.load(Ordering::Relaxed);
         let mut torque_cmd = None;
         while let Ok(Some((m, _))) = torque_sub.take() {
+            // Every received command is recorded, accepted or not.
+            if let Some(r) = &recorder {
+                if r.try_send(RecordItem::Torque(now_ns, m)).is_err() {
+                    rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
             match validate_torque(m.data, settings.max_torque_n_m) {
                 Ok(t) => torque_cmd = Some(t),
                 Err(why) => reject(&node, &counters, &mut last_warn, &mut suppressed_warnings, &format!("carrier_torque rejected: {why}")),
@@ -307,6 +309,11 @@ pub(super) fn run(
         }
         let mut aero_cmd = None;
         while let Ok(Some((w, _))) = aero_sub.take() {
+            if let Some(r) = &recorder {
+                if r.try_send(RecordItem::Aero(now_ns, w)).is_err() {
+                    rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
             match validate_wrench(&w, settings.max_force_n, settings.max_torque_n_m) {
                 Ok(c) => aero_cmd = Some(c),
                 Err(why) => reject(&node, &counters, &mut last_warn, &mut suppressed_warnings, &format!("aero_load rejected: {why}")),
@@ -347,7 +354,13 @@ pub(super) fn run(
         }
         if last_diag.elapsed() >= Duration::from_secs(1) || (disconnected && !fault_sent) {
             last_diag = Instant::now();
-            let _ = topics.diagnostics.publish(diagnostics(&counters, latest.as_ref(), &lateness, paused, disconnected, fault));
+            let d = diagnostics(&counters, &last_integrator, &rec_counters, recorder.is_some(), &lateness, paused, disconnected, fault);
+            if let Some(r) = &recorder {
+                if r.try_send(RecordItem::Diagnostics(counters.sim_time_ns.load(Ordering::Relaxed), d.clone())).is_err() {
+                    rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            let _ = topics.diagnostics.publish(d);
             if disconnected {
                 fault_sent = true;
             }
@@ -455,7 +468,27 @@ fn reject(node: &Node, counters: &Counters, last: &mut Option<Instant>, suppress
     }
 }
 
-fn diagnostics(counters: &Counters, latest: Option<&TickOut>, lateness: &Lateness, paused: bool, stopped: bool, fault: bool) -> DiagnosticArray {
+/// Hands a published tick to the recorder; a full recorder queue drops it
+/// (counted) and the buffer goes back to the pool.
+fn forward(out: TickOut, recorder: Option<&Sender<RecordItem>>, pool: &Sender<TickOut>, rec_counters: &RecordCounters) {
+    let out = match recorder {
+        Some(r) => match r.try_send(RecordItem::Tick(out)) {
+            Ok(()) => return,
+            Err(e) => {
+                rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
+                match e.into_inner() {
+                    RecordItem::Tick(o) => o,
+                    _ => unreachable!("sent a tick"),
+                }
+            }
+        },
+        None => out,
+    };
+    let _ = pool.try_send(out);
+}
+
+#[allow(clippy::too_many_arguments)]
+fn diagnostics(counters: &Counters, integrator: &crate::integrate::Statistics, rec: &RecordCounters, recording: bool, lateness: &Lateness, paused: bool, stopped: bool, fault: bool) -> DiagnosticArray {
     let c = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed).to_string();
     let t = counters.sim_time_ns.load(Ordering::Relaxed) as f64 * 1e-9;
     let mut values = vec![
@@ -472,16 +505,22 @@ fn diagnostics(counters: &Counters, latest: Option<&TickOut>, lateness: &Latenes
     ];
     let ticks = counters.ticks.load(Ordering::Relaxed).max(1);
     values.push(KeyValue { key: "compute_per_tick_us".into(), value: format!("{:.1}", counters.compute_ns.load(Ordering::Relaxed) as f64 / ticks as f64 / 1e3) });
-    if let Some(l) = latest {
-        let s = &l.integrator;
-        values.push(KeyValue { key: "integrator_steps".into(), value: s.accepted_steps.to_string() });
-        values.push(KeyValue { key: "integrator_rejected_steps".into(), value: s.rejected_steps.to_string() });
-        values.push(KeyValue { key: "integrator_rhs_evaluations".into(), value: s.rhs_evaluations.to_string() });
+    let s = integrator;
+    values.push(KeyValue { key: "integrator_steps".into(), value: s.accepted_steps.to_string() });
+    values.push(KeyValue { key: "integrator_rejected_steps".into(), value: s.rejected_steps.to_string() });
+    values.push(KeyValue { key: "integrator_rhs_evaluations".into(), value: s.rhs_evaluations.to_string() });
+    values.push(KeyValue { key: "recording".into(), value: recording.to_string() });
+    if recording {
+        values.push(KeyValue { key: "recording_dropped".into(), value: rec.dropped.load(Ordering::Relaxed).to_string() });
+        values.push(KeyValue { key: "recording_lost_messages".into(), value: rec.lost.load(Ordering::Relaxed).to_string() });
     }
+    let rec_failure = rec.failure.lock().ok().and_then(|f| f.clone());
     let (level, message) = if fault {
         (DiagnosticStatus::ERROR, "the simulation stopped on a fault (numerical blow-up); see /rosout".to_string())
     } else if stopped {
         (DiagnosticStatus::OK, "finished".to_string())
+    } else if let Some(f) = rec_failure {
+        (DiagnosticStatus::WARN, format!("running; recording failed: {f}"))
     } else if counters.overruns.load(Ordering::Relaxed) > 0 || counters.dropped_samples.load(Ordering::Relaxed) > 0 {
         (DiagnosticStatus::WARN, "running; ticks overran or samples were dropped".to_string())
     } else {

@@ -10,9 +10,11 @@
 mod dds;
 pub mod env;
 mod physics;
+mod recorder;
 
 pub use dds::NodeSettings;
 pub use physics::PhysicsOptions;
+pub use recorder::RecordCounters;
 
 use crate::config::Config;
 use crate::integrate::Statistics;
@@ -114,10 +116,24 @@ pub struct RunReport {
     /// the real-time factor) at the last tick (ms).
     pub final_drift_ms: f64,
     pub fault: Option<String>,
+    /// The bag, when recording.
+    pub bag_dir: Option<std::path::PathBuf>,
+    pub bag_messages: u64,
+    pub bag_lost_messages: u64,
+    /// Items the recorder could not keep up with.
+    pub bag_dropped: u64,
+    pub bag_failure: Option<String>,
+}
+
+/// Recording for a run: the opened bag and the write-failure policy.
+pub struct Recording {
+    pub recorder: crate::record::TelemetryRecorder,
+    /// Stop the run on a write failure (else go on without recording).
+    pub stop_on_error: bool,
 }
 
 /// Runs the node until the duration is reached or SIGINT/SIGTERM.
-pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, settings: NodeSettings, opts: PhysicsOptions) -> Result<RunReport, NodeError> {
+pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, settings: NodeSettings, opts: PhysicsOptions, recording: Option<Recording>) -> Result<RunReport, NodeError> {
     let shutdown = Arc::new(AtomicBool::new(false));
     {
         let s = shutdown.clone();
@@ -144,11 +160,25 @@ pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, sett
         }
     }
     let start = Instant::now();
+    let rec_counters = Arc::new(RecordCounters::default());
+    let (rec_tx, rec_thread) = match recording {
+        None => (None, None),
+        Some(r) => {
+            let (tx, rx) = crossbeam_channel::bounded::<recorder::RecordItem>(256);
+            let (pool_tx, counters, shutdown, frame_id) = (pool_tx.clone(), rec_counters.clone(), shutdown.clone(), settings.frame_id.clone());
+            let rate = opts.vibration_rate_hz;
+            let handle = std::thread::Builder::new()
+                .name("recorder".into())
+                .spawn(move || recorder::run(r.recorder, rx, pool_tx, counters, shutdown, r.stop_on_error, frame_id, rate))
+                .expect("spawn recorder thread");
+            (Some(tx), Some(handle))
+        }
+    };
     let io = {
-        let (config, counters, shutdown, pool_tx) = (config.clone(), counters.clone(), shutdown.clone(), pool_tx.clone());
+        let (config, counters, shutdown, pool_tx, rec_counters) = (config.clone(), counters.clone(), shutdown.clone(), pool_tx.clone(), rec_counters.clone());
         std::thread::Builder::new()
             .name("dds-io".into())
-            .spawn(move || dds::run(&config, parameters, settings, out_rx, pool_tx, control_tx, counters, shutdown))
+            .spawn(move || dds::run(&config, parameters, settings, out_rx, pool_tx, control_tx, counters, shutdown, rec_tx, rec_counters))
             .expect("spawn dds thread")
     };
     let physics = {
@@ -166,6 +196,11 @@ pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, sett
     // The I/O thread publishes what is queued, an ERROR diagnostic on a
     // fault, then stops once the physics side has hung up.
     let io_result = io.join().map_err(|_| NodeError::Panicked)?;
+    // The I/O thread has hung up on the recorder: it finishes the bag.
+    let bag = match rec_thread {
+        Some(h) => Some(h.join().map_err(|_| NodeError::Panicked)?),
+        None => None,
+    };
     let lateness = io_result?;
     let wall = start.elapsed().as_secs_f64();
     let sim = counters.sim_time_ns.load(Ordering::Relaxed) as f64 * 1e-9;
@@ -183,7 +218,25 @@ pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, sett
         lateness_max_us: lateness.max_us(),
         final_drift_ms: counters.drift_ns.load(Ordering::Relaxed) as f64 * 1e-6,
         fault,
+        bag_dir: None,
+        bag_messages: 0,
+        bag_lost_messages: rec_counters.lost.load(Ordering::Relaxed),
+        bag_dropped: rec_counters.dropped.load(Ordering::Relaxed),
+        bag_failure: rec_counters.failure.lock().ok().and_then(|f| f.clone()),
     };
+    let mut report = report;
+    match bag {
+        Some(Ok(b)) => {
+            report.bag_dir = Some(b.dir);
+            report.bag_messages = b.message_count;
+            report.bag_lost_messages = b.lost_messages;
+            if report.bag_failure.is_none() {
+                report.bag_failure = b.failure;
+            }
+        }
+        Some(Err(e)) => report.bag_failure = Some(format!("{e:#}")),
+        None => {}
+    }
     if let Err(f) = physics_result {
         if !matches!(f, Fault::BlowUp { .. }) {
             return Err(NodeError::Fault(f));

@@ -1,0 +1,108 @@
+//! The recording thread of `run`: everything the node publishes and every
+//! command it receives goes into a rosbag2 MCAP bag (`crate::record`). It is
+//! fed by the I/O thread through a bounded channel; what does not fit is
+//! dropped and counted, so a slow disk never stalls the node.
+
+use super::TickOut;
+use crate::record::{ChannelId, Qos, RecordError, TelemetryRecorder};
+use crate::ros::wire::{DiagnosticArray, Float64, Header, Vibration, Wrench};
+use crossbeam_channel::{Receiver, Sender};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// What the recording thread is given.
+pub enum RecordItem {
+    /// A published tick (its buffer goes back to the pool afterwards).
+    Tick(TickOut),
+    /// A received `carrier_torque` command, at simulation time (ns).
+    Torque(u64, Float64),
+    /// A received `aero_load` command.
+    Aero(u64, Wrench),
+    /// A published `/diagnostics` message.
+    Diagnostics(u64, DiagnosticArray),
+}
+
+/// Shared with the I/O thread (for /diagnostics).
+#[derive(Debug, Default)]
+pub struct RecordCounters {
+    /// Items the channel could not take.
+    pub dropped: AtomicU64,
+    /// Messages the writer could not write (disk full and the like).
+    pub lost: AtomicU64,
+    pub failure: Mutex<Option<String>>,
+}
+
+struct Channels {
+    vibration: Option<ChannelId>,
+    torque: Option<ChannelId>,
+    aero: Option<ChannelId>,
+    diagnostics: Option<ChannelId>,
+}
+
+/// Runs until the channel closes, then finishes the bag. A write failure
+/// under the `stop` policy raises `shutdown` (the run ends cleanly, with
+/// what was written kept readable); under `continue` recording stops and
+/// the run goes on.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    mut rec: TelemetryRecorder,
+    items: Receiver<RecordItem>,
+    pool: Sender<TickOut>,
+    counters: Arc<RecordCounters>,
+    shutdown: Arc<AtomicBool>,
+    stop_on_error: bool,
+    frame_id: String,
+    vibration_rate_hz: f64,
+) -> Result<crate::record::BagSummary, RecordError> {
+    let ch = Channels {
+        vibration: rec.add_topic::<Vibration>("vibration", Qos::DEFAULT)?,
+        torque: rec.add_topic::<Float64>("carrier_torque", Qos::DEFAULT)?,
+        aero: rec.add_topic::<Wrench>("aero_load", Qos::DEFAULT)?,
+        diagnostics: rec.add_topic::<DiagnosticArray>("/diagnostics", Qos::DEFAULT)?,
+    };
+    let loss = rec.loss_counter();
+    let mut failed = false;
+    let mut vib = Vibration::default();
+    for item in items.iter() {
+        if failed {
+            if let RecordItem::Tick(out) = item {
+                let _ = pool.try_send(out);
+            }
+            continue;
+        }
+        let r = match item {
+            RecordItem::Tick(out) => {
+                let r = rec.record(&out.sample).map(|_| ()).and_then(|_| {
+                    if out.vibration_x.is_empty() {
+                        return Ok(());
+                    }
+                    vib.header = Header::at(out.vibration_start_secs, &frame_id);
+                    vib.sample_rate_hz = vibration_rate_hz;
+                    vib.accel_x_m_per_s2.clear();
+                    vib.accel_x_m_per_s2.extend_from_slice(&out.vibration_x);
+                    vib.accel_y_m_per_s2.clear();
+                    vib.accel_y_m_per_s2.extend_from_slice(&out.vibration_y);
+                    rec.write_message(ch.vibration, (out.vibration_start_secs * 1e9).round() as u64, &vib)
+                });
+                let _ = pool.try_send(out);
+                r
+            }
+            RecordItem::Torque(t, m) => rec.write_message(ch.torque, t, &m),
+            RecordItem::Aero(t, m) => rec.write_message(ch.aero, t, &m),
+            RecordItem::Diagnostics(t, m) => rec.write_message(ch.diagnostics, t, &m),
+        };
+        counters.lost.store(loss.get(), Ordering::Relaxed);
+        if let Err(e) = r {
+            failed = true;
+            if let Ok(mut f) = counters.failure.lock() {
+                *f = Some(format!("{e:#}"));
+            }
+            if stop_on_error {
+                shutdown.store(true, Ordering::Relaxed);
+            }
+        }
+    }
+    let summary = rec.finish();
+    counters.lost.store(loss.get(), Ordering::Relaxed);
+    summary
+}
