@@ -106,6 +106,29 @@ pub enum Command {
         /// Bag directory.
         bag: PathBuf,
     },
+    /// Replays a bag in Rerun: gear-set schematic in the carrier frame,
+    /// tooth forces, bearing loads, load sharing, contact states, wedging
+    /// events, vibration and commands, on a ready-made layout.
+    #[command(group(clap::ArgGroup::new("sink").required(true).args(["save", "spawn", "connect"])))]
+    Replay {
+        /// Bag directory (or one .mcap file of a bag).
+        bag: PathBuf,
+        /// Write a Rerun recording here (open it with `rerun OUT.rrd`).
+        #[arg(long, value_name = "OUT.rrd")]
+        save: Option<PathBuf>,
+        /// Start a Rerun viewer (`rerun` on PATH) and stream to it.
+        #[arg(long)]
+        spawn: bool,
+        /// Stream to a running viewer (default URL: the viewer's default gRPC port).
+        #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "rerun+http://127.0.0.1:9876/proxy")]
+        connect: Option<String>,
+        /// Displacements are drawn this many times larger in the schematic.
+        #[arg(long, value_name = "FACTOR", default_value_t = 100.0)]
+        exaggeration: f64,
+        /// Schematic frames per second of simulation time (0 = every tick).
+        #[arg(long, value_name = "HZ", default_value_t = 200.0)]
+        schematic_rate_hz: f64,
+    },
 }
 
 /// How to record (shared by the commands that record).

@@ -17,3 +17,4 @@ pub mod record;
 pub mod ros;
 pub mod sim;
 pub mod telemetry;
+pub mod viz;

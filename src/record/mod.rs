@@ -35,7 +35,7 @@
 //! `metadata.yaml` `custom_data` (`gearbox_sim.lost_messages`) at finish.
 
 mod metadata;
-mod read;
+pub(crate) mod read;
 mod sink;
 mod writer;
 

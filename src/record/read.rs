@@ -143,14 +143,14 @@ pub fn bag_files(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
 }
 
 /// How a scan ended.
-struct ScanEnd {
-    complete: bool,
-    cut: Option<String>,
+pub(crate) struct ScanEnd {
+    pub complete: bool,
+    pub cut: Option<String>,
 }
 
 /// Calls `on` for every data-section record of `buf` (chunks flattened) up
 /// to the data end, or up to the first unreadable record of a cut file.
-fn scan<'a>(path: &Path, buf: &'a [u8], mut on: impl FnMut(Record<'a>) -> Result<(), RecordError>) -> Result<ScanEnd, RecordError> {
+pub(crate) fn scan<'a>(path: &Path, buf: &'a [u8], mut on: impl FnMut(Record<'a>) -> Result<(), RecordError>) -> Result<ScanEnd, RecordError> {
     let has_footer = mcap::read::footer(buf).is_ok();
     let mut it = mcap::read::ChunkFlattener::new_with_options(buf, mcap::read::Options::IgnoreEndMagic.into()).map_err(|source| RecordError::Mcap { path: path.into(), source })?;
     loop {
@@ -164,7 +164,7 @@ fn scan<'a>(path: &Path, buf: &'a [u8], mut on: impl FnMut(Record<'a>) -> Result
     }
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, RecordError> {
+pub(crate) fn read(path: &Path) -> Result<Vec<u8>, RecordError> {
     std::fs::read(path).map_err(|source| RecordError::Read { path: path.into(), source })
 }
 

@@ -1,0 +1,200 @@
+//! `gearbox-sim replay`: the committed sample bag to .rrd, read back with
+//! the rerun crate's decoder (entity paths, archetypes, row counts), and
+//! bad inputs. No DDS, no viewer.
+
+use gearbox_sim::viz::{self, paths, LoggerOptions, Sink, VizError};
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::log::{Chunk, LogMsg};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+const SAMPLE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/bags/sample");
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gearbox_replay_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Per entity: archetypes seen, temporal rows, static rows.
+#[derive(Debug, Default)]
+struct Entity {
+    archetypes: BTreeSet<String>,
+    rows: usize,
+    static_rows: usize,
+}
+
+struct Rrd {
+    entities: BTreeMap<String, Entity>,
+    blueprint_chunks: usize,
+    timelines: BTreeSet<String>,
+}
+
+fn read_rrd(path: &Path) -> Rrd {
+    let f = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut out = Rrd { entities: BTreeMap::new(), blueprint_chunks: 0, timelines: BTreeSet::new() };
+    for msg in DecoderApp::decode_eager(f).expect("an rrd file") {
+        let LogMsg::ArrowMsg(store, arrow) = msg.expect("decodes") else { continue };
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        if store.kind() == rerun::StoreKind::Blueprint {
+            out.blueprint_chunks += 1;
+            continue;
+        }
+        let e = out.entities.entry(chunk.entity_path().to_string().trim_start_matches('/').to_string()).or_default();
+        for d in chunk.component_descriptors() {
+            if let Some(a) = &d.archetype {
+                e.archetypes.insert(a.short_name().to_string());
+            }
+        }
+        if chunk.is_static() {
+            e.static_rows += chunk.num_rows();
+        } else {
+            e.rows += chunk.num_rows();
+            out.timelines.extend(chunk.timelines().keys().map(|t| t.to_string()));
+        }
+    }
+    out
+}
+
+fn replay_to(bag: &Path, out: &Path, opts: &LoggerOptions) -> Result<viz::ReplayReport, VizError> {
+    let rec = viz::open_stream(&Sink::Save(out.into()), "test")?;
+    viz::replay(bag, rec, opts)
+}
+
+#[test]
+fn sample_bag_to_rrd() {
+    let dir = tmp("sample");
+    let out = dir.join("sample.rrd");
+    let report = replay_to(Path::new(SAMPLE), &out, &LoggerOptions::default()).unwrap();
+    assert!(report.geometry_from_bag, "the sample carries its config");
+    assert_eq!(report.planets, 3);
+    assert_eq!(report.counts.ticks, 2000);
+    assert!(report.cut_files.is_empty());
+    assert!(report.skipped.is_empty(), "{:?}", report.skipped);
+    // Wedging onsets agree with `info`.
+    let info = gearbox_sim::record::info(SAMPLE).unwrap();
+    let info_events: u64 = info.wedging.iter().map(|w| w.events).sum();
+    assert_eq!(report.counts.wedging_onsets, info_events);
+    assert!(info_events > 0);
+
+    let rrd = read_rrd(&out);
+    let e = |p: &str| rrd.entities.get(p).unwrap_or_else(|| panic!("entity {p} missing; have {:?}", rrd.entities.keys().collect::<Vec<_>>()));
+    assert!(rrd.timelines.contains(viz::SIM_TIME) && rrd.timelines.contains(viz::CARRIER_MILLIREV), "{:?}", rrd.timelines);
+    assert!(rrd.blueprint_chunks > 0, "a blueprint is sent");
+    for j in 1..=3 {
+        for gear in ["sun", "ring"] {
+            for flank in ["drive", "back"] {
+                let s = e(&paths::tooth_force(j, gear, flank));
+                assert_eq!(s.rows, 2000, "{j} {gear} {flank}");
+                assert!(s.archetypes.contains("Scalars") && s.archetypes.contains("SeriesLines"), "{:?}", s.archetypes);
+            }
+            let st = e(&paths::contact_state(j, gear));
+            assert!(st.archetypes.contains("StateChange") && st.archetypes.contains("StateConfiguration"), "{:?}", st.archetypes);
+            assert!(st.rows >= 2, "states change in the sample");
+            assert_eq!(e(&paths::radial_closure(j, gear)).rows, 2000);
+        }
+        for c in ["radial", "tangential", "magnitude"] {
+            assert_eq!(e(&paths::planet_bearing(j, c)).rows, 2000);
+        }
+        assert_eq!(e(&paths::load_sharing(j)).rows, 2000);
+        let p = e(&paths::planet(j));
+        assert!(p.archetypes.contains("Transform3D") && p.archetypes.contains("LineStrips2D"), "{:?}", p.archetypes);
+        assert_eq!(p.rows as u64, report.counts.schematic_frames);
+        assert!(e(&paths::planet_bearing_load(j)).archetypes.contains("Arrows2D"));
+    }
+    assert_eq!(e(paths::CARRIER_RING_BEARING).rows, 2000);
+    // 200 Hz schematic over 2 s: the first tick, then every 5 ms.
+    assert_eq!(report.counts.schematic_frames, 401);
+    for p in [paths::MESH_FORCES, paths::GRAVITY] {
+        assert!(e(p).archetypes.contains("Arrows2D"));
+        assert_eq!(e(p).rows, 401);
+    }
+    assert!(e(paths::MESH_CONTACTS).archetypes.contains("Points2D"));
+    assert!(e(paths::SCHEMATIC).archetypes.contains("AnnotationContext"));
+    assert!(e(paths::LEGEND).archetypes.contains("TextDocument"));
+    let ev = e(paths::EVENTS);
+    assert!(ev.archetypes.contains("TextLog"));
+    // One onset per event; an end for each but those still wedged at the end.
+    assert!(ev.rows as u64 >= info_events && ev.rows as u64 <= 2 * info_events, "{} events", ev.rows);
+    assert_eq!(e(paths::CARRIER_ANGLE).rows, 2000);
+    // The sample has no vibration or commands (simulate records neither).
+    assert_eq!(rrd.entities.get(paths::VIBRATION_X).map_or(0, |e| e.rows), 0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_tick_schematic() {
+    let dir = tmp("every");
+    let out = dir.join("every.rrd");
+    let r = replay_to(Path::new(SAMPLE), &out, &LoggerOptions { schematic_rate_hz: 0.0, ..Default::default() }).unwrap();
+    assert_eq!(r.counts.schematic_frames, 2000);
+    assert_eq!(read_rrd(&out).entities[paths::MESH_FORCES].rows, 2000);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn missing_bag() {
+    let dir = tmp("missing");
+    let err = replay_to(&dir.join("nope"), &dir.join("o.rrd"), &LoggerOptions::default()).unwrap_err();
+    assert!(matches!(err, VizError::NotFound { .. }), "{err}");
+    assert!(err.to_string().contains("no such file"), "{err}");
+    // The CLI says so and fails before creating the output.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gearbox-sim")).args(["replay"]).arg(dir.join("nope")).arg("--save").arg(dir.join("cli.rrd")).output().unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no such file"), "{stderr}");
+    assert!(!dir.join("cli.rrd").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn not_mcap() {
+    let dir = tmp("notmcap");
+    let bag = dir.join("bag");
+    std::fs::create_dir_all(&bag).unwrap();
+    std::fs::write(bag.join("bag_0.mcap"), b"this is not an MCAP file at all\n").unwrap();
+    let err = replay_to(&bag, &dir.join("o.rrd"), &LoggerOptions::default()).unwrap_err();
+    let msg = format!("{:#}", anyhow::Error::from(err));
+    assert!(msg.contains("not an MCAP file"), "{msg}");
+    // A directory without .mcap files.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let err = replay_to(&empty, &dir.join("o2.rrd"), &LoggerOptions::default()).unwrap_err();
+    assert!(err.to_string().contains("no .mcap files"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn unknown_types_only() {
+    let dir = tmp("unknown");
+    let path = dir.join("other.mcap");
+    {
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
+        let s = w.add_schema("foo_msgs/msg/Bar", "ros2msg", b"int32 x").unwrap();
+        let c = w.add_channel(s, "/foo", "cdr", &Default::default()).unwrap();
+        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: c, sequence: 0, log_time: 1, publish_time: 1 }, &[0, 1, 0, 0, 7, 0, 0, 0]).unwrap();
+        w.finish().unwrap();
+    }
+    let err = replay_to(&path, &dir.join("o.rrd"), &LoggerOptions::default()).unwrap_err();
+    assert!(matches!(err, VizError::NothingToReplay { .. }), "{err}");
+    assert!(err.to_string().contains("/foo (foo_msgs/msg/Bar)"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn truncated_file_replays_what_it_can() {
+    let dir = tmp("cut");
+    let bag = dir.join("cut");
+    std::fs::create_dir_all(&bag).unwrap();
+    let src = std::fs::read(Path::new(SAMPLE).join("sample_0.mcap")).unwrap();
+    std::fs::write(bag.join("cut_0.mcap"), &src[..src.len() * 6 / 10]).unwrap();
+    let out = dir.join("cut.rrd");
+    let r = replay_to(&bag, &out, &LoggerOptions::default()).unwrap();
+    assert_eq!(r.cut_files.len(), 1);
+    assert!(r.counts.ticks > 100 && r.counts.ticks < 2000, "{} ticks", r.counts.ticks);
+    assert!(r.to_string().contains("incomplete"), "{r}");
+    let rrd = read_rrd(&out);
+    assert_eq!(rrd.entities[&paths::tooth_force(1, "sun", "drive")].rows as u64, r.counts.ticks);
+    let _ = std::fs::remove_dir_all(&dir);
+}
