@@ -151,6 +151,10 @@ pub(super) fn run(
     rec_counters: Arc<RecordCounters>,
 ) -> Result<Lateness, NodeError> {
     let env = DdsEnvironment::from_env()?;
+    // Real-time priority below the physics thread's, set before the
+    // participant exists so RustDDS's own event-loop thread inherits it:
+    // publish-to-receive latency then holds on a busy machine too.
+    super::physics::raise_priority(10);
     let ctx = Context::from_domain_participant(env.participant()?).map_err(dds_err)?;
     let tick_rate = config.simulation.tick_rate_hz;
 
@@ -261,6 +265,7 @@ pub(super) fn run(
     let mut last_states: Vec<ContactState> = Vec::new();
     let mut last_diag = Instant::now();
     let mut last_status = Instant::now();
+    let mut last_status_sim = 0.0f64;
     let mut last_warn: Option<Instant> = None;
     let mut suppressed_warnings = 0u64;
     let status_line = settings.status_line && std::io::stderr().is_terminal();
@@ -366,10 +371,13 @@ pub(super) fn run(
             }
         }
         if status_line && last_status.elapsed() >= Duration::from_millis(500) {
-            last_status = Instant::now();
             let t = counters.sim_time_ns.load(Ordering::Relaxed) as f64 * 1e-9;
+            // Real-time factor achieved over the last status interval.
+            let rtf = (t - last_status_sim) / last_status.elapsed().as_secs_f64();
+            last_status = Instant::now();
+            last_status_sim = t;
             eprint!(
-                "\r t = {t:10.3} s  overruns {}  dropped {}  rejected {}  wedging events {}{}   ",
+                "\r t = {t:10.3} s  x{rtf:5.2} real time  overruns {}  dropped {}  rejected {}  wedging events {}{}   ",
                 counters.overruns.load(Ordering::Relaxed),
                 counters.dropped_samples.load(Ordering::Relaxed),
                 counters.rejected_commands.load(Ordering::Relaxed),
@@ -496,6 +504,7 @@ fn diagnostics(counters: &Counters, integrator: &crate::integrate::Statistics, r
         KeyValue { key: "ticks".into(), value: c(&counters.ticks) },
         KeyValue { key: "tick_overruns".into(), value: c(&counters.overruns) },
         KeyValue { key: "dropped_samples".into(), value: c(&counters.dropped_samples) },
+        KeyValue { key: "dropped_vibration_samples".into(), value: c(&counters.dropped_vibration_samples) },
         KeyValue { key: "rejected_commands".into(), value: c(&counters.rejected_commands) },
         KeyValue { key: "accepted_commands".into(), value: c(&counters.accepted_commands) },
         KeyValue { key: "wedging_events".into(), value: c(&counters.wedging_events) },

@@ -84,6 +84,8 @@ pub struct Counters {
     pub sim_time_ns: AtomicU64,
     pub overruns: AtomicU64,
     pub dropped_samples: AtomicU64,
+    /// Vibration samples beyond the preallocated batch (publish rate lowered at run time).
+    pub dropped_vibration_samples: AtomicU64,
     pub rejected_commands: AtomicU64,
     pub accepted_commands: AtomicU64,
     pub wedging_events: AtomicU64,

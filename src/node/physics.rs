@@ -42,6 +42,8 @@ struct VibrationHandler {
     batch_y: Vec<f64>,
     /// Time of the first sample in the batch.
     batch_start_secs: f64,
+    /// Samples that did not fit the preallocated batch (counted, not hidden).
+    overflow: u64,
 }
 
 impl VibrationHandler {
@@ -55,6 +57,7 @@ impl VibrationHandler {
             batch_x: Vec::with_capacity(capacity),
             batch_y: Vec::with_capacity(capacity),
             batch_start_secs: 0.0,
+            overflow: 0,
         }
     }
     fn restart(&mut self, t: f64) {
@@ -90,6 +93,8 @@ impl StepHandler for VibrationHandler {
         if self.batch_x.len() < self.batch_x.capacity() {
             self.batch_x.push(c * cx - s * cy);
             self.batch_y.push(s * cx + c * cy);
+        } else {
+            self.overflow += 1;
         }
     }
 }
@@ -129,7 +134,7 @@ fn run_inner(
     counters: &Counters,
     shutdown: Arc<AtomicBool>,
 ) -> Result<(), Fault> {
-    counters.realtime_priority.store(raise_priority(), Ordering::Relaxed);
+    counters.realtime_priority.store(raise_priority(20), Ordering::Relaxed);
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // One carrier cycle ahead and back: the first real-time cycle then
     // finds every regime propagator built.
@@ -191,6 +196,7 @@ fn run_inner(
                 Control::Step => steps_pending += 1,
                 Control::Reset => {
                     sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
+                    sim.prewarm(config.model.carrier_period_secs().min(10.0)).map_err(|e| Fault::Start(format!("{e:#}")))?;
                     loads = sim.model().loads().clone();
                     vib.restart(0.0);
                     origin_wall = Instant::now();
@@ -223,6 +229,9 @@ fn run_inner(
             return Err(Fault::BlowUp { t_secs: t, detail: format!("largest displacement {x_max:.3e} m exceeds {} m", opts.blowup_displacement_m) });
         }
         counters.ticks.fetch_add(1, Ordering::Relaxed);
+        if vib.overflow > 0 {
+            counters.dropped_vibration_samples.fetch_add(std::mem::take(&mut vib.overflow), Ordering::Relaxed);
+        }
         counters.sim_time_ns.store((t * 1e9) as u64, Ordering::Relaxed);
 
         // Pace: this tick's sample is due when the wall clock reaches its sim time.
@@ -301,16 +310,17 @@ fn sleep_until(due: Instant) {
 /// machine, or a flood of commands on the DDS side, does not delay ticks.
 /// Needs root or CAP_SYS_NICE; without it the thread runs at normal priority
 /// (reported in /diagnostics as `realtime_priority`).
-fn raise_priority() -> bool {
+pub(super) fn raise_priority(priority: i32) -> bool {
     #[cfg(target_os = "linux")]
     {
-        // A middle priority: above normal threads, below kernel helpers.
-        let param = libc::sched_param { sched_priority: 20 };
+        // Middle priorities: above normal threads, below kernel helpers.
+        let param = libc::sched_param { sched_priority: priority };
         // SAFETY: plain syscall on the calling thread with a valid param.
         unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0 }
     }
     #[cfg(not(target_os = "linux"))]
     {
+        let _ = priority;
         false
     }
 }
