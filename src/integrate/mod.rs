@@ -118,7 +118,11 @@ pub trait Stepper {
 /// A step that would leave a sliver shorter than 1e-3 h before the stop
 /// time is stretched to it, so no near-zero steps are taken.
 pub(crate) fn step_end<S: OdeSystem>(sys: &S, t: f64, h: f64, t_stop: f64) -> (f64, bool) {
-    let bp = sys.next_breakpoint(t);
+    clip_step(t, h, t_stop, sys.next_breakpoint(t))
+}
+
+/// `step_end` with the next breakpoint `bp` already known.
+pub(crate) fn clip_step(t: f64, h: f64, t_stop: f64, bp: f64) -> (f64, bool) {
     let sliver = 1e-3 * h;
     let mut end = t + h;
     let mut on_bp = false;

@@ -17,7 +17,7 @@
 //! Where the system is not piecewise linear (smoothed contact, a clearance
 //! bearing in contact), the stepper hands over to an embedded DOPRI5.
 
-use super::{Dopri5, IntegrateError, OdeSystem, Statistics, StopReason, Stepper};
+use super::{clip_step, Dopri5, IntegrateError, OdeSystem, Statistics, StopReason, Stepper};
 use nalgebra::DMatrix;
 use std::collections::HashMap;
 
@@ -176,25 +176,6 @@ pub struct PiecewiseExact {
     segment_ready: bool,
     /// Next breakpoint after `t`, cached (NaN: unknown).
     next_bp: f64,
-}
-
-/// End of the next step: the grid point, cut at the stop time and at the
-/// breakpoint, with no sliver steps (as `super::step_end`).
-fn end_of_step(t: f64, h: f64, t_stop: f64, bp: f64) -> (f64, bool) {
-    let sliver = 1e-3 * h;
-    let mut end = t + h;
-    let mut on_bp = false;
-    if t_stop - end < sliver {
-        end = t_stop;
-    }
-    if bp < end || (bp - end < sliver && bp <= t_stop) {
-        end = bp;
-        on_bp = true;
-        if t_stop - end < sliver {
-            end = t_stop;
-        }
-    }
-    (end, on_bp)
 }
 
 /// The first `rows` rows of `m`, column-major with column stride `stride`
@@ -520,7 +501,7 @@ impl PiecewiseExact {
         if !(self.next_bp > self.t) {
             self.next_bp = sys.next_breakpoint(self.t);
         }
-        let (end, on_bp) = end_of_step(self.t, grid - self.t, t_stop, self.next_bp);
+        let (end, on_bp) = clip_step(self.t, grid - self.t, t_stop, self.next_bp);
         if !self.segment_ready {
             // Entering a new stretch between breakpoints: freeze its parts.
             sys.prepare_interval(self.t, end);
