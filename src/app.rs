@@ -25,9 +25,14 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
             }
             Ok(())
         }
-        Command::Run { config, duration, quiet, paused, report_json, record, no_record, recording } => {
+        Command::Run { config, duration, quiet, paused, report_json, record, no_record, recording, rerun, rerun_url, rerun_out } => {
             let bag = if no_record { None } else { Some(record.unwrap_or_else(default_bag_dir)) };
-            run_node(&config, &ros, duration, quiet, paused, report_json.as_deref(), bag.as_deref(), &recording)
+            let live = rerun.map(|m| match m {
+                crate::cli::RerunMode::Spawn => crate::viz::Sink::Spawn,
+                crate::cli::RerunMode::Connect => crate::viz::Sink::Connect(rerun_url),
+                crate::cli::RerunMode::Save => crate::viz::Sink::Save(rerun_out),
+            });
+            run_node(&config, &ros, duration, quiet, paused, report_json.as_deref(), bag.as_deref(), &recording, live)
         }
         Command::Simulate { config, duration, summary_json, csv, output, record } => {
             anyhow::ensure!(duration.is_finite() && duration > 0.0, "--duration must be a positive number of seconds, got {duration}");
@@ -452,6 +457,7 @@ fn run_node(
     report_json: Option<&std::path::Path>,
     bag: Option<&std::path::Path>,
     record_args: &crate::cli::RecordArgs,
+    live: Option<crate::viz::Sink>,
 ) -> Result<()> {
     if let Some(d) = duration {
         anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be a positive number of seconds, got {d}");
@@ -503,7 +509,7 @@ fn run_node(
             Some(crate::node::Recording { recorder, stop_on_error })
         }
     };
-    let report = crate::node::run(cfg, parameters, settings, opts, recording)?;
+    let report = crate::node::run(cfg, parameters, settings, opts, recording, live)?;
     eprintln!(
         "gearbox-sim run: {:.3} s simulated in {:.3} s wall, {} ticks, {} overruns, {} dropped samples, {} rejected commands, {} wedging events, tick lateness p50 {:.0} us p99 {:.0} us max {:.0} us, drift {:.3} ms",
         report.sim_secs,
@@ -520,6 +526,9 @@ fn run_node(
     );
     if let Some(dir) = &report.bag_dir {
         eprintln!("recorded {} messages to {} ({} lost, {} dropped)", report.bag_messages, dir.display(), report.bag_lost_messages, report.bag_dropped);
+    }
+    if let Some(f) = &report.rerun_failure {
+        eprintln!("warning: the live Rerun stream failed: {f}");
     }
     if let Some(p) = report_json {
         std::fs::write(p, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write {}", p.display()))?;

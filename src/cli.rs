@@ -69,6 +69,15 @@ pub enum Command {
         /// Do not record.
         #[arg(long)]
         no_record: bool,
+        /// Stream live to Rerun: spawn a viewer, connect to a running one, or save an .rrd.
+        #[arg(long, value_enum, value_name = "MODE")]
+        rerun: Option<RerunMode>,
+        /// With `--rerun connect`: the viewer's URL.
+        #[arg(long, value_name = "URL", default_value = "rerun+http://127.0.0.1:9876/proxy")]
+        rerun_url: String,
+        /// With `--rerun save`: the .rrd to write.
+        #[arg(long, value_name = "OUT.rrd", default_value = "gearbox_live.rrd")]
+        rerun_out: PathBuf,
         #[command(flatten)]
         recording: RecordArgs,
     },
@@ -129,6 +138,14 @@ pub enum Command {
         #[arg(long, value_name = "HZ", default_value_t = 200.0)]
         schematic_rate_hz: f64,
     },
+}
+
+/// Where `run --rerun` streams.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RerunMode {
+    Spawn,
+    Connect,
+    Save,
 }
 
 /// How to record (shared by the commands that record).

@@ -198,3 +198,41 @@ fn truncated_file_replays_what_it_can() {
     assert_eq!(rrd.entities[&paths::tooth_force(1, "sun", "drive")].rows as u64, r.counts.ticks);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 5: `run --rerun save` streams the live node through the same
+/// logger (DDS, so inside a private network namespace).
+#[test]
+fn run_streams_live_to_an_rrd() {
+    if std::env::var_os("GEARBOX_IN_NETNS").is_none() {
+        let out = std::process::Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
+            .arg(std::env::current_exe().unwrap())
+            .args(["run_streams_live_to_an_rrd", "--exact", "--nocapture"])
+            .env("GEARBOX_IN_NETNS", "1")
+            .stderr(std::process::Stdio::inherit())
+            .output()
+            .expect("scripts/netns-run");
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            println!("  [netns] {line}");
+        }
+        assert!(out.status.success());
+        return;
+    }
+    let dir = tmp("live");
+    let rrd = dir.join("live.rrd");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
+        .args(["run", "--quiet", "--no-record", "--duration", "1", "--rerun", "save", "--rerun-out", rrd.to_str().unwrap(), "--report-json", dir.join("report.json").to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let dropped = report["rerun_dropped"].as_u64().unwrap() as usize;
+    let r = read_rrd(&rrd);
+    let rows = |p: &str| r.entities.get(p).map(|e| e.rows).unwrap_or(0);
+    // One row per published tick (1000 in 1 s), as in replay; a full
+    // stream queue drops and counts, never silently.
+    assert_eq!(rows("tooth_force/planet_1/sun/drive_N") + dropped, 1000, "{:?}", r.entities.keys().collect::<Vec<_>>());
+    assert!(dropped < 100, "{dropped} dropped at real time");
+    assert!(rows("vibration/accel_x_m_per_s2") >= 9 * (1000 - dropped));
+    assert!(r.blueprint_chunks > 0);
+    assert!(r.timelines.contains("sim_time"));
+}

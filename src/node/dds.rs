@@ -3,6 +3,7 @@
 //! it reaches the physics thread and counts what it rejects.
 
 use super::env::DdsEnvironment;
+use super::live_viz::LiveItem;
 use super::recorder::{RecordCounters, RecordItem};
 use super::{Control, Counters, Lateness, NodeError, TickOut};
 use crate::config::Config;
@@ -149,6 +150,7 @@ pub(super) fn run(
     shutdown: Arc<AtomicBool>,
     recorder: Option<Sender<RecordItem>>,
     rec_counters: Arc<RecordCounters>,
+    viz: Option<Sender<LiveItem>>,
 ) -> Result<Lateness, NodeError> {
     let env = DdsEnvironment::from_env()?;
     // Real-time priority below the physics thread's, set before the
@@ -286,6 +288,22 @@ pub(super) fn run(
                     lateness.record(out.lateness_ns);
                     publish_tick(&topics, &mut msgs, &out, &settings.frame_id, vibration_rate, &mut last_states, &counters);
                     last_integrator = out.integrator.clone();
+                    if let Some(v) = &viz {
+                        // A copy for the viewer (this thread may allocate; physics does not).
+                        let mut ok = v.try_send(LiveItem::Tick(Box::new(out.sample.clone()))).is_ok();
+                        if !out.vibration_x.is_empty() {
+                            let vib = Vibration {
+                                header: Header::at(out.vibration_start_secs, &settings.frame_id),
+                                sample_rate_hz: vibration_rate,
+                                accel_x_m_per_s2: out.vibration_x.clone(),
+                                accel_y_m_per_s2: out.vibration_y.clone(),
+                            };
+                            ok &= v.try_send(LiveItem::Vibration(vib)).is_ok();
+                        }
+                        if !ok {
+                            counters.viz_dropped.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
                     forward(out, recorder.as_ref(), &pool, &rec_counters);
                     next = samples.try_recv().ok();
                 }
@@ -304,6 +322,11 @@ pub(super) fn run(
                     rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
                 }
             }
+            if let Some(v) = &viz {
+                if m.data.is_finite() && v.try_send(LiveItem::Torque(now_ns as i64, m.data)).is_err() {
+                    counters.viz_dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
             match validate_torque(m.data, settings.max_torque_n_m) {
                 Ok(t) => torque_cmd = Some(t),
                 Err(why) => reject(&node, &counters, &mut last_warn, &mut suppressed_warnings, &format!("carrier_torque rejected: {why}")),
@@ -317,6 +340,11 @@ pub(super) fn run(
             if let Some(r) = &recorder {
                 if r.try_send(RecordItem::Aero(now_ns, w)).is_err() {
                     rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            if let Some(v) = &viz {
+                if v.try_send(LiveItem::Aero(now_ns as i64, w)).is_err() {
+                    counters.viz_dropped.fetch_add(1, Ordering::Relaxed);
                 }
             }
             match validate_wrench(&w, settings.max_force_n, settings.max_torque_n_m) {

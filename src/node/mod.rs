@@ -9,6 +9,7 @@
 
 mod dds;
 pub mod env;
+mod live_viz;
 mod physics;
 mod recorder;
 
@@ -93,6 +94,8 @@ pub struct Counters {
     pub resets: AtomicU64,
     /// Simulated minus paced wall time at the last tick (ns).
     pub drift_ns: std::sync::atomic::AtomicI64,
+    /// Items the live Rerun stream could not keep up with.
+    pub viz_dropped: AtomicU64,
     /// The physics thread runs with SCHED_FIFO priority.
     pub realtime_priority: AtomicBool,
     /// Set by the physics thread before it hangs up on a fault.
@@ -125,6 +128,9 @@ pub struct RunReport {
     /// Items the recorder could not keep up with.
     pub bag_dropped: u64,
     pub bag_failure: Option<String>,
+    /// Items the live Rerun stream dropped, and why it failed, if it did.
+    pub rerun_dropped: u64,
+    pub rerun_failure: Option<String>,
 }
 
 /// Recording for a run: the opened bag and the write-failure policy.
@@ -135,7 +141,14 @@ pub struct Recording {
 }
 
 /// Runs the node until the duration is reached or SIGINT/SIGTERM.
-pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, settings: NodeSettings, opts: PhysicsOptions, recording: Option<Recording>) -> Result<RunReport, NodeError> {
+pub fn run(
+    config: Config,
+    parameters: Vec<(String, serde_yaml_ng::Value)>,
+    settings: NodeSettings,
+    opts: PhysicsOptions,
+    recording: Option<Recording>,
+    live: Option<crate::viz::Sink>,
+) -> Result<RunReport, NodeError> {
     let shutdown = Arc::new(AtomicBool::new(false));
     {
         let s = shutdown.clone();
@@ -176,11 +189,25 @@ pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, sett
             (Some(tx), Some(handle))
         }
     };
+    let (viz_tx, viz_thread) = match live {
+        None => (None, None),
+        Some(sink) => {
+            let (tx, rx) = crossbeam_channel::bounded::<live_viz::LiveItem>(1024);
+            let json = serde_json::to_vec(&config).unwrap_or_default();
+            let planets = config.model.planet_count();
+            let dropped = Arc::new(AtomicU64::new(0));
+            let handle = std::thread::Builder::new()
+                .name("rerun".into())
+                .spawn(move || live_viz::run(json, planets, sink, rx, dropped))
+                .expect("spawn rerun thread");
+            (Some(tx), Some(handle))
+        }
+    };
     let io = {
         let (config, counters, shutdown, pool_tx, rec_counters) = (config.clone(), counters.clone(), shutdown.clone(), pool_tx.clone(), rec_counters.clone());
         std::thread::Builder::new()
             .name("dds-io".into())
-            .spawn(move || dds::run(&config, parameters, settings, out_rx, pool_tx, control_tx, counters, shutdown, rec_tx, rec_counters))
+            .spawn(move || dds::run(&config, parameters, settings, out_rx, pool_tx, control_tx, counters, shutdown, rec_tx, rec_counters, viz_tx))
             .expect("spawn dds thread")
     };
     let physics = {
@@ -198,6 +225,10 @@ pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, sett
     // The I/O thread publishes what is queued, an ERROR diagnostic on a
     // fault, then stops once the physics side has hung up.
     let io_result = io.join().map_err(|_| NodeError::Panicked)?;
+    let viz_result = match viz_thread {
+        Some(h) => Some(h.join().map_err(|_| NodeError::Panicked)?),
+        None => None,
+    };
     // The I/O thread has hung up on the recorder: it finishes the bag.
     let bag = match rec_thread {
         Some(h) => Some(h.join().map_err(|_| NodeError::Panicked)?),
@@ -225,6 +256,8 @@ pub fn run(config: Config, parameters: Vec<(String, serde_yaml_ng::Value)>, sett
         bag_lost_messages: rec_counters.lost.load(Ordering::Relaxed),
         bag_dropped: rec_counters.dropped.load(Ordering::Relaxed),
         bag_failure: rec_counters.failure.lock().ok().and_then(|f| f.clone()),
+        rerun_dropped: counters.viz_dropped.load(Ordering::Relaxed),
+        rerun_failure: viz_result.and_then(|r| r.err()).map(|e| format!("{e:#}")),
     };
     let mut report = report;
     match bag {
