@@ -11,3 +11,26 @@ pub fn config_with(overrides: &[&str]) -> Config {
 pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
 }
+
+/// Runs the named test of the current test binary again inside a fresh
+/// private network namespace (`scripts/netns-run`, root only) and asserts
+/// that it passed; returns false when already inside one, where the caller
+/// does the real work. DDS traffic of tests never touches the host network.
+pub fn reexec_in_netns(test: &str) -> bool {
+    if std::env::var_os("GEARBOX_IN_NETNS").is_some() {
+        return false;
+    }
+    let out = std::process::Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
+        .arg(std::env::current_exe().unwrap())
+        .args([test, "--exact", "--nocapture", "--test-threads=1"])
+        .env("GEARBOX_IN_NETNS", "1")
+        .stderr(std::process::Stdio::inherit())
+        .output()
+        .expect("scripts/netns-run (needs root, unshare and ip)");
+    // Prefixed, so the inner harness's summary is not read as a second run.
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        println!("  [netns] {line}");
+    }
+    assert!(out.status.success(), "{test} failed inside the network namespace");
+    true
+}

@@ -4,24 +4,13 @@
 //! Runs inside a private network namespace (re-executed under
 //! scripts/netns-run); `.ci/run` installs `cyclonedds`.
 
+mod common;
 use std::process::Command;
 use std::time::Duration;
 
 #[test]
 fn cyclone_dds_peer_sees_a_torque_step_in_proportion() {
-    if std::env::var_os("GEARBOX_IN_NETNS").is_none() {
-        let out = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
-            .arg(std::env::current_exe().unwrap())
-            .args(["cyclone_dds_peer_sees_a_torque_step_in_proportion", "--exact", "--nocapture"])
-            .env("GEARBOX_IN_NETNS", "1")
-            .stderr(std::process::Stdio::inherit())
-            .output()
-            .expect("scripts/netns-run");
-        // Prefixed, so the inner harness's summary is not read as a second run.
-        for line in String::from_utf8_lossy(&out.stdout).lines() {
-            println!("  [netns] {line}");
-        }
-        assert!(out.status.success());
+    if common::reexec_in_netns("cyclone_dds_peer_sees_a_torque_step_in_proportion") {
         return;
     }
     let mut node = Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))

@@ -4,6 +4,8 @@
 //! DDS traffic stays inside a private network namespace: each test re-runs
 //! itself under `scripts/netns-run` (root only), never on the host network.
 
+mod common;
+use common::reexec_in_netns;
 use gearbox_sim::ros::wire::*;
 use ros2_client::log::Log;
 use ros2_client::qos::{Durability, History, WhenFull};
@@ -11,28 +13,6 @@ use ros2_client::rcl_interfaces::{GetParametersRequest, GetParametersResponse, S
 use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// Runs the named test again inside a fresh network namespace; returns
-/// false when already inside one (the caller then does the real work).
-fn reexec_in_netns(test: &str) -> bool {
-    if std::env::var_os("GEARBOX_IN_NETNS").is_some() {
-        return false;
-    }
-    let exe = std::env::current_exe().unwrap();
-    let out = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
-        .arg(exe)
-        .args([test, "--exact", "--nocapture", "--test-threads=1"])
-        .env("GEARBOX_IN_NETNS", "1")
-        .stderr(Stdio::inherit())
-        .output()
-        .expect("scripts/netns-run (needs root and util-linux unshare)");
-    // Prefixed, so the inner harness's summary is not read as a second run.
-    for line in String::from_utf8_lossy(&out.stdout).lines() {
-        println!("  [netns] {line}");
-    }
-    assert!(out.status.success(), "{test} failed inside the network namespace");
-    true
-}
 
 /// Ends the process if the test hangs (DDS waits have no timeouts).
 fn watchdog(secs: u64) {

@@ -3,6 +3,7 @@
 //! bad inputs. No DDS, no viewer.
 
 use gearbox_sim::viz::{self, paths, LoggerOptions, Sink, VizError};
+mod common;
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 use std::collections::{BTreeMap, BTreeSet};
@@ -203,18 +204,7 @@ fn truncated_file_replays_what_it_can() {
 /// logger (DDS, so inside a private network namespace).
 #[test]
 fn run_streams_live_to_an_rrd() {
-    if std::env::var_os("GEARBOX_IN_NETNS").is_none() {
-        let out = std::process::Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
-            .arg(std::env::current_exe().unwrap())
-            .args(["run_streams_live_to_an_rrd", "--exact", "--nocapture"])
-            .env("GEARBOX_IN_NETNS", "1")
-            .stderr(std::process::Stdio::inherit())
-            .output()
-            .expect("scripts/netns-run");
-        for line in String::from_utf8_lossy(&out.stdout).lines() {
-            println!("  [netns] {line}");
-        }
-        assert!(out.status.success());
+    if common::reexec_in_netns("run_streams_live_to_an_rrd") {
         return;
     }
     let dir = tmp("live");
