@@ -317,15 +317,9 @@ pub(super) fn run(
         let mut torque_cmd = None;
         while let Ok(Some((m, _))) = torque_sub.take() {
             // Every received command is recorded, accepted or not.
-            if let Some(r) = &recorder {
-                if r.try_send(RecordItem::Torque(now_ns, m)).is_err() {
-                    rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-            if let Some(v) = &viz {
-                if m.data.is_finite() && v.try_send(LiveItem::Torque(now_ns as i64, m.data)).is_err() {
-                    counters.viz_dropped.fetch_add(1, Ordering::Relaxed);
-                }
+            offer(recorder.as_ref(), RecordItem::Torque(now_ns, m), &rec_counters.dropped);
+            if m.data.is_finite() {
+                offer(viz.as_ref(), LiveItem::Torque(now_ns as i64, m.data), &counters.viz_dropped);
             }
             match validate_torque(m.data, settings.max_torque_n_m) {
                 Ok(t) => torque_cmd = Some(t),
@@ -337,16 +331,8 @@ pub(super) fn run(
         }
         let mut aero_cmd = None;
         while let Ok(Some((w, _))) = aero_sub.take() {
-            if let Some(r) = &recorder {
-                if r.try_send(RecordItem::Aero(now_ns, w)).is_err() {
-                    rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-            if let Some(v) = &viz {
-                if v.try_send(LiveItem::Aero(now_ns as i64, w)).is_err() {
-                    counters.viz_dropped.fetch_add(1, Ordering::Relaxed);
-                }
-            }
+            offer(recorder.as_ref(), RecordItem::Aero(now_ns, w), &rec_counters.dropped);
+            offer(viz.as_ref(), LiveItem::Aero(now_ns as i64, w), &counters.viz_dropped);
             match validate_wrench(&w, settings.max_force_n, settings.max_torque_n_m) {
                 Ok(c) => aero_cmd = Some(c),
                 Err(why) => reject(&node, &counters, &mut last_warn, &mut suppressed_warnings, &format!("aero_load rejected: {why}")),
@@ -388,10 +374,8 @@ pub(super) fn run(
         if last_diag.elapsed() >= Duration::from_secs(1) || (disconnected && !fault_sent) {
             last_diag = Instant::now();
             let d = diagnostics(&counters, &last_integrator, &rec_counters, recorder.is_some(), &lateness, paused, disconnected, fault);
-            if let Some(r) = &recorder {
-                if r.try_send(RecordItem::Diagnostics(counters.sim_time_ns.load(Ordering::Relaxed), d.clone())).is_err() {
-                    rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
-                }
+            if recorder.is_some() {
+                offer(recorder.as_ref(), RecordItem::Diagnostics(counters.sim_time_ns.load(Ordering::Relaxed), d.clone()), &rec_counters.dropped);
             }
             let _ = topics.diagnostics.publish(d);
             if disconnected {
@@ -501,6 +485,15 @@ fn reject(node: &Node, counters: &Counters, last: &mut Option<Instant>, suppress
         *suppressed = 0;
     } else {
         *suppressed += 1;
+    }
+}
+
+/// Offers `item` to an optional bounded queue; a full one drops it, counted.
+fn offer<T>(queue: Option<&Sender<T>>, item: T, dropped: &std::sync::atomic::AtomicU64) {
+    if let Some(q) = queue {
+        if q.try_send(item).is_err() {
+            dropped.fetch_add(1, Ordering::Relaxed);
+        }
     }
 }
 
