@@ -6,7 +6,8 @@ use crate::config::Config;
 use crate::model::statics::{self, StaticOptions};
 use crate::model::{ContactState, GearboxModel, MeshForce, StiffnessMode};
 use crate::sim::summary::{RunSummary, SummaryAccumulator};
-use crate::sim::Simulation;
+use crate::sim::vibration::VibrationSampler;
+use crate::sim::{Simulation, StepHandler};
 use crate::telemetry::Sample;
 use anyhow::{Context, Result};
 use serde::Serialize;
@@ -234,8 +235,9 @@ pub struct SimulateReport {
     pub real_time_factor: f64,
 }
 
-/// Runs `duration` seconds; `on_tick` sees every tick's sample.
-pub fn simulate_with(cfg: &Config, duration: f64, mut on_tick: impl FnMut(&Sample) -> Result<()>, progress: bool) -> Result<SimulateReport> {
+/// Runs `duration` seconds; `handler` sees every integrator step and
+/// `on_tick` every tick's sample, with the handler.
+pub fn simulate_with<H: StepHandler>(cfg: &Config, duration: f64, handler: &mut H, mut on_tick: impl FnMut(&Sample, &mut H) -> Result<()>, progress: bool) -> Result<SimulateReport> {
     let mut sim = Simulation::new(cfg)?;
     let ticks = (duration / sim.tick_secs()).round() as u64;
     let mut acc = SummaryAccumulator::new(sim.model());
@@ -249,9 +251,9 @@ pub fn simulate_with(cfg: &Config, duration: f64, mut on_tick: impl FnMut(&Sampl
     };
     let start = std::time::Instant::now();
     for k in 0..ticks {
-        sim.advance_tick(&mut acc)?;
+        sim.advance_tick(&mut (&mut acc, &mut *handler))?;
         sim.fill_sample(&mut sample);
-        on_tick(&sample)?;
+        on_tick(&sample, handler)?;
         if let Some(b) = &bar {
             if k % 1000 == 0 {
                 b.set_position(k);
@@ -289,23 +291,47 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
         }
         None => None,
     };
-    let report = simulate_with(
-        cfg,
-        duration,
-        |s| {
-            if let Some(w) = writer.as_mut() {
-                csv_row(w, s)?;
-            }
-            if let Some(r) = recorder.as_mut() {
-                if let Err(e) = r.record(s) {
+    // The housing accelerometer, recorded in batches with each recorded tick.
+    let every = recorder.as_ref().map_or(1, |r| r.options().every_ticks);
+    let rate_hz = cfg.simulation.vibration_sample_rate_hz;
+    let mut vib = recorder.as_ref().map(|_| VibrationSampler::new(&GearboxModel::new(cfg.model.clone()), rate_hz, VibrationSampler::capacity_for(1.0 / cfg.simulation.tick_rate_hz, rate_hz, every)));
+    let mut vib_ch = None;
+    if let Some(r) = recorder.as_mut() {
+        vib_ch = r.add_topic::<crate::ros::wire::Vibration>("vibration", crate::record::Qos::DEFAULT)?;
+    }
+    let mut vib_msg = crate::ros::wire::Vibration { sample_rate_hz: rate_hz, ..Default::default() };
+    let mut on_tick = |s: &Sample, vib: &mut Option<VibrationSampler>| -> Result<()> {
+        if let Some(w) = writer.as_mut() {
+            csv_row(w, s)?;
+        }
+        if let (Some(r), Some(v)) = (recorder.as_mut(), vib.as_mut()) {
+            let recorded = match r.record(s) {
+                Ok(recorded) => recorded,
+                Err(e) => {
                     record_error = Some(e);
                     anyhow::bail!("recording failed");
                 }
+            };
+            if recorded {
+                let (x, y) = v.batch();
+                if !x.is_empty() {
+                    vib_msg.header = crate::ros::wire::Header::at(v.batch_start_secs(), &r.options().frame_id);
+                    vib_msg.accel_x_m_per_s2.clear();
+                    vib_msg.accel_x_m_per_s2.extend_from_slice(x);
+                    vib_msg.accel_y_m_per_s2.clear();
+                    vib_msg.accel_y_m_per_s2.extend_from_slice(y);
+                    if let Err(e) = r.write_message(vib_ch, (v.batch_start_secs() * 1e9).round() as u64, &vib_msg) {
+                        record_error = Some(e);
+                        anyhow::bail!("recording failed");
+                    }
+                }
+                v.clear();
             }
-            Ok(())
-        },
-        std::io::IsTerminal::is_terminal(&std::io::stderr()),
-    );
+        }
+        Ok(())
+    };
+    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let report = simulate_with(cfg, duration, &mut vib, |s, v| on_tick(s, v), progress);
     // Finalize the bag whatever happened, then report.
     if let Some(r) = recorder {
         let bag = r.finish()?;

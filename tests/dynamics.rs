@@ -7,7 +7,7 @@ use gearbox_sim::config::Config;
 use gearbox_sim::sim::summary::RunSummary;
 
 fn one_cycle(cfg: &Config) -> RunSummary {
-    simulate_with(cfg, cfg.model.carrier_period_secs(), |_| Ok(()), false).expect("simulate").summary
+    simulate_with(cfg, cfg.model.carrier_period_secs(), &mut gearbox_sim::sim::NoHandler, |_, _| Ok(()), false).expect("simulate").summary
 }
 
 #[test]

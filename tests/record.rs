@@ -258,7 +258,7 @@ fn sigkill_mid_run_leaves_a_readable_file_that_repair_completes() {
     let fixed = record::info(&dir).unwrap();
     assert!(fixed.is_complete());
     assert_eq!(fixed.message_count, cut.message_count);
-    assert_eq!(fixed.topics.len(), 5);
+    assert_eq!(fixed.topics.len(), 6);
     let rescan = python(&["scan", file.to_str().unwrap()]);
     assert_eq!(rescan["messages"].as_u64(), Some(cut.message_count));
     assert!(rescan["error"].is_null(), "{rescan}");
@@ -324,7 +324,7 @@ fn write_failure_policies_stop_or_continue_and_count_the_loss() {
     let lost = lost_in_metadata(&dir);
     assert!(lost > 0);
     let info = record::info(&dir).unwrap();
-    assert!(info.message_count > 0 && info.message_count < 15_000);
+    assert!(info.message_count > 0 && info.message_count < 18_000);
     assert_eq!(info.lost_messages, Some(lost));
     std::fs::remove_dir_all(&dir).unwrap();
 
@@ -337,7 +337,7 @@ fn write_failure_policies_stop_or_continue_and_count_the_loss() {
     assert!(stderr.contains("warning: recording stopped: cannot write") && stderr.contains("File too large"), "{stderr}");
     let lost = lost_in_metadata(&dir);
     let info = record::info(&dir).unwrap();
-    assert_eq!(info.message_count + lost, 3000 * 5, "on disk {} + lost {lost}", info.message_count);
+    assert_eq!(info.message_count + lost, 3000 * 6, "on disk {} + lost {lost}", info.message_count);
     assert!(info.message_count > 0);
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -371,7 +371,7 @@ fn committed_sample_decodes_and_matches_its_regeneration() {
     assert!(readme.contains(&format!("gearbox-sim {} --output bags/sample", SAMPLE_ARGS.join(" "))), "bags/README.md states the command");
     let info = record::info(sample).unwrap();
     assert!(info.is_complete());
-    assert_eq!(info.message_count, 2000 * 5);
+    assert_eq!(info.message_count, 2000 * 6);
     assert!(info.wedging.iter().any(|m| m.events > 0), "the paper example wedges with gravity");
     for f in &info.files {
         let scan = python(&["scan", f.path.to_str().unwrap()]);

@@ -1,6 +1,7 @@
 //! `gearbox-sim replay`: the committed sample bag to .rrd, read back with
 //! the rerun crate's decoder (entity paths, archetypes, row counts), and
-//! bad inputs. No DDS, no viewer.
+//! bad inputs; then `--connect` and `spawn` against the real viewer
+//! binary, and `run --rerun`, in private network namespaces.
 
 use gearbox_sim::viz::{self, paths, LoggerOptions, Sink, VizError};
 mod common;
@@ -119,8 +120,9 @@ fn sample_bag_to_rrd() {
     // One onset per event; an end for each but those still wedged at the end.
     assert!(ev.rows as u64 >= info_events && ev.rows as u64 <= 2 * info_events, "{} events", ev.rows);
     assert_eq!(e(paths::CARRIER_ANGLE).rows, 2000);
-    // The sample has no vibration or commands (simulate records neither).
-    assert_eq!(rrd.entities.get(paths::VIBRATION_X).map_or(0, |e| e.rows), 0);
+    // 10 kHz vibration over 2 s; the sample has no commands (simulate takes none).
+    assert_eq!(rrd.entities.get(paths::VIBRATION_X).map_or(0, |e| e.rows), 20_000);
+    assert_eq!(rrd.entities.get(paths::CMD_TORQUE).map_or(0, |e| e.rows), 0);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -225,4 +227,120 @@ fn run_streams_live_to_an_rrd() {
     assert!(rows("vibration/accel_x_m_per_s2") >= 9 * (1000 - dropped));
     assert!(r.blueprint_chunks > 0);
     assert!(r.timelines.contains("sim_time"));
+}
+
+/// The real Rerun viewer binary (pip `rerun-sdk` 0.36.3, installed by
+/// scripts/test), found through its Python package.
+fn viewer_binary() -> PathBuf {
+    let out = std::process::Command::new("python3")
+        .args(["-c", "import rerun_cli, os; print(os.path.join(os.path.dirname(rerun_cli.__file__), 'rerun'))"])
+        .output()
+        .expect("python3 runs");
+    assert!(out.status.success(), "the Rerun viewer is missing: pip install rerun-sdk==0.36.3 (scripts/test does)");
+    PathBuf::from(String::from_utf8(out.stdout).unwrap().trim())
+}
+
+/// Waits until `path` has stopped growing for a second (the viewer saves
+/// what it receives as it arrives), then stops the viewer with SIGTERM.
+fn stop_when_saved(viewer: &mut std::process::Child, path: &Path) {
+    let mut last = (0, std::time::Instant::now());
+    let start = std::time::Instant::now();
+    while start.elapsed() < std::time::Duration::from_secs(60) {
+        let len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        if len != last.0 {
+            last = (len, std::time::Instant::now());
+        } else if len > 0 && last.1.elapsed() > std::time::Duration::from_secs(1) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    unsafe { libc::kill(viewer.id() as i32, libc::SIGTERM) };
+    let _ = viewer.wait();
+}
+
+fn wait_for_port(port: u16) {
+    let start = std::time::Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(start.elapsed() < std::time::Duration::from_secs(30), "the viewer never listened on port {port}");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
+/// Issue 5: `replay --connect URL` into a running viewer. The viewer runs as
+/// a gRPC server saving what it receives (`rerun --save`), on loopback in a
+/// private network namespace; what it saved must be the whole replay.
+#[test]
+fn replay_connects_to_a_real_viewer() {
+    if common::reexec_in_netns("replay_connects_to_a_real_viewer") {
+        return;
+    }
+    let dir = tmp("connect");
+    let saved = dir.join("viewer.rrd");
+    let mut viewer = std::process::Command::new(viewer_binary())
+        .args(["--port", "9877", "--save", saved.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for_port(9877);
+    let out = common::bin().args(["replay", SAMPLE, "--connect", "rerun+http://127.0.0.1:9877/proxy"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    stop_when_saved(&mut viewer, &saved);
+    let r = read_rrd(&saved);
+    let rows = |p: &str| r.entities.get(p).map_or(0, |e| e.rows);
+    assert_eq!(rows("tooth_force/planet_1/sun/drive_N"), 2000, "{:?}", r.entities.keys().collect::<Vec<_>>());
+    assert_eq!(rows(paths::VIBRATION_X), 20_000);
+    assert_eq!(rows(paths::MESH_FORCES), 401);
+    assert!(r.entities[paths::EVENTS].archetypes.contains("TextLog"));
+    assert!(r.blueprint_chunks > 0, "the blueprint reached the viewer");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 5: `run --rerun spawn` starts the viewer itself (the `rerun` found
+/// on PATH) and streams the live node to it. Here PATH leads to a wrapper
+/// that starts the real viewer as a saving server, since CI has no display.
+#[test]
+fn run_spawns_a_real_viewer() {
+    if common::reexec_in_netns("run_spawns_a_real_viewer") {
+        return;
+    }
+    let dir = tmp("spawn");
+    let saved = dir.join("viewer.rrd");
+    let pidfile = dir.join("viewer.pid");
+    let wrapper = dir.join("rerun");
+    std::fs::write(&wrapper, format!("#!/bin/sh\necho $$ > '{}'\nexec '{}' --save '{}' \"$@\"\n", pidfile.display(), viewer_binary().display(), saved.display())).unwrap();
+    std::fs::set_permissions(&wrapper, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let path = format!("{}:{}", dir.display(), std::env::var("PATH").unwrap_or_default());
+    let report = dir.join("report.json");
+    // Not piped: the viewer inherits the node's stdio and outlives it.
+    let log = dir.join("run.log");
+    let status = common::bin()
+        .env("PATH", path)
+        .args(["run", "--quiet", "--no-record", "--duration", "1", "--rerun", "spawn", "--report-json", report.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .status()
+        .unwrap();
+    assert!(status.success(), "{}", std::fs::read_to_string(&log).unwrap_or_default());
+    let pid: i32 = std::fs::read_to_string(&pidfile).expect("the wrapper ran").trim().parse().unwrap();
+    // The spawned viewer outlives the node, as a user's would; stop it here.
+    let start = std::time::Instant::now();
+    let mut last = 0;
+    loop {
+        let len = std::fs::metadata(&saved).map_or(0, |m| m.len());
+        if (len > 0 && len == last) || start.elapsed() > std::time::Duration::from_secs(60) {
+            break;
+        }
+        last = len;
+        std::thread::sleep(std::time::Duration::from_secs(1));
+    }
+    unsafe { libc::kill(pid, libc::SIGTERM) };
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert!(report["rerun_failure"].is_null(), "{report}");
+    let dropped = report["rerun_dropped"].as_u64().unwrap() as usize;
+    let r = read_rrd(&saved);
+    let rows = |p: &str| r.entities.get(p).map_or(0, |e| e.rows);
+    assert_eq!(rows("tooth_force/planet_1/sun/drive_N") + dropped, 1000, "{:?}", r.entities.keys().collect::<Vec<_>>());
+    assert!(r.blueprint_chunks > 0);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -5,8 +5,8 @@
 
 use super::{Control, Counters, Fault, TickOut};
 use crate::config::Config;
-use crate::model::GearboxModel;
-use crate::sim::{SimError, Simulation, StepHandler};
+use crate::sim::vibration::VibrationSampler;
+use crate::sim::{SimError, Simulation};
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -27,76 +27,6 @@ pub struct PhysicsOptions {
     pub blowup_displacement_m: f64,
     /// Wait for resume or step before the first tick.
     pub start_paused: bool,
-}
-
-/// Records ring accelerations in the fixed frame at the vibration sample
-/// times, at integrator step ends (the exact stepper's substep grid).
-struct VibrationHandler {
-    period_secs: f64,
-    next_index: u64,
-    dy: Vec<f64>,
-    ring: usize,
-    /// Carrier speed (rad/s), for the frame change.
-    omega: f64,
-    batch_x: Vec<f64>,
-    batch_y: Vec<f64>,
-    /// Time of the first sample in the batch.
-    batch_start_secs: f64,
-    /// Samples that did not fit the preallocated batch (counted, not hidden).
-    overflow: u64,
-}
-
-impl VibrationHandler {
-    fn new(model: &GearboxModel, rate_hz: f64, capacity: usize) -> Self {
-        VibrationHandler {
-            period_secs: 1.0 / rate_hz,
-            next_index: 1,
-            dy: vec![0.0; 2 * model.dofs()],
-            ring: model.layout().ring(),
-            omega: model.params().carrier_speed_rad_per_s(),
-            batch_x: Vec::with_capacity(capacity),
-            batch_y: Vec::with_capacity(capacity),
-            batch_start_secs: 0.0,
-            overflow: 0,
-        }
-    }
-    fn restart(&mut self, t: f64) {
-        self.next_index = (t / self.period_secs).round() as u64 + 1;
-        self.batch_x.clear();
-        self.batch_y.clear();
-    }
-}
-
-impl StepHandler for VibrationHandler {
-    fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, y: &[f64]) {
-        let due = self.next_index as f64 * self.period_secs;
-        // Sample at the first step end at or past the due time (on the
-        // exact stepper's grid they coincide to rounding).
-        if t + 1e-9 * self.period_secs < due {
-            return;
-        }
-        self.next_index = (t / self.period_secs + 1e-6).floor() as u64 + 1;
-        use crate::integrate::OdeSystem;
-        model.rhs(t, y, &mut self.dy);
-        let n = model.dofs();
-        let r = self.ring;
-        let (x, yy) = (y[r], y[r + 1]);
-        let (vx, vy) = (y[n + r], y[n + r + 1]);
-        let (ax, ay) = (self.dy[n + r], self.dy[n + r + 1]);
-        // Carrier-frame coordinates to the fixed frame: a = R(phi) (a_c + 2 W x v_c - W^2 r_c).
-        let w = self.omega;
-        let (cx, cy) = (ax - 2.0 * w * vy - w * w * x, ay + 2.0 * w * vx - w * w * yy);
-        let (s, c) = model.carrier_angle_rad(t).sin_cos();
-        if self.batch_x.is_empty() {
-            self.batch_start_secs = t;
-        }
-        if self.batch_x.len() < self.batch_x.capacity() {
-            self.batch_x.push(c * cx - s * cy);
-            self.batch_y.push(s * cx + c * cy);
-        } else {
-            self.overflow += 1;
-        }
-    }
 }
 
 /// Runs until the duration is reached, shutdown is requested, or a fault
@@ -140,8 +70,7 @@ fn run_inner(
     // finds every regime propagator built.
     sim.prewarm(config.model.carrier_period_secs().min(10.0)).map_err(|e| Fault::Start(format!("{e:#}")))?;
     let tick_secs = sim.tick_secs();
-    let per_tick = ((tick_secs * opts.vibration_rate_hz).ceil() as usize).max(1);
-    let mut vib = VibrationHandler::new(sim.model(), opts.vibration_rate_hz, per_tick * opts.publish_every_ticks as usize + 4);
+    let mut vib = VibrationSampler::new(sim.model(), opts.vibration_rate_hz, VibrationSampler::capacity_for(tick_secs, opts.vibration_rate_hz, opts.publish_every_ticks));
     let mut rtf = opts.real_time_factor;
     let mut publish_every = opts.publish_every_ticks.max(1);
     let mut paused = opts.start_paused;
@@ -229,8 +158,9 @@ fn run_inner(
             return Err(Fault::BlowUp { t_secs: t, detail: format!("largest displacement {x_max:.3e} m exceeds {} m", opts.blowup_displacement_m) });
         }
         counters.ticks.fetch_add(1, Ordering::Relaxed);
-        if vib.overflow > 0 {
-            counters.dropped_vibration_samples.fetch_add(std::mem::take(&mut vib.overflow), Ordering::Relaxed);
+        let overflow = vib.take_overflow();
+        if overflow > 0 {
+            counters.dropped_vibration_samples.fetch_add(overflow, Ordering::Relaxed);
         }
         counters.sim_time_ns.store((t * 1e9) as u64, Ordering::Relaxed);
 
@@ -255,14 +185,14 @@ fn run_inner(
                     sim.fill_sample(&mut buf.sample);
                     buf.lateness_ns = lateness_ns;
                     buf.due_wall = Instant::now();
-                    buf.vibration_start_secs = vib.batch_start_secs;
+                    buf.vibration_start_secs = vib.batch_start_secs();
+                    let (vx, vy) = vib.batch();
                     buf.vibration_x.clear();
-                    buf.vibration_x.extend_from_slice(&vib.batch_x);
+                    buf.vibration_x.extend_from_slice(vx);
                     buf.vibration_y.clear();
-                    buf.vibration_y.extend_from_slice(&vib.batch_y);
+                    buf.vibration_y.extend_from_slice(vy);
                     buf.integrator = sim.stats().clone();
-                    vib.batch_x.clear();
-                    vib.batch_y.clear();
+                    vib.clear();
                     if let Err(TrySendError::Full(b)) | Err(TrySendError::Disconnected(b)) = out.try_send(buf) {
                         counters.dropped_samples.fetch_add(1, Ordering::Relaxed);
                         // Back to the pool, so no buffer is ever lost.
@@ -272,8 +202,7 @@ fn run_inner(
                 Err(_) => {
                     // No free buffer: the I/O side is behind.
                     counters.dropped_samples.fetch_add(1, Ordering::Relaxed);
-                    vib.batch_x.clear();
-                    vib.batch_y.clear();
+                    vib.clear();
                 }
             }
         }

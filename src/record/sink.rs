@@ -141,6 +141,10 @@ impl TelemetryRecorder {
         put(&mut self.writer, &mut self.buf, ch, time_ns, msg)
     }
 
+    pub fn options(&self) -> &SinkOptions {
+        &self.opts
+    }
+
     pub fn writer(&self) -> &BagWriter {
         &self.writer
     }

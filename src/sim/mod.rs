@@ -3,6 +3,7 @@
 //! integrator step to a [`StepHandler`] (for peaks that fall between ticks).
 
 pub mod summary;
+pub mod vibration;
 
 use crate::config::{Config, IntegratorSettings};
 use crate::integrate::{AnyStepper, Dopri5, Dopri5Options, IntegrateError, PiecewiseExact, PiecewiseOptions, Rk4, Statistics, StopReason, Stepper};
@@ -28,6 +29,23 @@ pub enum SimError {
 pub trait StepHandler {
     /// After every accepted integrator step; `y` is the state at `t`.
     fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]);
+}
+
+/// Both handlers see every step, in order.
+impl<A: StepHandler, B: StepHandler> StepHandler for (&mut A, &mut B) {
+    fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]) {
+        self.0.on_step(model, t_prev, t, y);
+        self.1.on_step(model, t_prev, t, y);
+    }
+}
+
+/// `None` ignores every step.
+impl<H: StepHandler> StepHandler for Option<H> {
+    fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]) {
+        if let Some(h) = self {
+            h.on_step(model, t_prev, t, y);
+        }
+    }
 }
 
 /// Ignores every step.

@@ -5,7 +5,8 @@
 use super::geometry::Geometry;
 use super::logger::{LoggerOptions, SIM_TIME};
 use super::paths;
-use rerun::blueprint::{Blueprint, ContainerLike, Horizontal, Spatial2DView, StateTimelineView, Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical};
+use rerun::blueprint::components::PanelState;
+use rerun::blueprint::{Blueprint, BlueprintPanel, ContainerLike, SelectionPanel, Horizontal, Spatial2DView, StateTimelineView, Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical};
 
 pub fn blueprint(planets: usize, _geo: &Geometry, opts: &LoggerOptions) -> Blueprint {
     let schematic = Spatial2DView::new(format!("Schematic: carrier frame, mm, displacements x{:.0}", opts.exaggeration)).with_origin(paths::SCHEMATIC);
@@ -33,6 +34,10 @@ pub fn blueprint(planets: usize, _geo: &Geometry, opts: &LoggerOptions) -> Bluep
         ])
         .into(),
     ])
-    .with_row_shares([1.0, 1.6, 1.2, 1.0]);
-    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([1.0, 1.3])).with_time_panel(TimePanel::new().with_timeline(SIM_TIME))
+    .with_row_shares([1.5, 1.6, 1.2, 1.0]);
+    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([1.0, 1.3]))
+        // The views get the room; the panels are one click away.
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        .with_time_panel(TimePanel::new().with_timeline(SIM_TIME).with_state(PanelState::Collapsed))
 }

@@ -273,14 +273,24 @@ impl TelemetryLogger {
         let mm = 1e3;
         rec.log_static(paths::SCHEMATIC, &AnnotationContext::new((0..4).map(|i| (i as u16, STATE_NAMES[i], STATE_COLORS[i]))))?;
         let outline = |r_m: f64| LineStrips2D::new([circle(r_m * mm)]);
-        rec.log_static(paths::RING, &outline(g.ring_pitch_radius_m).with_colors([Rgba32::from_rgb(120, 120, 140)]).with_radii([2.0]).with_labels(["ring"]))?;
+        let h = (1.25 * g.ring_pitch_radius_m * mm) as f32;
+        rec.log_static(paths::FRAME, &LineStrips2D::new([vec![[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]]).with_colors([Rgba32::from_unmultiplied_rgba(0, 0, 0, 0)]))?;
+        // No label on the ring: it would sit at the centre, on the sun's.
+        rec.log_static(paths::RING, &outline(g.ring_pitch_radius_m).with_colors([Rgba32::from_rgb(120, 120, 140)]).with_radii([2.0]))?;
         rec.log_static(paths::SUN, &outline(g.sun_pitch_radius_m).with_colors([Rgba32::from_rgb(220, 170, 40)]).with_radii([2.0]).with_labels(["sun"]))?;
         // The carrier: arms from its centre to each planet pin.
         let arms: Vec<Vec<[f32; 2]>> = g.planet_angles_rad.iter().map(|psi| vec![[0.0, 0.0], [(g.centre_distance_m * mm * psi.cos()) as f32, (g.centre_distance_m * mm * psi.sin()) as f32]]).collect();
         rec.log_static(paths::CARRIER, &LineStrips2D::new(arms).with_colors([Rgba32::from_unmultiplied_rgba(200, 200, 200, 90)]).with_radii([6.0]))?;
         for j in 1..=self.planets {
-            rec.log_static(paths::planet(j), &outline(g.planet_pitch_radius_m).with_colors([Rgba32::from_rgb(190, 190, 210)]).with_radii([2.0]).with_labels([format!("planet {j}")]))?;
+            rec.log_static(paths::planet(j), &outline(g.planet_pitch_radius_m).with_colors([planet_color(j)]).with_radii([2.5]).with_labels([format!("planet {j}")]))?;
             rec.log_static(paths::planet_bearing_outline(j), &outline(0.3 * g.planet_pitch_radius_m).with_colors([Rgba32::from_rgb(160, 110, 200)]).with_radii([1.5]))?;
+        }
+        // Styles that do not change per frame. Arrow labels are off: the
+        // state label sits once per mesh on its contact point instead.
+        rec.log_static(paths::MESH_FORCES, &Arrows2D::update_fields().with_show_labels(false).with_radii([1.5]))?;
+        rec.log_static(paths::GRAVITY, &Arrows2D::update_fields().with_colors([Rgba32::from_rgb(235, 235, 235)]).with_labels(["gravity"]).with_radii([2.5]))?;
+        for j in 1..=self.planets {
+            rec.log_static(paths::planet_bearing_load(j), &Arrows2D::update_fields().with_colors([Rgba32::from_rgb(160, 110, 200)]).with_radii([2.0]))?;
         }
         for k in 0..2 * self.planets {
             rec.log_static(
@@ -292,7 +302,7 @@ impl TelemetryLogger {
         let name = |p: &str| p.replace('/', " ");
         for group in [&self.tooth, &self.bearing, &self.mesh, &self.carrier, &self.vibration, &self.torque, &self.aero] {
             for (p, _) in &group.series {
-                rec.log_static(p.as_str(), &SeriesLines::new().with_names([name(p)]))?;
+                rec.log_static(p.as_str(), &SeriesLines::new().with_names([name(p)]).with_colors([series_color(p)]))?;
             }
         }
         let source = match g.source {
@@ -305,7 +315,7 @@ impl TelemetryLogger {
              - Purple circles: planet bearings; purple arrow: bearing load (radial, tangential) on the planet.\n\
              - Arrows at each mesh: drive and back tooth force on the planet, **{:.1} mm per kN** (100 mm = nominal mesh load {:.1} kN).\n\
              - Mesh colour = contact state: grey SEPARATED, green DRIVE, blue BACK, **red WEDGED**.\n\
-             - Black arrow at the centre: gravity direction (rotates in the carrier frame).\n\n\
+             - White arrow at the centre: gravity direction (rotates in the carrier frame).\n\n\
              Timelines: `{SIM_TIME}` (message stamps), `{CARRIER_MILLIREV}` (1000 = one carrier revolution, {:.3} s).\n\
              Schematic frames at {}.\n",
             self.opts.exaggeration,
@@ -542,6 +552,52 @@ impl TelemetryLogger {
 }
 
 use rerun::TextLogLevel;
+
+/// Planet `j`'s colour, shared by its outline in the schematic and all its
+/// series, so a curve can be traced back to its planet. None is red, green,
+/// blue or grey: those are the contact states.
+pub fn planet_color(j: usize) -> Rgba32 {
+    const PALETTE: [[u8; 3]; 8] = [[255, 140, 20], [0, 200, 210], [230, 110, 200], [200, 200, 40], [160, 110, 230], [170, 110, 70], [255, 200, 150], [120, 230, 190]];
+    let [r, g, b] = PALETTE[(j.max(1) - 1) % PALETTE.len()];
+    Rgba32::from_rgb(r, g, b)
+}
+
+/// `c` moved towards white (`f` > 0) or black (`f` < 0) by |f|.
+fn shade(c: Rgba32, f: f32) -> Rgba32 {
+    let [r, g, b, _] = c.to_array();
+    let m = |v: u8| if f >= 0.0 { v as f32 + (255.0 - v as f32) * f } else { v as f32 * (1.0 + f) };
+    Rgba32::from_rgb(m(r) as u8, m(g) as u8, m(b) as u8)
+}
+
+/// A series' colour from its entity path: the planet's colour, lighter for
+/// the ring mesh, radial and y components, darker for back flanks and
+/// tangential components; the shared bodies and commands get fixed colours.
+fn series_color(path: &str) -> Rgba32 {
+    let planet = path.split('/').find_map(|part| part.strip_prefix("planet_")).and_then(|j| j.parse::<usize>().ok());
+    match planet {
+        Some(j) => {
+            let mut f = 0.0;
+            if path.contains("/ring") {
+                f += 0.45;
+            }
+            if path.contains("/back_") || path.contains("/tangential_") {
+                f -= 0.45;
+            }
+            if path.contains("/radial_") {
+                f += 0.45;
+            }
+            shade(planet_color(j), f)
+        }
+        None => match path {
+            paths::CARRIER_RING_BEARING => Rgba32::from_rgb(200, 200, 200),
+            paths::SUN_RING_BEARING => Rgba32::from_rgb(220, 170, 40),
+            paths::VIBRATION_X | paths::CMD_AERO_FX => Rgba32::from_rgb(23, 190, 207),
+            paths::VIBRATION_Y | paths::CMD_AERO_FY => Rgba32::from_rgb(255, 187, 120),
+            paths::CMD_AERO_TZ => Rgba32::from_rgb(227, 119, 194),
+            _ => Rgba32::from_rgb(230, 230, 230),
+        },
+    }
+}
 
 fn circle(r: f64) -> Vec<[f32; 2]> {
     const SEGMENTS: usize = 120;

@@ -3,6 +3,9 @@
 
 pub const SCHEMATIC: &str = "schematic";
 pub const RING: &str = "schematic/ring";
+/// An invisible square around the ring: the view's default zoom fits the
+/// scene's bounds, and force arrows alone would pull it off centre.
+pub const FRAME: &str = "schematic/frame";
 pub const SUN: &str = "schematic/sun";
 pub const CARRIER: &str = "schematic/carrier";
 pub const MESH_FORCES: &str = "schematic/mesh_forces_N";

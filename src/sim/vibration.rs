@@ -1,0 +1,105 @@
+//! The housing accelerometer: ring acceleration in the fixed frame at a
+//! fixed sample rate, taken at integrator step ends (on the exact stepper's
+//! substep grid they coincide with the due times to rounding). Used by the
+//! node and by `simulate --output`, so both record the same signal.
+
+use super::StepHandler;
+use crate::integrate::OdeSystem;
+use crate::model::GearboxModel;
+
+/// Collects one batch of samples between [`clear`](Self::clear) calls into
+/// preallocated buffers; samples beyond the capacity are counted, not kept.
+pub struct VibrationSampler {
+    period_secs: f64,
+    next_index: u64,
+    dy: Vec<f64>,
+    ring: usize,
+    /// Carrier speed (rad/s), for the frame change.
+    omega: f64,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    start_secs: f64,
+    overflow: u64,
+}
+
+impl VibrationSampler {
+    /// `capacity`: the most samples one batch holds.
+    pub fn new(model: &GearboxModel, rate_hz: f64, capacity: usize) -> Self {
+        VibrationSampler {
+            period_secs: 1.0 / rate_hz,
+            next_index: 1,
+            dy: vec![0.0; 2 * model.dofs()],
+            ring: model.layout().ring(),
+            omega: model.params().carrier_speed_rad_per_s(),
+            x: Vec::with_capacity(capacity),
+            y: Vec::with_capacity(capacity),
+            start_secs: 0.0,
+            overflow: 0,
+        }
+    }
+
+    /// Capacity for batches of `ticks` ticks of `tick_secs` at `rate_hz`.
+    pub fn capacity_for(tick_secs: f64, rate_hz: f64, ticks: u64) -> usize {
+        ((tick_secs * rate_hz).ceil() as usize).max(1) * ticks.max(1) as usize + 4
+    }
+
+    pub fn sample_rate_hz(&self) -> f64 {
+        1.0 / self.period_secs
+    }
+
+    /// Starts over at simulation time `t` (after a reset), batch emptied.
+    pub fn restart(&mut self, t: f64) {
+        self.next_index = (t / self.period_secs).round() as u64 + 1;
+        self.clear();
+    }
+
+    /// Fixed-frame x and y acceleration of the ring (m/s^2) since the last clear.
+    pub fn batch(&self) -> (&[f64], &[f64]) {
+        (&self.x, &self.y)
+    }
+
+    /// Simulation time of the batch's first sample.
+    pub fn batch_start_secs(&self) -> f64 {
+        self.start_secs
+    }
+
+    pub fn clear(&mut self) {
+        self.x.clear();
+        self.y.clear();
+    }
+
+    /// Samples dropped for want of capacity since the last call.
+    pub fn take_overflow(&mut self) -> u64 {
+        std::mem::take(&mut self.overflow)
+    }
+}
+
+impl StepHandler for VibrationSampler {
+    fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, y: &[f64]) {
+        let due = self.next_index as f64 * self.period_secs;
+        // Sample at the first step end at or past the due time.
+        if t + 1e-9 * self.period_secs < due {
+            return;
+        }
+        self.next_index = (t / self.period_secs + 1e-6).floor() as u64 + 1;
+        model.rhs(t, y, &mut self.dy);
+        let n = model.dofs();
+        let r = self.ring;
+        let (x, yy) = (y[r], y[r + 1]);
+        let (vx, vy) = (y[n + r], y[n + r + 1]);
+        let (ax, ay) = (self.dy[n + r], self.dy[n + r + 1]);
+        // Carrier-frame coordinates to the fixed frame: a = R(phi) (a_c + 2 W x v_c - W^2 r_c).
+        let w = self.omega;
+        let (cx, cy) = (ax - 2.0 * w * vy - w * w * x, ay + 2.0 * w * vx - w * w * yy);
+        let (s, c) = model.carrier_angle_rad(t).sin_cos();
+        if self.x.is_empty() {
+            self.start_secs = t;
+        }
+        if self.x.len() < self.x.capacity() {
+            self.x.push(c * cx - s * cy);
+            self.y.push(s * cx + c * cy);
+        } else {
+            self.overflow += 1;
+        }
+    }
+}
