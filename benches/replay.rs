@@ -1,12 +1,14 @@
-//! Replay speed: a bag of every telemetry topic at 1 kHz (as `simulate
-//! --output` writes it) converted to an .rrd file, as a multiple of real
+//! Replay speed: a bag of every telemetry topic at 1 kHz, vibration at
+//! 10 kHz in batches (as `simulate --output` writes it), converted to an .rrd file, as a multiple of real
 //! time and in messages per second, extrapolated to one hour of telemetry.
 //! The bag is generated first (not timed).
 //!
 //!     cargo bench --bench replay            (GEARBOX_BENCH_SECS=S to change the 60 s simulated)
 
 use gearbox_sim::record::{self, RecordOptions, RunInfo, SinkOptions, TelemetryRecorder};
-use gearbox_sim::sim::{NoHandler, Simulation};
+use gearbox_sim::ros::wire::{Header, Vibration};
+use gearbox_sim::sim::vibration::VibrationSampler;
+use gearbox_sim::sim::Simulation;
 use gearbox_sim::telemetry::Sample;
 use gearbox_sim::viz::{self, LoggerOptions, Sink};
 use std::time::Instant;
@@ -24,10 +26,23 @@ fn main() {
     let mut s = Sample::for_model(sim.model());
     let mut rec = TelemetryRecorder::create(&bag, record::dof_names(sim.model()), RunInfo::for_config(&cfg, 0), SinkOptions::default(), RecordOptions { sync_on_flush: false, ..Default::default() }).unwrap();
     let ticks = (sim_secs * cfg.simulation.tick_rate_hz).round() as u64;
+    // The housing accelerometer too (10 kHz, a batch per tick), as `simulate --output` and `run` record it.
+    let rate = cfg.simulation.vibration_sample_rate_hz;
+    let mut vib = VibrationSampler::new(sim.model(), rate, VibrationSampler::capacity_for(sim.tick_secs(), rate, 1));
+    let vib_ch = rec.add_topic::<Vibration>("vibration", record::Qos::DEFAULT).unwrap();
+    let mut msg = Vibration { sample_rate_hz: rate, ..Default::default() };
     for _ in 0..ticks {
-        sim.advance_tick(&mut NoHandler).unwrap();
+        sim.advance_tick(&mut vib).unwrap();
         sim.fill_sample(&mut s);
         rec.record(&s).unwrap();
+        let (x, y) = vib.batch();
+        msg.header = Header::at(vib.batch_start_secs(), "carrier");
+        msg.accel_x_m_per_s2.clear();
+        msg.accel_x_m_per_s2.extend_from_slice(x);
+        msg.accel_y_m_per_s2.clear();
+        msg.accel_y_m_per_s2.extend_from_slice(y);
+        rec.write_message(vib_ch, (vib.batch_start_secs() * 1e9).round() as u64, &msg).unwrap();
+        vib.clear();
     }
     let summary = rec.finish().unwrap();
     let bag_bytes: u64 = record::bag_files(&bag).unwrap().iter().map(|p| std::fs::metadata(p).unwrap().len()).sum();

@@ -311,7 +311,7 @@ impl TelemetryLogger {
         };
         let legend = format!(
             "# Schematic\n\nCarrier frame (rotates with the carrier), millimetres. Geometry from {source}.\n\n\
-             - Ring, sun and planets: pitch circles at their positions, **displacements x{:.0}**.\n\
+             - Ring, sun and planets: pitch circles at their positions, **displacements x{:.0}**. Each planet's colour is its colour in every plot.\n\
              - Purple circles: planet bearings; purple arrow: bearing load (radial, tangential) on the planet.\n\
              - Arrows at each mesh: drive and back tooth force on the planet, **{:.1} mm per kN** (100 mm = nominal mesh load {:.1} kN).\n\
              - Mesh colour = contact state: grey SEPARATED, green DRIVE, blue BACK, **red WEDGED**.\n\
