@@ -7,8 +7,6 @@ use crate::ros::wire::{Vibration, Wrench};
 use crate::telemetry::Sample;
 use crate::viz::{open_stream, Geometry, LoggerOptions, Sink, TelemetryLogger, VizError};
 use crossbeam_channel::Receiver;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
 
 /// What the live logger is given.
 pub enum LiveItem {
@@ -19,8 +17,7 @@ pub enum LiveItem {
 }
 
 /// Runs until the channel closes, then flushes the stream.
-pub fn run(config_json: Vec<u8>, planets: usize, sink: Sink, items: Receiver<LiveItem>, dropped: Arc<AtomicU64>) -> Result<(), VizError> {
-    let _ = &dropped;
+pub fn run(config_json: Vec<u8>, planets: usize, sink: Sink, items: Receiver<LiveItem>) -> Result<(), VizError> {
     let rec = open_stream(&sink, "gearbox-sim run")?;
     let geo = Geometry::from_config_json(&config_json).unwrap_or_else(|_| Geometry::default_config());
     // Small batches: the viewer shows the last ~0.1 s within a tenth of a second.
@@ -35,6 +32,5 @@ pub fn run(config_json: Vec<u8>, planets: usize, sink: Sink, items: Receiver<Liv
         }
     }
     log.finish()?;
-    dropped.load(Ordering::Relaxed);
     Ok(())
 }
