@@ -36,7 +36,7 @@ fn main() {
         sim.fill_sample(&mut s);
         rec.record(&s).unwrap();
         let (x, y) = vib.batch();
-        msg.header = Header::at(vib.batch_start_secs(), "carrier");
+        msg.header = Header::at(vib.batch_start_secs(), gearbox_sim::ros::wire::HOUSING_FRAME_ID);
         msg.accel_x_m_per_s2.clear();
         msg.accel_x_m_per_s2.extend_from_slice(x);
         msg.accel_y_m_per_s2.clear();

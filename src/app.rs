@@ -315,7 +315,7 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
             if recorded {
                 let (x, y) = v.batch();
                 if !x.is_empty() {
-                    vib_msg.header = crate::ros::wire::Header::at(v.batch_start_secs(), &r.options().frame_id);
+                    vib_msg.header = crate::ros::wire::Header::at(v.batch_start_secs(), crate::ros::wire::HOUSING_FRAME_ID);
                     vib_msg.accel_x_m_per_s2.clear();
                     vib_msg.accel_x_m_per_s2.extend_from_slice(x);
                     vib_msg.accel_y_m_per_s2.clear();
@@ -493,7 +493,7 @@ fn run_node(
         namespace: "/gearbox".into(),
         node_name: crate::config::DEFAULT_NODE_NAME.into(),
         remaps: Vec::new(),
-        frame_id: "gearbox_carrier".into(),
+        frame_id: crate::ros::wire::CARRIER_FRAME_ID.into(),
         // Commands beyond five times the rated torque are refused as absurd.
         max_torque_n_m: 5.0 * cfg.model.carrier_torque_n_m.abs().max(1.0),
         max_force_n: 1e7,

@@ -152,6 +152,7 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     assert!(!m.is_empty() && m[0].sun_state.iter().all(|s| *s == MeshStates::DRIVE));
     assert!(!s.is_empty() && s[0].names.len() == 18 && s[0].position_m.len() == 18);
     assert!(!v.is_empty() && v[0].sample_rate_hz == 10_000.0 && !v[0].accel_x_m_per_s2.is_empty());
+    assert_eq!(v[0].header.frame_id, "gearbox_housing", "vibration is in the fixed frame");
     assert!(!k.is_empty() && k.last().unwrap().clock.as_nanos() > t0);
 
     // A torque step: the mean drive force follows in proportion.

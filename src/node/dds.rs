@@ -293,7 +293,7 @@ pub(super) fn run(
                         let mut ok = v.try_send(LiveItem::Tick(Box::new(out.sample.clone()))).is_ok();
                         if !out.vibration_x.is_empty() {
                             let vib = Vibration {
-                                header: Header::at(out.vibration_start_secs, &settings.frame_id),
+                                header: Header::at(out.vibration_start_secs, HOUSING_FRAME_ID),
                                 sample_rate_hz: vibration_rate,
                                 accel_x_m_per_s2: out.vibration_x.clone(),
                                 accel_y_m_per_s2: out.vibration_y.clone(),
@@ -431,7 +431,7 @@ fn publish_tick(topics: &Topics, msgs: &mut TickMessages, out: &TickOut, frame_i
     let _ = topics.state.publish(msgs.state.clone());
     if !out.vibration_x.is_empty() {
         let _ = topics.vibration.publish(Vibration {
-            header: Header::at(out.vibration_start_secs, frame_id),
+            header: Header::at(out.vibration_start_secs, HOUSING_FRAME_ID),
             sample_rate_hz: vibration_rate_hz,
             accel_x_m_per_s2: out.vibration_x.clone(),
             accel_y_m_per_s2: out.vibration_y.clone(),

@@ -180,11 +180,11 @@ pub fn run(
         None => (None, None),
         Some(r) => {
             let (tx, rx) = crossbeam_channel::bounded::<recorder::RecordItem>(256);
-            let (pool_tx, counters, shutdown, frame_id) = (pool_tx.clone(), rec_counters.clone(), shutdown.clone(), settings.frame_id.clone());
+            let (pool_tx, counters, shutdown) = (pool_tx.clone(), rec_counters.clone(), shutdown.clone());
             let rate = opts.vibration_rate_hz;
             let handle = std::thread::Builder::new()
                 .name("recorder".into())
-                .spawn(move || recorder::run(r.recorder, rx, pool_tx, counters, shutdown, r.stop_on_error, frame_id, rate))
+                .spawn(move || recorder::run(r.recorder, rx, pool_tx, counters, shutdown, r.stop_on_error, rate))
                 .expect("spawn recorder thread");
             (Some(tx), Some(handle))
         }

@@ -51,7 +51,6 @@ pub fn run(
     counters: Arc<RecordCounters>,
     shutdown: Arc<AtomicBool>,
     stop_on_error: bool,
-    frame_id: String,
     vibration_rate_hz: f64,
 ) -> Result<crate::record::BagSummary, RecordError> {
     let ch = Channels {
@@ -76,7 +75,7 @@ pub fn run(
                     if out.vibration_x.is_empty() {
                         return Ok(());
                     }
-                    vib.header = Header::at(out.vibration_start_secs, &frame_id);
+                    vib.header = Header::at(out.vibration_start_secs, crate::ros::wire::HOUSING_FRAME_ID);
                     vib.sample_rate_hz = vibration_rate_hz;
                     vib.accel_x_m_per_s2.clear();
                     vib.accel_x_m_per_s2.extend_from_slice(&out.vibration_x);

@@ -29,7 +29,7 @@ pub struct SinkOptions {
 
 impl Default for SinkOptions {
     fn default() -> Self {
-        SinkOptions { namespace: "/gearbox".into(), frame_id: "carrier".into(), every_ticks: 1, include: vec![], exclude: vec![] }
+        SinkOptions { namespace: "/gearbox".into(), frame_id: crate::ros::wire::CARRIER_FRAME_ID.into(), every_ticks: 1, include: vec![], exclude: vec![] }
     }
 }
 

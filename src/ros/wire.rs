@@ -40,6 +40,12 @@ impl Time {
     }
 }
 
+/// `header.frame_id` of the telemetry: the carrier frame, in which the
+/// model's coordinates are (it rotates with the carrier).
+pub const CARRIER_FRAME_ID: &str = "gearbox_carrier";
+/// `header.frame_id` of `Vibration`: the fixed housing frame.
+pub const HOUSING_FRAME_ID: &str = "gearbox_housing";
+
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Header {
     pub stamp: Time,

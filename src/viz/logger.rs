@@ -338,7 +338,7 @@ impl TelemetryLogger {
             let layout = crate::model::Layout::new(self.planets);
             TickMessages::new((0..layout.dim()).map(|i| layout.dof_name(i)).collect())
         });
-        m.fill(s, "gearbox_carrier");
+        m.fill(s, crate::ros::wire::CARRIER_FRAME_ID);
         let r = self.log_tick(TickParts::all(&m));
         self.live = Some(m);
         r
