@@ -241,8 +241,8 @@ fn viewer_binary() -> PathBuf {
 }
 
 /// Waits until `path` has stopped growing for a second (the viewer saves
-/// what it receives as it arrives), then stops the viewer with SIGTERM.
-fn stop_when_saved(viewer: &mut std::process::Child, path: &Path) {
+/// what it receives as it arrives), then stops the viewer `pid` with SIGTERM.
+fn stop_when_saved(pid: u32, path: &Path) {
     let mut last = (0, std::time::Instant::now());
     let start = std::time::Instant::now();
     while start.elapsed() < std::time::Duration::from_secs(60) {
@@ -254,8 +254,7 @@ fn stop_when_saved(viewer: &mut std::process::Child, path: &Path) {
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
-    unsafe { libc::kill(viewer.id() as i32, libc::SIGTERM) };
-    let _ = viewer.wait();
+    unsafe { libc::kill(pid as i32, libc::SIGTERM) };
 }
 
 fn wait_for_port(port: u16) {
@@ -285,7 +284,8 @@ fn replay_connects_to_a_real_viewer() {
     wait_for_port(9877);
     let out = common::bin().args(["replay", SAMPLE, "--connect", "rerun+http://127.0.0.1:9877/proxy"]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    stop_when_saved(&mut viewer, &saved);
+    stop_when_saved(viewer.id(), &saved);
+    let _ = viewer.wait();
     let r = read_rrd(&saved);
     let rows = |p: &str| r.entities.get(p).map_or(0, |e| e.rows);
     assert_eq!(rows("tooth_force/planet_1/sun/drive_N"), 2000, "{:?}", r.entities.keys().collect::<Vec<_>>());
@@ -322,19 +322,9 @@ fn run_spawns_a_real_viewer() {
         .status()
         .unwrap();
     assert!(status.success(), "{}", std::fs::read_to_string(&log).unwrap_or_default());
-    let pid: i32 = std::fs::read_to_string(&pidfile).expect("the wrapper ran").trim().parse().unwrap();
+    let pid: u32 = std::fs::read_to_string(&pidfile).expect("the wrapper ran").trim().parse().unwrap();
     // The spawned viewer outlives the node, as a user's would; stop it here.
-    let start = std::time::Instant::now();
-    let mut last = 0;
-    loop {
-        let len = std::fs::metadata(&saved).map_or(0, |m| m.len());
-        if (len > 0 && len == last) || start.elapsed() > std::time::Duration::from_secs(60) {
-            break;
-        }
-        last = len;
-        std::thread::sleep(std::time::Duration::from_secs(1));
-    }
-    unsafe { libc::kill(pid, libc::SIGTERM) };
+    stop_when_saved(pid, &saved);
     let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert!(report["rerun_failure"].is_null(), "{report}");
     let dropped = report["rerun_dropped"].as_u64().unwrap() as usize;

@@ -290,19 +290,14 @@ pub(super) fn run(
                     last_integrator = out.integrator.clone();
                     if let Some(v) = &viz {
                         // A copy for the viewer (this thread may allocate; physics does not).
-                        let mut ok = v.try_send(LiveItem::Tick(Box::new(out.sample.clone()))).is_ok();
-                        if !out.vibration_x.is_empty() {
-                            let vib = Vibration {
-                                header: Header::at(out.vibration_start_secs, HOUSING_FRAME_ID),
-                                sample_rate_hz: vibration_rate,
-                                accel_x_m_per_s2: out.vibration_x.clone(),
-                                accel_y_m_per_s2: out.vibration_y.clone(),
-                            };
-                            ok &= v.try_send(LiveItem::Vibration(vib)).is_ok();
-                        }
-                        if !ok {
-                            counters.viz_dropped.fetch_add(1, Ordering::Relaxed);
-                        }
+                        // The tick and its vibration batch go, or are dropped, together.
+                        let vib = (!out.vibration_x.is_empty()).then(|| Vibration {
+                            header: Header::at(out.vibration_start_secs, HOUSING_FRAME_ID),
+                            sample_rate_hz: vibration_rate,
+                            accel_x_m_per_s2: out.vibration_x.clone(),
+                            accel_y_m_per_s2: out.vibration_y.clone(),
+                        });
+                        offer(Some(v), LiveItem::Tick(Box::new(out.sample.clone()), vib), &counters.viz_dropped);
                     }
                     forward(out, recorder.as_ref(), &pool, &rec_counters);
                     next = samples.try_recv().ok();

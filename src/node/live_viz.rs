@@ -10,8 +10,8 @@ use crossbeam_channel::Receiver;
 
 /// What the live logger is given.
 pub enum LiveItem {
-    Tick(Box<Sample>),
-    Vibration(Vibration),
+    /// A published tick with the vibration batch since the previous one.
+    Tick(Box<Sample>, Option<Vibration>),
     Torque(i64, f64),
     Aero(i64, Wrench),
 }
@@ -25,8 +25,12 @@ pub fn run(config_json: Vec<u8>, planets: usize, sink: Sink, items: Receiver<Liv
     let mut log = TelemetryLogger::new(rec, geo, planets, opts)?;
     for item in items.iter() {
         match item {
-            LiveItem::Tick(s) => log.log_sample(&s)?,
-            LiveItem::Vibration(v) => log.log_vibration(&v)?,
+            LiveItem::Tick(s, vib) => {
+                log.log_sample(&s)?;
+                if let Some(v) = vib {
+                    log.log_vibration(&v)?;
+                }
+            }
             LiveItem::Torque(t, v) => log.log_torque_command(t, v)?,
             LiveItem::Aero(t, w) => log.log_aero_command(t, &w)?,
         }

@@ -94,7 +94,8 @@ pub struct Counters {
     pub resets: AtomicU64,
     /// Simulated minus paced wall time at the last tick (ns).
     pub drift_ns: std::sync::atomic::AtomicI64,
-    /// Items the live Rerun stream could not keep up with.
+    /// Items the live Rerun stream could not keep up with: ticks (each with
+    /// its vibration batch) and commands.
     pub viz_dropped: AtomicU64,
     /// The physics thread runs with SCHED_FIFO priority.
     pub realtime_priority: AtomicBool,
