@@ -6,7 +6,7 @@
 //!     cargo bench --bench replay            (GEARBOX_BENCH_SECS=S to change the 60 s simulated)
 
 use gearbox_sim::record::{self, RecordOptions, RunInfo, SinkOptions, TelemetryRecorder};
-use gearbox_sim::ros::wire::{Header, Vibration};
+use gearbox_sim::ros::wire::Vibration;
 use gearbox_sim::sim::vibration::VibrationSampler;
 use gearbox_sim::sim::Simulation;
 use gearbox_sim::telemetry::Sample;
@@ -30,17 +30,13 @@ fn main() {
     let rate = cfg.simulation.vibration_sample_rate_hz;
     let mut vib = VibrationSampler::new(sim.model(), rate, VibrationSampler::capacity_for(sim.tick_secs(), rate, 1));
     let vib_ch = rec.add_topic::<Vibration>("vibration", record::Qos::DEFAULT).unwrap();
-    let mut msg = Vibration { sample_rate_hz: rate, ..Default::default() };
+    let mut msg = Vibration::default();
     for _ in 0..ticks {
         sim.advance_tick(&mut vib).unwrap();
         sim.fill_sample(&mut s);
         rec.record(&s).unwrap();
         let (x, y) = vib.batch();
-        msg.header = Header::at(vib.batch_start_secs(), gearbox_sim::ros::wire::HOUSING_FRAME_ID);
-        msg.accel_x_m_per_s2.clear();
-        msg.accel_x_m_per_s2.extend_from_slice(x);
-        msg.accel_y_m_per_s2.clear();
-        msg.accel_y_m_per_s2.extend_from_slice(y);
+        msg.set_batch(vib.batch_start_secs(), rate, x, y);
         rec.write_message(vib_ch, (vib.batch_start_secs() * 1e9).round() as u64, &msg).unwrap();
         vib.clear();
     }

@@ -295,12 +295,12 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
     let every = recorder.as_ref().map_or(1, |r| r.options().every_ticks);
     let rate_hz = cfg.simulation.vibration_sample_rate_hz;
     let mut vib = recorder.as_ref().map(|_| VibrationSampler::new(&GearboxModel::new(cfg.model.clone()), rate_hz, VibrationSampler::capacity_for(1.0 / cfg.simulation.tick_rate_hz, rate_hz, every)));
-    let mut vib_ch = None;
-    if let Some(r) = recorder.as_mut() {
-        vib_ch = r.add_topic::<crate::ros::wire::Vibration>("vibration", crate::record::Qos::DEFAULT)?;
-    }
-    let mut vib_msg = crate::ros::wire::Vibration { sample_rate_hz: rate_hz, ..Default::default() };
-    let mut on_tick = |s: &Sample, vib: &mut Option<VibrationSampler>| -> Result<()> {
+    let vib_ch = match recorder.as_mut() {
+        Some(r) => r.add_topic::<crate::ros::wire::Vibration>("vibration", crate::record::Qos::DEFAULT)?,
+        None => None,
+    };
+    let mut vib_msg = crate::ros::wire::Vibration::default();
+    let on_tick = |s: &Sample, vib: &mut Option<VibrationSampler>| -> Result<()> {
         if let Some(w) = writer.as_mut() {
             csv_row(w, s)?;
         }
@@ -315,11 +315,7 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
             if recorded {
                 let (x, y) = v.batch();
                 if !x.is_empty() {
-                    vib_msg.header = crate::ros::wire::Header::at(v.batch_start_secs(), crate::ros::wire::HOUSING_FRAME_ID);
-                    vib_msg.accel_x_m_per_s2.clear();
-                    vib_msg.accel_x_m_per_s2.extend_from_slice(x);
-                    vib_msg.accel_y_m_per_s2.clear();
-                    vib_msg.accel_y_m_per_s2.extend_from_slice(y);
+                    vib_msg.set_batch(v.batch_start_secs(), rate_hz, x, y);
                     if let Err(e) = r.write_message(vib_ch, (v.batch_start_secs() * 1e9).round() as u64, &vib_msg) {
                         record_error = Some(e);
                         anyhow::bail!("recording failed");
@@ -331,7 +327,7 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
         Ok(())
     };
     let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let report = simulate_with(cfg, duration, &mut vib, |s, v| on_tick(s, v), progress);
+    let report = simulate_with(cfg, duration, &mut vib, on_tick, progress);
     // Finalize the bag whatever happened, then report.
     if let Some(r) = recorder {
         let bag = r.finish()?;

@@ -291,12 +291,7 @@ pub(super) fn run(
                     if let Some(v) = &viz {
                         // A copy for the viewer (this thread may allocate; physics does not).
                         // The tick and its vibration batch go, or are dropped, together.
-                        let vib = (!out.vibration_x.is_empty()).then(|| Vibration {
-                            header: Header::at(out.vibration_start_secs, HOUSING_FRAME_ID),
-                            sample_rate_hz: vibration_rate,
-                            accel_x_m_per_s2: out.vibration_x.clone(),
-                            accel_y_m_per_s2: out.vibration_y.clone(),
-                        });
+                        let vib = (!out.vibration_x.is_empty()).then(|| Vibration::batch(out.vibration_start_secs, vibration_rate, &out.vibration_x, &out.vibration_y));
                         offer(Some(v), LiveItem::Tick(Box::new(out.sample.clone()), vib), &counters.viz_dropped);
                     }
                     forward(out, recorder.as_ref(), &pool, &rec_counters);
@@ -425,12 +420,7 @@ fn publish_tick(topics: &Topics, msgs: &mut TickMessages, out: &TickOut, frame_i
     let _ = topics.mesh_states.publish(msgs.mesh_states.clone());
     let _ = topics.state.publish(msgs.state.clone());
     if !out.vibration_x.is_empty() {
-        let _ = topics.vibration.publish(Vibration {
-            header: Header::at(out.vibration_start_secs, HOUSING_FRAME_ID),
-            sample_rate_hz: vibration_rate_hz,
-            accel_x_m_per_s2: out.vibration_x.clone(),
-            accel_y_m_per_s2: out.vibration_y.clone(),
-        });
+        let _ = topics.vibration.publish(Vibration::batch(out.vibration_start_secs, vibration_rate_hz, &out.vibration_x, &out.vibration_y));
     }
 }
 

@@ -5,7 +5,7 @@
 
 use super::TickOut;
 use crate::record::{ChannelId, Qos, RecordError, TelemetryRecorder};
-use crate::ros::wire::{DiagnosticArray, Float64, Header, Vibration, Wrench};
+use crate::ros::wire::{DiagnosticArray, Float64, Vibration, Wrench};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -75,12 +75,7 @@ pub fn run(
                     if out.vibration_x.is_empty() {
                         return Ok(());
                     }
-                    vib.header = Header::at(out.vibration_start_secs, crate::ros::wire::HOUSING_FRAME_ID);
-                    vib.sample_rate_hz = vibration_rate_hz;
-                    vib.accel_x_m_per_s2.clear();
-                    vib.accel_x_m_per_s2.extend_from_slice(&out.vibration_x);
-                    vib.accel_y_m_per_s2.clear();
-                    vib.accel_y_m_per_s2.extend_from_slice(&out.vibration_y);
+                    vib.set_batch(out.vibration_start_secs, vibration_rate_hz, &out.vibration_x, &out.vibration_y);
                     rec.write_message(ch.vibration, (out.vibration_start_secs * 1e9).round() as u64, &vib)
                 });
                 let _ = pool.try_send(out);

@@ -120,6 +120,25 @@ pub struct Vibration {
     pub accel_y_m_per_s2: Vec<f64>,
 }
 
+impl Vibration {
+    /// Refills `self` (buffers reused) with a batch whose first sample is at
+    /// `start_secs`, in the fixed housing frame.
+    pub fn set_batch(&mut self, start_secs: f64, sample_rate_hz: f64, x: &[f64], y: &[f64]) {
+        self.header = Header::at(start_secs, HOUSING_FRAME_ID);
+        self.sample_rate_hz = sample_rate_hz;
+        self.accel_x_m_per_s2.clear();
+        self.accel_x_m_per_s2.extend_from_slice(x);
+        self.accel_y_m_per_s2.clear();
+        self.accel_y_m_per_s2.extend_from_slice(y);
+    }
+
+    pub fn batch(start_secs: f64, sample_rate_hz: f64, x: &[f64], y: &[f64]) -> Self {
+        let mut v = Vibration::default();
+        v.set_batch(start_secs, sample_rate_hz, x, y);
+        v
+    }
+}
+
 /// `std_msgs/Float64` (the carrier torque command).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Float64 {
