@@ -169,9 +169,10 @@ pub(crate) fn scan<'a>(path: &Path, buf: &'a [u8], mut on: impl FnMut(Record<'a>
 pub(crate) fn read(path: &Path) -> Result<memmap2::Mmap, RecordError> {
     let err = |source| RecordError::Read { path: path.into(), source };
     let file = std::fs::File::open(path).map_err(err)?;
-    // SAFETY: the map is read-only and lives while one file is read. Our writer only appends and `repair` replaces files by rename,
-    // so the mapped bytes never change under us; a third party truncating
-    // the file while it is read would fault (SIGBUS), as with any mmap reader.
+    // SAFETY: the map is read-only and lives while one file is read. Our
+    // writer only appends and `repair` replaces files by rename, so the mapped
+    // bytes never change under us; a third party truncating the file while
+    // it is read would fault (SIGBUS), as with any mmap reader.
     let map = unsafe { memmap2::Mmap::map(&file) }.map_err(err)?;
     // Read front to back: let the kernel read ahead and drop pages behind.
     let _ = map.advise(memmap2::Advice::Sequential);

@@ -19,6 +19,8 @@ pub const CARRIER_MILLIREV: &str = "carrier_millirev";
 
 /// Contact states, as recorded (`MeshStates` constants) and shown.
 pub const STATE_NAMES: [&str; 4] = ["SEPARATED", "DRIVE", "BACK", "WEDGED"];
+/// Planet bearings: their outline and their load arrow.
+const BEARING_COLOR: Rgba32 = Rgba32::from_rgb(160, 110, 200);
 const STATE_COLORS: [Rgba32; 4] = [Rgba32::from_rgb(150, 150, 150), Rgba32::from_rgb(60, 180, 75), Rgba32::from_rgb(70, 130, 230), Rgba32::from_rgb(230, 40, 40)];
 
 #[derive(Debug, Clone)]
@@ -283,15 +285,14 @@ impl TelemetryLogger {
         rec.log_static(paths::CARRIER, &LineStrips2D::new(arms).with_colors([Rgba32::from_unmultiplied_rgba(200, 200, 200, 90)]).with_radii([6.0]))?;
         for j in 1..=self.planets {
             rec.log_static(paths::planet(j), &outline(g.planet_pitch_radius_m).with_colors([planet_color(j)]).with_radii([2.5]).with_labels([format!("planet {j}")]))?;
-            rec.log_static(paths::planet_bearing_outline(j), &outline(0.3 * g.planet_pitch_radius_m).with_colors([Rgba32::from_rgb(160, 110, 200)]).with_radii([1.5]))?;
+            rec.log_static(paths::planet_bearing_outline(j), &outline(0.3 * g.planet_pitch_radius_m).with_colors([BEARING_COLOR]).with_radii([1.5]))?;
+            // The load arrow's style is static; its vector changes per frame.
+            rec.log_static(paths::planet_bearing_load(j), &Arrows2D::update_fields().with_colors([BEARING_COLOR]).with_radii([2.0]))?;
         }
-        // Styles that do not change per frame. Arrow labels are off: the
-        // state label sits once per mesh on its contact point instead.
+        // Arrow labels are off: the state label sits once per mesh on its
+        // contact point instead.
         rec.log_static(paths::MESH_FORCES, &Arrows2D::update_fields().with_show_labels(false).with_radii([1.5]))?;
         rec.log_static(paths::GRAVITY, &Arrows2D::update_fields().with_colors([Rgba32::from_rgb(235, 235, 235)]).with_labels(["gravity"]).with_radii([2.5]))?;
-        for j in 1..=self.planets {
-            rec.log_static(paths::planet_bearing_load(j), &Arrows2D::update_fields().with_colors([Rgba32::from_rgb(160, 110, 200)]).with_radii([2.0]))?;
-        }
         for k in 0..2 * self.planets {
             rec.log_static(
                 paths::contact_state(k / 2 + 1, if k % 2 == 0 { "sun" } else { "ring" }),
