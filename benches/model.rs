@@ -23,11 +23,19 @@ fn benches(c: &mut Criterion) {
     let model = sim.model().clone();
     let y = sim.state().to_vec();
     let mut dy = vec![0.0; y.len()];
-    c.bench_function("rhs_paper_example", |b| b.iter(|| model.rhs(black_box(1.0), black_box(&y), &mut dy)));
-    c.bench_function("tick_1ms_default_integrator", |b| b.iter(|| sim.advance_tick(&mut NoHandler).unwrap()));
+    c.bench_function("rhs_paper_example", |b| {
+        b.iter(|| model.rhs(black_box(1.0), black_box(&y), &mut dy))
+    });
+    c.bench_function("tick_1ms_default_integrator", |b| {
+        b.iter(|| sim.advance_tick(&mut NoHandler).unwrap())
+    });
     let m = GearboxModel::new(cfg.model.clone());
-    c.bench_function("static_solve_gravity", |b| b.iter(|| solve(black_box(&m), 0.0, &StaticOptions::default(), None).unwrap()));
-    c.bench_function("model_build_with_modal_analysis", |b| b.iter(|| GearboxModel::new(black_box(cfg.model.clone()))));
+    c.bench_function("static_solve_gravity", |b| {
+        b.iter(|| solve(black_box(&m), 0.0, &StaticOptions::default(), None).unwrap())
+    });
+    c.bench_function("model_build_with_modal_analysis", |b| {
+        b.iter(|| GearboxModel::new(black_box(cfg.model.clone())))
+    });
 }
 
 criterion_group! {

@@ -15,7 +15,10 @@ use gearbox_sim::telemetry::Sample;
 use std::time::Instant;
 
 fn main() {
-    let sim_secs: f64 = std::env::var("GEARBOX_BENCH_SECS").ok().and_then(|s| s.parse().ok()).unwrap_or(20.0);
+    let sim_secs: f64 = std::env::var("GEARBOX_BENCH_SECS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20.0);
     let cfg = gearbox_sim::config::ConfigSource::default().load().expect("config");
     let base = std::env::temp_dir().join(format!("gearbox-bench-record-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
@@ -33,13 +36,29 @@ fn main() {
     let mut payloads = Vec::new();
     let mut b = Vec::new();
     record::encode_cdr(&m.tooth_forces, &mut b).unwrap();
-    payloads.push(("/gearbox/tooth_forces", gearbox_sim::ros::wire::ToothForces::TYPE_NAME, b.clone()));
+    payloads.push((
+        "/gearbox/tooth_forces",
+        gearbox_sim::ros::wire::ToothForces::TYPE_NAME,
+        b.clone(),
+    ));
     record::encode_cdr(&m.bearing_loads, &mut b).unwrap();
-    payloads.push(("/gearbox/bearing_loads", gearbox_sim::ros::wire::BearingLoads::TYPE_NAME, b.clone()));
+    payloads.push((
+        "/gearbox/bearing_loads",
+        gearbox_sim::ros::wire::BearingLoads::TYPE_NAME,
+        b.clone(),
+    ));
     record::encode_cdr(&m.mesh_states, &mut b).unwrap();
-    payloads.push(("/gearbox/mesh_states", gearbox_sim::ros::wire::MeshStates::TYPE_NAME, b.clone()));
+    payloads.push((
+        "/gearbox/mesh_states",
+        gearbox_sim::ros::wire::MeshStates::TYPE_NAME,
+        b.clone(),
+    ));
     record::encode_cdr(&m.state, &mut b).unwrap();
-    payloads.push(("/gearbox/state", gearbox_sim::ros::wire::GearboxState::TYPE_NAME, b.clone()));
+    payloads.push((
+        "/gearbox/state",
+        gearbox_sim::ros::wire::GearboxState::TYPE_NAME,
+        b.clone(),
+    ));
     record::encode_cdr(&gearbox_sim::ros::wire::Clock::default(), &mut b).unwrap();
     payloads.push(("/clock", gearbox_sim::ros::wire::Clock::TYPE_NAME, b.clone()));
     let mean_bytes = payloads.iter().map(|p| p.2.len()).sum::<usize>() as f64 / payloads.len() as f64;
@@ -47,7 +66,10 @@ fn main() {
     // 1. Raw writer.
     let n: u64 = 500_000;
     let mut w = BagWriter::create(base.join("raw"), run.clone(), RecordOptions::default()).unwrap();
-    let chans: Vec<_> = payloads.iter().map(|(t, ty, _)| w.add_topic(t, ty, Qos::DEFAULT).unwrap()).collect();
+    let chans: Vec<_> = payloads
+        .iter()
+        .map(|(t, ty, _)| w.add_topic(t, ty, Qos::DEFAULT).unwrap())
+        .collect();
     let t0 = Instant::now();
     for i in 0..n {
         let k = (i % 5) as usize;
@@ -61,7 +83,14 @@ fn main() {
     // 2. Everything at 1 kHz through the sink.
     let mut sim = Simulation::new(&cfg).unwrap();
     let mut s = Sample::for_model(sim.model());
-    let mut rec = TelemetryRecorder::create(base.join("sink"), record::dof_names(sim.model()), run, SinkOptions::default(), RecordOptions::default()).unwrap();
+    let mut rec = TelemetryRecorder::create(
+        base.join("sink"),
+        record::dof_names(sim.model()),
+        run,
+        SinkOptions::default(),
+        RecordOptions::default(),
+    )
+    .unwrap();
     let ticks = (sim_secs / sim.tick_secs()).round() as u64;
     let (mut sim_wall, mut sink_wall) = (0.0, 0.0);
     for _ in 0..ticks {

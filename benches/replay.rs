@@ -14,7 +14,10 @@ use gearbox_sim::viz::{self, LoggerOptions, Sink};
 use std::time::Instant;
 
 fn main() {
-    let sim_secs: f64 = std::env::var("GEARBOX_BENCH_SECS").ok().and_then(|s| s.parse().ok()).unwrap_or(60.0);
+    let sim_secs: f64 = std::env::var("GEARBOX_BENCH_SECS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60.0);
     let cfg = gearbox_sim::config::ConfigSource::default().load().expect("config");
     let base = std::env::temp_dir().join(format!("gearbox-bench-replay-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
@@ -24,11 +27,25 @@ fn main() {
     let start = Instant::now();
     let mut sim = Simulation::new(&cfg).unwrap();
     let mut s = Sample::for_model(sim.model());
-    let mut rec = TelemetryRecorder::create(&bag, record::dof_names(sim.model()), RunInfo::for_config(&cfg, 0), SinkOptions::default(), RecordOptions { sync_on_flush: false, ..Default::default() }).unwrap();
+    let mut rec = TelemetryRecorder::create(
+        &bag,
+        record::dof_names(sim.model()),
+        RunInfo::for_config(&cfg, 0),
+        SinkOptions::default(),
+        RecordOptions {
+            sync_on_flush: false,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let ticks = (sim_secs * cfg.simulation.tick_rate_hz).round() as u64;
     // The housing accelerometer too (10 kHz, a batch per tick), as `simulate --output` and `run` record it.
     let rate = cfg.simulation.vibration_sample_rate_hz;
-    let mut vib = VibrationSampler::new(sim.model(), rate, VibrationSampler::capacity_for(sim.tick_secs(), rate, 1));
+    let mut vib = VibrationSampler::new(
+        sim.model(),
+        rate,
+        VibrationSampler::capacity_for(sim.tick_secs(), rate, 1),
+    );
     let vib_ch = rec.add_topic::<Vibration>("vibration", record::Qos::DEFAULT).unwrap();
     let mut msg = Vibration::default();
     for _ in 0..ticks {
@@ -37,14 +54,33 @@ fn main() {
         rec.record(&s).unwrap();
         let (x, y) = vib.batch();
         msg.set_batch(vib.batch_start_secs(), rate, x, y);
-        rec.write_message(vib_ch, (vib.batch_start_secs() * 1e9).round() as u64, &msg).unwrap();
+        rec.write_message(vib_ch, (vib.batch_start_secs() * 1e9).round() as u64, &msg)
+            .unwrap();
         vib.clear();
     }
     let summary = rec.finish().unwrap();
-    let bag_bytes: u64 = record::bag_files(&bag).unwrap().iter().map(|p| std::fs::metadata(p).unwrap().len()).sum();
-    eprintln!("generated {sim_secs} s bag: {} messages, {:.1} MiB, in {:.1} s", summary.message_count, bag_bytes as f64 / 1048576.0, start.elapsed().as_secs_f64());
+    let bag_bytes: u64 = record::bag_files(&bag)
+        .unwrap()
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().len())
+        .sum();
+    eprintln!(
+        "generated {sim_secs} s bag: {} messages, {:.1} MiB, in {:.1} s",
+        summary.message_count,
+        bag_bytes as f64 / 1048576.0,
+        start.elapsed().as_secs_f64()
+    );
 
-    for (label, opts) in [("schematic at 200 Hz (default)", LoggerOptions::default()), ("schematic every tick", LoggerOptions { schematic_rate_hz: 0.0, ..Default::default() })] {
+    for (label, opts) in [
+        ("schematic at 200 Hz (default)", LoggerOptions::default()),
+        (
+            "schematic every tick",
+            LoggerOptions {
+                schematic_rate_hz: 0.0,
+                ..Default::default()
+            },
+        ),
+    ] {
         let out = base.join("out.rrd");
         let t0 = Instant::now();
         let stream = viz::open_stream(&Sink::Save(out.clone()), "bench").unwrap();

@@ -35,7 +35,12 @@ fn run(cfg: &Config, duration: f64) -> (Vec<f64>, f64, u64, u64) {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let duration = args.iter().position(|a| a == "--duration").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(10.0);
+    let duration = args
+        .iter()
+        .position(|a| a == "--duration")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10.0);
     let base = ConfigSource::default().load().expect("embedded config");
     let nominal = base.model.nominal_mesh_load_n();
 
@@ -51,32 +56,72 @@ fn main() {
         black_box(&dy);
     }
     let ns_rhs = start.elapsed().as_secs_f64() / reps as f64 * 1e9;
-    println!("paper example, {duration} s simulated (one carrier cycle = {:.2} s), {} DOF", base.model.carrier_period_secs(), model.dofs());
+    println!(
+        "paper example, {duration} s simulated (one carrier cycle = {:.2} s), {} DOF",
+        base.model.carrier_period_secs(),
+        model.dofs()
+    );
     println!("right-hand side: {ns_rhs:.1} ns per evaluation");
 
     let mut reference = base.clone();
-    reference.integrator = IntegratorSettings::Dopri5 { rel_tol: 1e-11, abs_tol_m: 1e-15, max_step_secs: 1e-3 };
+    reference.integrator = IntegratorSettings::Dopri5 {
+        rel_tol: 1e-11,
+        abs_tol_m: 1e-15,
+        max_step_secs: 1e-3,
+    };
     let (ref_f, ref_wall, ref_rhs, _) = run(&reference, duration);
-    println!("reference: dopri5 rel_tol 1e-11, abs_tol 1e-15 m: {:.1}x real time, {} rhs evaluations", duration / ref_wall, ref_rhs);
+    println!(
+        "reference: dopri5 rel_tol 1e-11, abs_tol 1e-15 m: {:.1}x real time, {} rhs evaluations",
+        duration / ref_wall,
+        ref_rhs
+    );
     println!();
-    println!("{:<8} {:>12} {:>12} {:>10} {:>10} {:>12} {:>12}", "method", "setting", "x_realtime", "steps", "rhs_evals", "rms_err_%", "max_err_%");
+    println!(
+        "{:<8} {:>12} {:>12} {:>10} {:>10} {:>12} {:>12}",
+        "method", "setting", "x_realtime", "steps", "rhs_evals", "rms_err_%", "max_err_%"
+    );
     let mut cases: Vec<(String, IntegratorSettings)> = Vec::new();
     for tol in [1e-3, 1e-4, 1e-5, 3e-6, 2e-6, 1e-6, 1e-7, 1e-8] {
-        cases.push((format!("rtol {tol:.0e}"), IntegratorSettings::Dopri5 { rel_tol: tol, abs_tol_m: tol * 1e-3, max_step_secs: 1e-3 }));
+        cases.push((
+            format!("rtol {tol:.0e}"),
+            IntegratorSettings::Dopri5 {
+                rel_tol: tol,
+                abs_tol_m: tol * 1e-3,
+                max_step_secs: 1e-3,
+            },
+        ));
     }
     // Extra DOPRI5 (rel_tol, abs_tol_m) pairs: GEARBOX_BENCH_DOPRI5="1e-4,1e-10;1e-3,3e-11".
     if let Ok(extra) = std::env::var("GEARBOX_BENCH_DOPRI5") {
         for pair in extra.split(';').filter(|p| !p.is_empty()) {
             let (r, a) = pair.split_once(',').expect("rel_tol,abs_tol_m");
             let (r, a): (f64, f64) = (r.parse().unwrap(), a.parse().unwrap());
-            cases.push((format!("{r:.0e}/{a:.0e}"), IntegratorSettings::Dopri5 { rel_tol: r, abs_tol_m: a, max_step_secs: 1e-3 }));
+            cases.push((
+                format!("{r:.0e}/{a:.0e}"),
+                IntegratorSettings::Dopri5 {
+                    rel_tol: r,
+                    abs_tol_m: a,
+                    max_step_secs: 1e-3,
+                },
+            ));
         }
     }
     for sub_us in [31.25, 62.5, 100.0, 125.0, 250.0] {
-        cases.push((format!("sub {sub_us} us"), IntegratorSettings::Exact { substep_secs: sub_us * 1e-6, rel_tol: 1e-6, abs_tol_m: 1e-9, max_step_secs: 1e-3 }));
+        cases.push((
+            format!("sub {sub_us} us"),
+            IntegratorSettings::Exact {
+                substep_secs: sub_us * 1e-6,
+                rel_tol: 1e-6,
+                abs_tol_m: 1e-9,
+                max_step_secs: 1e-3,
+            },
+        ));
     }
     for h_us in [10.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0] {
-        cases.push((format!("h {h_us} us"), IntegratorSettings::Rk4 { step_secs: h_us * 1e-6 }));
+        cases.push((
+            format!("h {h_us} us"),
+            IntegratorSettings::Rk4 { step_secs: h_us * 1e-6 },
+        ));
     }
     // GEARBOX_BENCH_ONLY=exact|dopri5|rk4 runs one family only.
     let only = std::env::var("GEARBOX_BENCH_ONLY").ok();
@@ -114,9 +159,16 @@ fn main() {
             IntegratorSettings::Exact { .. } => "exact",
         };
         if finite {
-            println!("{method:<8} {label:>12} {:>12.1} {steps:>10} {rhs:>10} {rms:>12.4} {:>12.4}", duration / best, max * 100.0);
+            println!(
+                "{method:<8} {label:>12} {:>12.1} {steps:>10} {rhs:>10} {rms:>12.4} {:>12.4}",
+                duration / best,
+                max * 100.0
+            );
         } else {
-            println!("{method:<8} {label:>12} {:>12} {steps:>10} {rhs:>10} {:>12} {:>12}", "unstable", "-", "-");
+            println!(
+                "{method:<8} {label:>12} {:>12} {steps:>10} {rhs:>10} {:>12} {:>12}",
+                "unstable", "-", "-"
+            );
         }
     }
 }

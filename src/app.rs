@@ -26,25 +26,74 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
             }
             Ok(())
         }
-        Command::Run { config, duration, quiet, paused, report_json, record, no_record, recording, rerun, rerun_url, rerun_out } => {
-            let bag = if no_record { None } else { Some(record.unwrap_or_else(default_bag_dir)) };
+        Command::Run {
+            config,
+            duration,
+            quiet,
+            paused,
+            report_json,
+            record,
+            no_record,
+            recording,
+            rerun,
+            rerun_url,
+            rerun_out,
+        } => {
+            let bag = if no_record {
+                None
+            } else {
+                Some(record.unwrap_or_else(default_bag_dir))
+            };
             let live = rerun.map(|m| match m {
                 crate::cli::RerunMode::Spawn => crate::viz::Sink::Spawn,
                 crate::cli::RerunMode::Connect => crate::viz::Sink::Connect(rerun_url),
                 crate::cli::RerunMode::Save => crate::viz::Sink::Save(rerun_out),
             });
-            run_node(&config, &ros, duration, quiet, paused, report_json.as_deref(), bag.as_deref(), &recording, live)
+            run_node(
+                &config,
+                &ros,
+                duration,
+                quiet,
+                paused,
+                report_json.as_deref(),
+                bag.as_deref(),
+                &recording,
+                live,
+            )
         }
-        Command::Simulate { config, duration, summary_json, csv, output, record } => {
-            anyhow::ensure!(duration.is_finite() && duration > 0.0, "--duration must be a positive number of seconds, got {duration}");
-            simulate(&load(&config, &ros)?, duration, summary_json.as_deref(), csv.as_deref(), output.as_deref().map(|o| (o, &record)))
+        Command::Simulate {
+            config,
+            duration,
+            summary_json,
+            csv,
+            output,
+            record,
+        } => {
+            anyhow::ensure!(
+                duration.is_finite() && duration > 0.0,
+                "--duration must be a positive number of seconds, got {duration}"
+            );
+            simulate(
+                &load(&config, &ros)?,
+                duration,
+                summary_json.as_deref(),
+                csv.as_deref(),
+                output.as_deref().map(|o| (o, &record)),
+            )
         }
         Command::Info { bag, json } => bag_info(&bag, json),
         Command::Repair { bag } => {
             print!("{}", crate::record::repair(&bag)?);
             Ok(())
         }
-        Command::Replay { bag, save, spawn, connect, exaggeration, schematic_rate_hz } => replay(&bag, save, spawn, connect, exaggeration, schematic_rate_hz),
+        Command::Replay {
+            bag,
+            save,
+            spawn,
+            connect,
+            exaggeration,
+            schematic_rate_hz,
+        } => replay(&bag, save, spawn, connect, exaggeration, schematic_rate_hz),
     }
 }
 
@@ -62,7 +111,16 @@ struct ModeRow {
 fn modes(cfg: &Config, json: bool) -> Result<()> {
     let model = GearboxModel::new(cfg.model.clone());
     let m = model.modes();
-    let rows: Vec<ModeRow> = m.frequencies_hz().zip(&m.kinds).enumerate().map(|(i, (f, k))| ModeRow { mode: i + 1, frequency_hz: f, kind: k.as_str() }).collect();
+    let rows: Vec<ModeRow> = m
+        .frequencies_hz()
+        .zip(&m.kinds)
+        .enumerate()
+        .map(|(i, (f, k))| ModeRow {
+            mode: i + 1,
+            frequency_hz: f,
+            kind: k.as_str(),
+        })
+        .collect();
     if json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
@@ -132,14 +190,22 @@ fn static_cmd(cfg: &Config, json: bool, sweep: Option<usize>) -> Result<()> {
         } else {
             println!("quasi-static carrier-cycle sweep, {points} points");
             for r in rows {
-                let iv: Vec<String> = r.wedged_intervals.iter().map(|[a, b]| format!("[{a:.3}, {b:.3}]")).collect();
+                let iv: Vec<String> = r
+                    .wedged_intervals
+                    .iter()
+                    .map(|[a, b]| format!("[{a:.3}, {b:.3}]"))
+                    .collect();
                 println!(
                     "planet {} {:<4}  max drive {:>9.1} kN  max back {:>9.1} kN  wedged {}",
                     r.planet,
                     r.gear,
                     r.max_drive_force_n / 1e3,
                     r.max_back_force_n / 1e3,
-                    if iv.is_empty() { "never".to_string() } else { iv.join(" ") }
+                    if iv.is_empty() {
+                        "never".to_string()
+                    } else {
+                        iv.join(" ")
+                    }
                 );
             }
         }
@@ -161,12 +227,32 @@ fn static_cmd(cfg: &Config, json: bool, sweep: Option<usize>) -> Result<()> {
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        println!("static equilibrium at t = 0 ({} Newton iterations, residual {:.2e} N)", report.iterations, report.residual_n);
-        println!("nominal mesh load T / (N r_c (cos a_s + cos a_r)) = {:.1} kN", report.nominal_mesh_load_n / 1e3);
+        println!(
+            "static equilibrium at t = 0 ({} Newton iterations, residual {:.2e} N)",
+            report.iterations, report.residual_n
+        );
+        println!(
+            "nominal mesh load T / (N r_c (cos a_s + cos a_r)) = {:.1} kN",
+            report.nominal_mesh_load_n / 1e3
+        );
         for m in &report.meshes {
-            println!("planet {} {:<4}  drive {:>9.2} kN  back {:>9.2} kN  {}", m.planet, m.gear, m.drive_force_n / 1e3, m.back_force_n / 1e3, m.state);
+            println!(
+                "planet {} {:<4}  drive {:>9.2} kN  back {:>9.2} kN  {}",
+                m.planet,
+                m.gear,
+                m.drive_force_n / 1e3,
+                m.back_force_n / 1e3,
+                m.state
+            );
         }
-        println!("load sharing: {:?}", report.load_sharing.iter().map(|v| (v * 1e4).round() / 1e4).collect::<Vec<_>>());
+        println!(
+            "load sharing: {:?}",
+            report
+                .load_sharing
+                .iter()
+                .map(|v| (v * 1e4).round() / 1e4)
+                .collect::<Vec<_>>()
+        );
     }
     Ok(())
 }
@@ -175,7 +261,10 @@ fn static_cmd(cfg: &Config, json: bool, sweep: Option<usize>) -> Result<()> {
 fn static_sweep(model: &GearboxModel, points: usize) -> Result<Vec<SweepMesh>> {
     let n_mesh = model.elements().meshes.len();
     let period = model.params().carrier_period_secs();
-    let opts = StaticOptions { stiffness: StiffnessMode::TimeVarying, ..Default::default() };
+    let opts = StaticOptions {
+        stiffness: StiffnessMode::TimeVarying,
+        ..Default::default()
+    };
     let mut x: Option<Vec<f64>> = None;
     let mut f = vec![MeshForce::default(); n_mesh];
     let mut wedged = vec![vec![false; points]; n_mesh];
@@ -183,11 +272,22 @@ fn static_sweep(model: &GearboxModel, points: usize) -> Result<Vec<SweepMesh>> {
         .elements()
         .meshes
         .iter()
-        .map(|m| SweepMesh { planet: m.planet + 1, gear: m.gear.as_str(), wedged_intervals: vec![], max_drive_force_n: 0.0, max_back_force_n: 0.0 })
+        .map(|m| SweepMesh {
+            planet: m.planet + 1,
+            gear: m.gear.as_str(),
+            wedged_intervals: vec![],
+            max_drive_force_n: 0.0,
+            max_back_force_n: 0.0,
+        })
         .collect();
     for k in 0..points {
         let t = period * k as f64 / points as f64;
-        let sol = statics::solve(model, t, &opts, x.as_deref()).with_context(|| format!("static equilibrium at {:.3} of the carrier cycle", k as f64 / points as f64))?;
+        let sol = statics::solve(model, t, &opts, x.as_deref()).with_context(|| {
+            format!(
+                "static equilibrium at {:.3} of the carrier cycle",
+                k as f64 / points as f64
+            )
+        })?;
         model.mesh_forces(t, &sol.x, &mut f);
         for (e, mf) in f.iter().enumerate() {
             wedged[e][k] = mf.state == ContactState::Wedged;
@@ -237,14 +337,23 @@ pub struct SimulateReport {
 
 /// Runs `duration` seconds; `handler` sees every integrator step and
 /// `on_tick` every tick's sample, with the handler.
-pub fn simulate_with<H: StepHandler>(cfg: &Config, duration: f64, handler: &mut H, mut on_tick: impl FnMut(&Sample, &mut H) -> Result<()>, progress: bool) -> Result<SimulateReport> {
+pub fn simulate_with<H: StepHandler>(
+    cfg: &Config,
+    duration: f64,
+    handler: &mut H,
+    mut on_tick: impl FnMut(&Sample, &mut H) -> Result<()>,
+    progress: bool,
+) -> Result<SimulateReport> {
     let mut sim = Simulation::new(cfg)?;
     let ticks = (duration / sim.tick_secs()).round() as u64;
     let mut acc = SummaryAccumulator::new(sim.model());
     let mut sample = Sample::for_model(sim.model());
     let bar = if progress && ticks > 10_000 {
         let b = indicatif::ProgressBar::new(ticks);
-        b.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ticks, {elapsed} elapsed, {eta} left").unwrap());
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ticks, {elapsed} elapsed, {eta} left")
+                .unwrap(),
+        );
         Some(b)
     } else {
         None
@@ -277,7 +386,13 @@ pub fn simulate_with<H: StepHandler>(cfg: &Config, duration: f64, handler: &mut 
     })
 }
 
-fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>, csv: Option<&std::path::Path>, record: Option<(&std::path::Path, &crate::cli::RecordArgs)>) -> Result<()> {
+fn simulate(
+    cfg: &Config,
+    duration: f64,
+    summary_json: Option<&std::path::Path>,
+    csv: Option<&std::path::Path>,
+    record: Option<(&std::path::Path, &crate::cli::RecordArgs)>,
+) -> Result<()> {
     let mut recorder = match record {
         Some((dir, args)) => Some(start_recording(cfg, dir, args)?),
         None => None,
@@ -285,7 +400,9 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
     let mut record_error = None;
     let mut writer = match csv {
         Some(p) => {
-            let mut w = std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?);
+            let mut w = std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?,
+            );
             csv_header(&mut w, cfg.model.planet_count())?;
             Some(w)
         }
@@ -294,7 +411,13 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
     // The housing accelerometer, recorded in batches with each recorded tick.
     let every = recorder.as_ref().map_or(1, |r| r.options().every_ticks);
     let rate_hz = cfg.simulation.vibration_sample_rate_hz;
-    let mut vib = recorder.as_ref().map(|_| VibrationSampler::new(&GearboxModel::new(cfg.model.clone()), rate_hz, VibrationSampler::capacity_for(1.0 / cfg.simulation.tick_rate_hz, rate_hz, every)));
+    let mut vib = recorder.as_ref().map(|_| {
+        VibrationSampler::new(
+            &GearboxModel::new(cfg.model.clone()),
+            rate_hz,
+            VibrationSampler::capacity_for(1.0 / cfg.simulation.tick_rate_hz, rate_hz, every),
+        )
+    });
     let vib_ch = match recorder.as_mut() {
         Some(r) => r.add_topic::<crate::ros::wire::Vibration>("vibration", crate::record::Qos::DEFAULT)?,
         None => None,
@@ -331,7 +454,12 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
     // Finalize the bag whatever happened, then report.
     if let Some(r) = recorder {
         let bag = r.finish()?;
-        eprintln!("recorded {} messages to {} ({} lost)", bag.message_count, bag.dir.display(), bag.lost_messages);
+        eprintln!(
+            "recorded {} messages to {} ({} lost)",
+            bag.message_count,
+            bag.dir.display(),
+            bag.lost_messages
+        );
         if let Some(f) = &bag.failure {
             eprintln!("warning: recording stopped: {f}");
         }
@@ -345,16 +473,27 @@ fn simulate(cfg: &Config, duration: f64, summary_json: Option<&std::path::Path>,
     }
     print_summary(&report);
     if let Some(p) = summary_json {
-        std::fs::write(p, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     Ok(())
 }
 
-fn start_recording(cfg: &Config, dir: &std::path::Path, args: &crate::cli::RecordArgs) -> Result<crate::record::TelemetryRecorder> {
+fn start_recording(
+    cfg: &Config,
+    dir: &std::path::Path,
+    args: &crate::cli::RecordArgs,
+) -> Result<crate::record::TelemetryRecorder> {
     let (sink, rec) = args.options(cfg.simulation.tick_rate_hz).map_err(anyhow::Error::msg)?;
     let model = GearboxModel::new(cfg.model.clone());
     let run = crate::record::RunInfo::for_config(cfg, args.seed);
-    Ok(crate::record::TelemetryRecorder::create(dir, crate::record::dof_names(&model), run, sink, rec)?)
+    Ok(crate::record::TelemetryRecorder::create(
+        dir,
+        crate::record::dof_names(&model),
+        run,
+        sink,
+        rec,
+    )?)
 }
 
 fn bag_info(dir: &std::path::Path, json: bool) -> Result<()> {
@@ -368,10 +507,23 @@ fn bag_info(dir: &std::path::Path, json: bool) -> Result<()> {
 }
 
 /// `gearbox-sim replay`: a bag into Rerun (see `crate::viz`).
-fn replay(bag: &std::path::Path, save: Option<std::path::PathBuf>, spawn: bool, connect: Option<String>, exaggeration: f64, schematic_rate_hz: f64) -> Result<()> {
+fn replay(
+    bag: &std::path::Path,
+    save: Option<std::path::PathBuf>,
+    spawn: bool,
+    connect: Option<String>,
+    exaggeration: f64,
+    schematic_rate_hz: f64,
+) -> Result<()> {
     use crate::viz::Sink;
-    anyhow::ensure!(exaggeration.is_finite() && exaggeration > 0.0, "--exaggeration must be positive, got {exaggeration}");
-    anyhow::ensure!(schematic_rate_hz.is_finite() && schematic_rate_hz >= 0.0, "--schematic-rate-hz must be 0 or positive, got {schematic_rate_hz}");
+    anyhow::ensure!(
+        exaggeration.is_finite() && exaggeration > 0.0,
+        "--exaggeration must be positive, got {exaggeration}"
+    );
+    anyhow::ensure!(
+        schematic_rate_hz.is_finite() && schematic_rate_hz >= 0.0,
+        "--schematic-rate-hz must be 0 or positive, got {schematic_rate_hz}"
+    );
     let sink = match (save, spawn, connect) {
         (Some(p), _, _) => Sink::Save(p),
         (_, true, _) => Sink::Spawn,
@@ -382,7 +534,11 @@ fn replay(bag: &std::path::Path, save: Option<std::path::PathBuf>, spawn: bool, 
     crate::viz::replay_files(bag)?;
     let name = bag.file_name().unwrap_or_default().to_string_lossy().into_owned();
     let rec = crate::viz::open_stream(&sink, &name)?;
-    let opts = crate::viz::LoggerOptions { exaggeration, schematic_rate_hz, ..Default::default() };
+    let opts = crate::viz::LoggerOptions {
+        exaggeration,
+        schematic_rate_hz,
+        ..Default::default()
+    };
     let start = std::time::Instant::now();
     let report = crate::viz::replay(bag, rec, &opts).with_context(|| format!("cannot replay {}", bag.display()))?;
     eprint!("{report}");
@@ -394,9 +550,15 @@ fn replay(bag: &std::path::Path, save: Option<std::path::PathBuf>, spawn: bool, 
 }
 
 fn print_summary(r: &SimulateReport) {
-    println!("simulated {:.3} s in {:.3} s wall ({:.1}x real time), {} ticks", r.summary.duration_secs, r.wall_secs, r.real_time_factor, r.ticks);
+    println!(
+        "simulated {:.3} s in {:.3} s wall ({:.1}x real time), {} ticks",
+        r.summary.duration_secs, r.wall_secs, r.real_time_factor, r.ticks
+    );
     println!("meshes (forces in kN; fractions of the run):");
-    println!("  {:<14} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}", "mesh", "max_drv", "mean_drv", "max_back", "mean_bk", "wedged", "separ", "back", "events");
+    println!(
+        "  {:<14} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
+        "mesh", "max_drv", "mean_drv", "max_back", "mean_bk", "wedged", "separ", "back", "events"
+    );
     for m in &r.summary.meshes {
         println!(
             "  {:<14} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.4} {:>8.4} {:>8.4} {:>7}",
@@ -413,7 +575,14 @@ fn print_summary(r: &SimulateReport) {
     }
     println!("bearings (kN):");
     for b in &r.summary.bearings {
-        println!("  {:<14} max {:>9.2}  mean {:>9.2}  max radial {:>9.2}  max tangential {:>9.2}", b.name, b.max_force_n / 1e3, b.mean_force_n / 1e3, b.max_radial_n / 1e3, b.max_tangential_n / 1e3);
+        println!(
+            "  {:<14} max {:>9.2}  mean {:>9.2}  max radial {:>9.2}  max tangential {:>9.2}",
+            b.name,
+            b.max_force_n / 1e3,
+            b.mean_force_n / 1e3,
+            b.max_radial_n / 1e3,
+            b.max_tangential_n / 1e3
+        );
     }
     let s = &r.integrator;
     println!(
@@ -455,7 +624,12 @@ fn csv_row(w: &mut impl Write, s: &Sample) -> Result<()> {
     for b in &s.bearings[..p] {
         write!(w, ",{:.3},{:.3}", b.first_n, b.second_n)?;
     }
-    write!(w, ",{:.3},{:.3}", s.bearings[p].magnitude_n, s.bearings[p + 1].magnitude_n)?;
+    write!(
+        w,
+        ",{:.3},{:.3}",
+        s.bearings[p].magnitude_n,
+        s.bearings[p + 1].magnitude_n
+    )?;
     for l in &s.load_sharing {
         write!(w, ",{l:.6}")?;
     }
@@ -482,7 +656,10 @@ fn run_node(
     live: Option<crate::viz::Sink>,
 ) -> Result<()> {
     if let Some(d) = duration {
-        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be a positive number of seconds, got {d}");
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration must be a positive number of seconds, got {d}"
+        );
     }
     let (cfg, parameters) = args.source(ros).load_with_parameters()?;
     let mut settings = crate::node::NodeSettings {
@@ -503,9 +680,18 @@ fn run_node(
     };
     for (from, to) in &ros.remaps {
         match from.as_str() {
-            "__ns" => settings.namespace = if to.starts_with('/') { to.clone() } else { format!("/{to}") },
+            "__ns" => {
+                settings.namespace = if to.starts_with('/') {
+                    to.clone()
+                } else {
+                    format!("/{to}")
+                }
+            }
             "__node" | "__name" => settings.node_name = to.clone(),
-            _ => settings.remaps.push((from.trim_start_matches('~').trim_start_matches('/').to_string(), to.clone())),
+            _ => settings.remaps.push((
+                from.trim_start_matches('~').trim_start_matches('/').to_string(),
+                to.clone(),
+            )),
         }
     }
     let s = &cfg.simulation;
@@ -527,8 +713,12 @@ fn run_node(
             // The bag's topic names are the ones the node publishes.
             rec_args.namespace = settings.namespace.clone();
             let stop_on_error = matches!(rec_args.on_write_error, crate::cli::OnWriteErrorArg::Stop);
-            let recorder = start_recording(&cfg, dir, &rec_args).with_context(|| format!("cannot record to {}", dir.display()))?;
-            Some(crate::node::Recording { recorder, stop_on_error })
+            let recorder =
+                start_recording(&cfg, dir, &rec_args).with_context(|| format!("cannot record to {}", dir.display()))?;
+            Some(crate::node::Recording {
+                recorder,
+                stop_on_error,
+            })
         }
     };
     let report = crate::node::run(cfg, parameters, settings, opts, recording, live)?;
@@ -547,13 +737,20 @@ fn run_node(
         report.final_drift_ms
     );
     if let Some(dir) = &report.bag_dir {
-        eprintln!("recorded {} messages to {} ({} lost, {} dropped)", report.bag_messages, dir.display(), report.bag_lost_messages, report.bag_dropped);
+        eprintln!(
+            "recorded {} messages to {} ({} lost, {} dropped)",
+            report.bag_messages,
+            dir.display(),
+            report.bag_lost_messages,
+            report.bag_dropped
+        );
     }
     if let Some(f) = &report.rerun_failure {
         eprintln!("warning: the live Rerun stream failed: {f}");
     }
     if let Some(p) = report_json {
-        std::fs::write(p, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let Some(f) = report.fault {
         anyhow::bail!("{f}");

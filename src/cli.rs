@@ -6,7 +6,11 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "gearbox-sim", version, about = "Real-time nonlinear planetary gearbox simulator for ROS 2")]
+#[command(
+    name = "gearbox-sim",
+    version,
+    about = "Real-time nonlinear planetary gearbox simulator for ROS 2"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -191,16 +195,26 @@ pub enum OnWriteErrorArg {
 
 impl RecordArgs {
     /// The recorder settings for a run ticking at `tick_rate_hz`.
-    pub fn options(&self, tick_rate_hz: f64) -> Result<(crate::record::SinkOptions, crate::record::RecordOptions), String> {
+    pub fn options(
+        &self,
+        tick_rate_hz: f64,
+    ) -> Result<(crate::record::SinkOptions, crate::record::RecordOptions), String> {
         use crate::record::{OnWriteError, RecordOptions, SinkOptions};
         let every_ticks = match self.record_rate_hz {
             None => 1,
-            Some(r) => SinkOptions::every_ticks_for(tick_rate_hz, r).ok_or_else(|| format!("--record-rate-hz {r} must divide the tick rate {tick_rate_hz} Hz"))?,
+            Some(r) => SinkOptions::every_ticks_for(tick_rate_hz, r)
+                .ok_or_else(|| format!("--record-rate-hz {r} must divide the tick rate {tick_rate_hz} Hz"))?,
         };
         if self.flush_interval_ms == 0 {
             return Err("--flush-interval-ms must be positive".into());
         }
-        let sink = SinkOptions { namespace: self.namespace.clone(), every_ticks, include: self.include.clone(), exclude: self.exclude.clone(), ..Default::default() };
+        let sink = SinkOptions {
+            namespace: self.namespace.clone(),
+            every_ticks,
+            include: self.include.clone(),
+            exclude: self.exclude.clone(),
+            ..Default::default()
+        };
         let rec = RecordOptions {
             flush_interval: Some(std::time::Duration::from_millis(self.flush_interval_ms)),
             sync_on_flush: !self.no_sync,
@@ -271,6 +285,10 @@ pub fn split_ros_args(argv: Vec<String>) -> Result<(Vec<String>, RosArgs), RosAr
 
 impl ConfigArgs {
     pub fn source(&self, ros: &RosArgs) -> ConfigSource {
-        ConfigSource { file: self.config.clone(), params_files: ros.params_files.clone(), overrides: ros.params.clone() }
+        ConfigSource {
+            file: self.config.clone(),
+            params_files: ros.params_files.clone(),
+            overrides: ros.params.clone(),
+        }
     }
 }

@@ -61,7 +61,8 @@ pub struct MsgDef {
 }
 
 const PRIMITIVES: [&str; 17] = [
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring", "duration", "time",
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
+    "uint64", "string", "wstring", "duration", "time",
 ];
 
 /// Every definition known to the program: `(pkg/Type, text)`.
@@ -89,7 +90,10 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
 /// Looks up and parses `pkg/Type` (also accepts `pkg/msg/Type`).
 pub fn lookup(full_name: &str) -> Result<MsgDef, MsgDefError> {
     let key = full_name.replace("/msg/", "/");
-    let (_, text) = DEFINITIONS.iter().find(|(n, _)| *n == key).ok_or_else(|| MsgDefError::Unknown(full_name.to_string()))?;
+    let (_, text) = DEFINITIONS
+        .iter()
+        .find(|(n, _)| *n == key)
+        .ok_or_else(|| MsgDefError::Unknown(full_name.to_string()))?;
     parse(&key, text)
 }
 
@@ -97,7 +101,11 @@ pub fn lookup(full_name: &str) -> Result<MsgDef, MsgDefError> {
 /// qualifies relative type names).
 pub fn parse(full_name: &str, text: &'static str) -> Result<MsgDef, MsgDefError> {
     let pkg = full_name.split('/').next().unwrap_or_default();
-    let err = |line: usize, message: String| MsgDefError::Parse { msg: full_name.to_string(), line, message };
+    let err = |line: usize, message: String| MsgDefError::Parse {
+        msg: full_name.to_string(),
+        line,
+        message,
+    };
     let mut fields = Vec::new();
     let mut constants = Vec::new();
     for (i, raw) in text.lines().enumerate() {
@@ -105,11 +113,20 @@ pub fn parse(full_name: &str, text: &'static str) -> Result<MsgDef, MsgDefError>
         if line.is_empty() {
             continue;
         }
-        let (ty, rest) = line.split_once(char::is_whitespace).ok_or_else(|| err(i + 1, format!("`{line}` has no field name")))?;
+        let (ty, rest) = line
+            .split_once(char::is_whitespace)
+            .ok_or_else(|| err(i + 1, format!("`{line}` has no field name")))?;
         let rest = rest.trim();
         if let Some((name, value)) = rest.split_once('=') {
-            let prim = PRIMITIVES.iter().find(|p| **p == ty).ok_or_else(|| err(i + 1, format!("constant of non-primitive type `{ty}`")))?;
-            constants.push(Constant { name: name.trim().to_string(), ty: prim, value: value.trim().to_string() });
+            let prim = PRIMITIVES
+                .iter()
+                .find(|p| **p == ty)
+                .ok_or_else(|| err(i + 1, format!("constant of non-primitive type `{ty}`")))?;
+            constants.push(Constant {
+                name: name.trim().to_string(),
+                ty: prim,
+                value: value.trim().to_string(),
+            });
             continue;
         }
         // A default value may follow the name; the name is the first word.
@@ -117,7 +134,9 @@ pub fn parse(full_name: &str, text: &'static str) -> Result<MsgDef, MsgDefError>
         let (elem, array) = match ty.find('[') {
             None => (ty, ArrayKind::Scalar),
             Some(b) => {
-                let inner = ty[b + 1..].strip_suffix(']').ok_or_else(|| err(i + 1, format!("bad array type `{ty}`")))?;
+                let inner = ty[b + 1..]
+                    .strip_suffix(']')
+                    .ok_or_else(|| err(i + 1, format!("bad array type `{ty}`")))?;
                 let kind = if inner.is_empty() {
                     ArrayKind::Unbounded
                 } else if let Some(n) = inner.strip_prefix("<=") {
@@ -129,7 +148,10 @@ pub fn parse(full_name: &str, text: &'static str) -> Result<MsgDef, MsgDefError>
             }
         };
         let base = if let Some(n) = elem.strip_prefix("string<=") {
-            BaseType::BoundedString(n.parse().map_err(|_| err(i + 1, format!("bad string bound `{elem}`")))?)
+            BaseType::BoundedString(
+                n.parse()
+                    .map_err(|_| err(i + 1, format!("bad string bound `{elem}`")))?,
+            )
         } else if let Some(p) = PRIMITIVES.iter().find(|p| **p == elem) {
             BaseType::Primitive(p)
         } else if elem == "Header" {
@@ -139,12 +161,21 @@ pub fn parse(full_name: &str, text: &'static str) -> Result<MsgDef, MsgDefError>
         } else {
             BaseType::Message(format!("{pkg}/{elem}"))
         };
-        if !name.chars().next().is_some_and(|c| c.is_ascii_lowercase()) || !name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_') {
+        if !name.chars().next().is_some_and(|c| c.is_ascii_lowercase())
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        {
             return Err(err(i + 1, format!("field name `{name}` is not lower_snake_case")));
         }
         fields.push(Field { name, base, array });
     }
-    Ok(MsgDef { full_name: full_name.to_string(), fields, constants, text })
+    Ok(MsgDef {
+        full_name: full_name.to_string(),
+        fields,
+        constants,
+        text,
+    })
 }
 
 /// The rosbag2 `ros2msg` schema text of `full_name`: its definition, then
@@ -209,8 +240,21 @@ mod tests {
     #[test]
     fn arrays_constants_and_relative_names() {
         let m = lookup("gearbox_msgs/MeshStates").unwrap();
-        assert_eq!(m.constants.iter().map(|c| (c.name.as_str(), c.value.as_str())).collect::<Vec<_>>(), [("SEPARATED", "0"), ("DRIVE", "1"), ("BACK", "2"), ("WEDGED", "3")]);
-        assert_eq!(m.fields[0], Field { name: "header".into(), base: BaseType::Message("std_msgs/Header".into()), array: ArrayKind::Scalar });
+        assert_eq!(
+            m.constants
+                .iter()
+                .map(|c| (c.name.as_str(), c.value.as_str()))
+                .collect::<Vec<_>>(),
+            [("SEPARATED", "0"), ("DRIVE", "1"), ("BACK", "2"), ("WEDGED", "3")]
+        );
+        assert_eq!(
+            m.fields[0],
+            Field {
+                name: "header".into(),
+                base: BaseType::Message("std_msgs/Header".into()),
+                array: ArrayKind::Scalar
+            }
+        );
         assert_eq!(m.fields[1].array, ArrayKind::Unbounded);
         let w = lookup("geometry_msgs/Wrench").unwrap();
         assert_eq!(w.fields[0].base, BaseType::Message("geometry_msgs/Vector3".into()));
@@ -233,9 +277,18 @@ mod tests {
             let text = std::fs::read_to_string(&path).unwrap();
             let def = lookup(&format!("gearbox_msgs/{stem}")).unwrap_or_else(|e| panic!("{stem} not embedded: {e}"));
             assert_eq!(def.text, text, "{stem}: embedded text differs from the file");
-            assert!(cmake.contains(&format!("\"msg/{stem}.msg\"")), "{stem} missing from CMakeLists.txt");
+            assert!(
+                cmake.contains(&format!("\"msg/{stem}.msg\"")),
+                "{stem} missing from CMakeLists.txt"
+            );
             n += 1;
         }
-        assert_eq!(n, DEFINITIONS.iter().filter(|(k, _)| k.starts_with("gearbox_msgs/")).count());
+        assert_eq!(
+            n,
+            DEFINITIONS
+                .iter()
+                .filter(|(k, _)| k.starts_with("gearbox_msgs/"))
+                .count()
+        );
     }
 }

@@ -55,7 +55,11 @@ impl Sample {
 
 /// Load-sharing factor per planet from the net sun-planet mesh forces.
 pub fn load_sharing(meshes: &[MeshForce], out: &mut [f64]) {
-    let total: f64 = out.iter().enumerate().map(|(j, _)| meshes[2 * j].drive_n - meshes[2 * j].back_n).sum();
+    let total: f64 = out
+        .iter()
+        .enumerate()
+        .map(|(j, _)| meshes[2 * j].drive_n - meshes[2 * j].back_n)
+        .sum();
     let n = out.len() as f64;
     for (j, o) in out.iter_mut().enumerate() {
         let net = meshes[2 * j].drive_n - meshes[2 * j].back_n;

@@ -13,7 +13,12 @@ fn embedded_default_is_the_paper_example_preset() {
 #[test]
 fn shipped_yaml_file_equals_the_embedded_default() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/launch_configs/paper_example.yaml");
-    let from_file = gearbox_sim::config::ConfigSource { file: Some(path.into()), ..Default::default() }.load().unwrap();
+    let from_file = gearbox_sim::config::ConfigSource {
+        file: Some(path.into()),
+        ..Default::default()
+    }
+    .load()
+    .unwrap();
     assert_eq!(from_file, common::config_with(&[]));
 }
 
@@ -34,21 +39,48 @@ fn each_bad_value_names_its_field_and_constraint() {
         ("sun.mass_kg:=-5.0", "sun.mass_kg", "must be > 0"),
         ("planet.mass_kg:=.nan", "planet.mass_kg", "finite"),
         ("planets.count:=1", "planets.count", ">= 2"),
-        ("carrier_ring_bearing.clearance_mm:=-0.1", "carrier_ring_bearing.clearance_mm", ">= 0"),
+        (
+            "carrier_ring_bearing.clearance_mm:=-0.1",
+            "carrier_ring_bearing.clearance_mm",
+            ">= 0",
+        ),
         ("sun_mesh.contact_ratio:=2.5", "sun_mesh.contact_ratio", "[1, 2]"),
         ("ring_mesh.contact_ratio:=0.9", "ring_mesh.contact_ratio", "[1, 2]"),
         ("planets.count:=6", "planets.count", "planets overlap"),
-        ("planets.angles_deg:=[0.0, 30.0, 200.0]", "planets.angles_deg", "planets overlap"),
-        ("planets.angles_deg:=[0.0, 180.0]", "planets.angles_deg", "exactly planets.count"),
-        ("mesh_stiffness.variation:=square", "mesh_stiffness.variation", "rectangular"),
-        ("integrator.method:=euler", "integrator.method", "`exact`, `dopri5` or `rk4`"),
-        ("operating.mesh_frequency_hz:=.inf", "operating.mesh_frequency_hz", "finite"),
+        (
+            "planets.angles_deg:=[0.0, 30.0, 200.0]",
+            "planets.angles_deg",
+            "planets overlap",
+        ),
+        (
+            "planets.angles_deg:=[0.0, 180.0]",
+            "planets.angles_deg",
+            "exactly planets.count",
+        ),
+        (
+            "mesh_stiffness.variation:=square",
+            "mesh_stiffness.variation",
+            "rectangular",
+        ),
+        (
+            "integrator.method:=euler",
+            "integrator.method",
+            "`exact`, `dopri5` or `rk4`",
+        ),
+        (
+            "operating.mesh_frequency_hz:=.inf",
+            "operating.mesh_frequency_hz",
+            "finite",
+        ),
         ("teeth.ring:=70", "teeth.ring", "teeth.sun + 2 teeth.planet"),
     ];
     for (arg, field, constraint) in cases {
         let (ok, err) = run(&[arg]);
         assert!(!ok, "{arg} was accepted");
-        assert!(err.contains(field) && err.contains(constraint), "{arg}: message does not name `{field}` and `{constraint}`:\n{err}");
+        assert!(
+            err.contains(field) && err.contains(constraint),
+            "{arg}: message does not name `{field}` and `{constraint}`:\n{err}"
+        );
     }
 }
 
@@ -56,7 +88,10 @@ fn each_bad_value_names_its_field_and_constraint() {
 fn every_problem_is_reported_at_once() {
     let (ok, err) = run(&["sun.mass_kg:=-5.0", "ring.mass_kg:=0.0"]);
     assert!(!ok);
-    assert!(err.contains("2 problems") && err.contains("sun.mass_kg") && err.contains("ring.mass_kg"), "{err}");
+    assert!(
+        err.contains("2 problems") && err.contains("sun.mass_kg") && err.contains("ring.mass_kg"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -72,18 +107,33 @@ fn missing_field_in_a_file_is_named() {
     let dir = std::env::temp_dir().join(format!("gearbox-sim-cfg-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("missing.yaml");
-    let text = gearbox_sim::config::PAPER_EXAMPLE_YAML.replace("      backlash_mm: 0.482\n      radial_gap_mm: 0.562\n    ring_mesh:", "      radial_gap_mm: 0.562\n    ring_mesh:");
+    let text = gearbox_sim::config::PAPER_EXAMPLE_YAML.replace(
+        "      backlash_mm: 0.482\n      radial_gap_mm: 0.562\n    ring_mesh:",
+        "      radial_gap_mm: 0.562\n    ring_mesh:",
+    );
     assert_ne!(text, gearbox_sim::config::PAPER_EXAMPLE_YAML);
     std::fs::write(&path, text).unwrap();
-    let out = common::bin().args(["modes", "--config", path.to_str().unwrap()]).output().unwrap();
+    let out = common::bin()
+        .args(["modes", "--config", path.to_str().unwrap()])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(err.contains("sun_mesh") && err.contains("missing field `backlash_mm`"), "{err}");
+    assert!(
+        err.contains("sun_mesh") && err.contains("missing field `backlash_mm`"),
+        "{err}"
+    );
     // A file with no parameters for our node says which keys it has.
     std::fs::write(&path, "other_node:\n  ros__parameters:\n    x: 1\n").unwrap();
-    let out = common::bin().args(["modes", "--config", path.to_str().unwrap()]).output().unwrap();
+    let out = common::bin()
+        .args(["modes", "--config", path.to_str().unwrap()])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("gearbox_sim") && err.contains("other_node"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("gearbox_sim") && err.contains("other_node"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -92,9 +142,21 @@ fn overrides_and_params_files_apply_in_ros_order() {
     let dir = std::env::temp_dir().join(format!("gearbox-sim-pf-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let pf = dir.join("over.yaml");
-    std::fs::write(&pf, "/**:\n  ros__parameters:\n    gravity_enabled: false\n    operating:\n      carrier_torque_n_m: 100000.0\n").unwrap();
+    std::fs::write(
+        &pf,
+        "/**:\n  ros__parameters:\n    gravity_enabled: false\n    operating:\n      carrier_torque_n_m: 100000.0\n",
+    )
+    .unwrap();
     let out = common::bin()
-        .args(["config", "--json", "--ros-args", "--params-file", pf.to_str().unwrap(), "-p", "operating.carrier_torque_n_m:=120000.0"])
+        .args([
+            "config",
+            "--json",
+            "--ros-args",
+            "--params-file",
+            pf.to_str().unwrap(),
+            "-p",
+            "operating.carrier_torque_n_m:=120000.0",
+        ])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

@@ -15,7 +15,20 @@ fn cyclone_dds_peer_sees_a_torque_step_in_proportion() {
     }
     let mut node = Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
         // A non-default domain and namespace: both must be honoured.
-        .args(["run", "--quiet", "--no-record", "--duration", "40", "--ros-args", "-r", "__ns:=/turbine_07", "-p", "gravity_enabled:=false", "-p", "mesh_stiffness.variation:=constant"])
+        .args([
+            "run",
+            "--quiet",
+            "--no-record",
+            "--duration",
+            "40",
+            "--ros-args",
+            "-r",
+            "__ns:=/turbine_07",
+            "-p",
+            "gravity_enabled:=false",
+            "-p",
+            "mesh_stiffness.variation:=constant",
+        ])
         .env("ROS_DOMAIN_ID", "7")
         .spawn()
         .unwrap();

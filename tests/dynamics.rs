@@ -7,7 +7,15 @@ use gearbox_sim::config::Config;
 use gearbox_sim::sim::summary::RunSummary;
 
 fn one_cycle(cfg: &Config) -> RunSummary {
-    simulate_with(cfg, cfg.model.carrier_period_secs(), &mut gearbox_sim::sim::NoHandler, |_, _| Ok(()), false).expect("simulate").summary
+    simulate_with(
+        cfg,
+        cfg.model.carrier_period_secs(),
+        &mut gearbox_sim::sim::NoHandler,
+        |_, _| Ok(()),
+        false,
+    )
+    .expect("simulate")
+    .summary
 }
 
 #[test]
@@ -16,7 +24,12 @@ fn gravity_causes_wedging_at_the_sun_planet_meshes() {
     // mesh over about a quarter of a carrier cycle.
     let s = one_cycle(&common::config_with(&["mesh_stiffness.variation:=constant"]));
     for m in s.meshes.iter().filter(|m| m.gear == "sun") {
-        assert!((0.15..0.40).contains(&m.wedged_fraction), "planet {} sun mesh wedged {:.3} of the cycle", m.planet, m.wedged_fraction);
+        assert!(
+            (0.15..0.40).contains(&m.wedged_fraction),
+            "planet {} sun mesh wedged {:.3} of the cycle",
+            m.planet,
+            m.wedged_fraction
+        );
         // Wedging raises the drive load well above nominal (paper: ~2x).
         assert!(m.max_drive_force_n > 1.6 * 113.9e3, "{}", m.max_drive_force_n);
     }
@@ -24,7 +37,11 @@ fn gravity_causes_wedging_at_the_sun_planet_meshes() {
 
 #[test]
 fn aerodynamic_loads_alone_do_not_wedge() {
-    let s = one_cycle(&common::config_with(&["gravity_enabled:=false", "aero.enabled:=true", "mesh_stiffness.variation:=constant"]));
+    let s = one_cycle(&common::config_with(&[
+        "gravity_enabled:=false",
+        "aero.enabled:=true",
+        "mesh_stiffness.variation:=constant",
+    ]));
     for m in &s.meshes {
         assert_eq!(m.wedged_fraction, 0.0, "planet {} {}", m.planet, m.gear);
         assert_eq!(m.wedging_events, 0);
@@ -63,7 +80,10 @@ fn without_gravity_planets_share_a_torque_step_equally_at_every_tick() {
         }
         max_drive = max_drive.max(sample.meshes[0].drive_n);
     }
-    assert!(max_drive > 1.5 * 113.87e3, "the step loaded the meshes dynamically: {max_drive}");
+    assert!(
+        max_drive > 1.5 * 113.87e3,
+        "the step loaded the meshes dynamically: {max_drive}"
+    );
     assert!(max_dev < 1e-6 * max_drive, "planets differ by {max_dev} N");
 }
 
@@ -73,7 +93,18 @@ fn simulate_summary_json_from_the_binary() {
     std::fs::create_dir_all(&dir).unwrap();
     let json = dir.join("summary.json");
     let csv = dir.join("ticks.csv");
-    let out = common::bin().args(["simulate", "--duration", "0.2", "--summary-json", json.to_str().unwrap(), "--csv", csv.to_str().unwrap()]).output().unwrap();
+    let out = common::bin()
+        .args([
+            "simulate",
+            "--duration",
+            "0.2",
+            "--summary-json",
+            json.to_str().unwrap(),
+            "--csv",
+            csv.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("planet_1.sun") && text.contains("integrator:"), "{text}");

@@ -1,7 +1,7 @@
 //! Issue 2: the deflection identities of MODEL.md hold by construction.
 
 mod common;
-use gearbox_sim::model::{GearboxModel, Gear, MeshForce};
+use gearbox_sim::model::{Gear, GearboxModel, MeshForce};
 
 fn deflections(model: &GearboxModel, x: &[f64]) -> Vec<MeshForce> {
     let mut f = vec![MeshForce::default(); model.elements().meshes.len()];
@@ -17,7 +17,10 @@ fn pure_rotation_gives_back_deflection_minus_drive() {
         let mut x = vec![0.0; n];
         x[dof] = 1e-6;
         for m in deflections(&model, &x) {
-            assert!((m.back_deflection_m + m.drive_deflection_m).abs() < 1e-18, "rotation of dof {dof}: {m:?}");
+            assert!(
+                (m.back_deflection_m + m.drive_deflection_m).abs() < 1e-18,
+                "rotation of dof {dof}: {m:?}"
+            );
             assert!(m.radial_closure_m.abs() < 1e-18);
         }
     }

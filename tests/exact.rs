@@ -23,23 +23,37 @@ fn tooth_forces(cfg: &Config, ticks: usize) -> (Vec<f64>, Simulation) {
 fn rms_error_percent(a: &[f64], b: &[f64]) -> (f64, f64) {
     let nominal = 113.87e3;
     let sq: f64 = a.iter().zip(b).map(|(x, y)| ((x - y) / nominal).powi(2)).sum();
-    let max = a.iter().zip(b).map(|(x, y)| ((x - y) / nominal).abs()).fold(0.0, f64::max);
+    let max = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| ((x - y) / nominal).abs())
+        .fold(0.0, f64::max);
     ((sq / a.len() as f64).sqrt() * 100.0, max * 100.0)
 }
 
 fn tight() -> [&'static str; 4] {
-    ["integrator.method:=dopri5", "integrator.rel_tol:=1.0e-10", "integrator.abs_tol_m:=1.0e-14", "integrator.max_step_s:=1.0e-4"]
+    [
+        "integrator.method:=dopri5",
+        "integrator.rel_tol:=1.0e-10",
+        "integrator.abs_tol_m:=1.0e-14",
+        "integrator.max_step_s:=1.0e-4",
+    ]
 }
 
 #[test]
 fn exact_matches_converged_dopri5_on_the_paper_example() {
     // 0.6 s of the wedging case: gravity, stiffness switches, contact events.
     let (reference, _) = tooth_forces(&common::config_with(&tight()), 600);
-    let (exact, sim) = tooth_forces(&common::config_with(&["integrator.method:=exact", "integrator.exact_substep_s:=5.0e-5"]), 600);
+    let (exact, sim) = tooth_forces(
+        &common::config_with(&["integrator.method:=exact", "integrator.exact_substep_s:=5.0e-5"]),
+        600,
+    );
     let (rms, max) = rms_error_percent(&exact, &reference);
     eprintln!("exact (50 us substeps) vs DOPRI5 1e-10: RMS {rms:.4}% max {max:.4}% of nominal");
     assert!(rms < 0.01 && max < 1.0, "RMS {rms}% max {max}%");
-    let Engine::Exact(e) = sim.engine() else { panic!("not the exact stepper") };
+    let Engine::Exact(e) = sim.engine() else {
+        panic!("not the exact stepper")
+    };
     let p = e.piecewise_stats();
     assert!(p.events_located > 10 && p.regimes_built > 10, "{p:?}");
     assert_eq!(p.fallback_steps, 0);

@@ -39,7 +39,11 @@ fn rk4_final(model: &mut GearboxModel, y0: &[f64], h: f64, t_end: f64) -> Vec<f6
 
 fn err(a: &[f64], b: &[f64], n: usize) -> f64 {
     // Displacement error only (m).
-    a[..n].iter().zip(&b[..n]).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a[..n]
+        .iter()
+        .zip(&b[..n])
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -49,11 +53,17 @@ fn rk4_error_falls_about_16x_per_halved_step() {
     let t_end = 0.01;
     let reference = rk4_final(&mut model, &y0, 0.25e-6, t_end);
     let hs = [8e-6, 4e-6, 2e-6];
-    let errs: Vec<f64> = hs.iter().map(|&h| err(&rk4_final(&mut model, &y0, h, t_end), &reference, n)).collect();
+    let errs: Vec<f64> = hs
+        .iter()
+        .map(|&h| err(&rk4_final(&mut model, &y0, h, t_end), &reference, n))
+        .collect();
     eprintln!("rk4 errors at h = {hs:?}: {errs:?}");
     for w in errs.windows(2) {
         let ratio = w[0] / w[1];
-        assert!((12.0..20.0).contains(&ratio), "RK4 error ratio {ratio:.2} per halving (errors {errs:?})");
+        assert!(
+            (12.0..20.0).contains(&ratio),
+            "RK4 error ratio {ratio:.2} per halving (errors {errs:?})"
+        );
     }
 }
 
@@ -64,16 +74,34 @@ fn dopri5_converges_with_tolerance_and_lands_on_the_stop_time() {
     let reference = rk4_final(&mut model, &y0, 0.25e-6, 0.01);
     let mut last = f64::INFINITY;
     for tol in [1e-5, 1e-7, 1e-9] {
-        let abs_tol = (0..2 * n).map(|i| if i < n { tol * 1e-3 } else { tol * 1e-3 * 2e4 }).collect();
-        let mut s = Dopri5::new(Dopri5Options { rel_tol: tol, abs_tol, initial_step_secs: 1e-6, max_step_secs: 1e-3, min_step_secs: 1e-14 }, 0.0, &y0);
+        let abs_tol = (0..2 * n)
+            .map(|i| if i < n { tol * 1e-3 } else { tol * 1e-3 * 2e4 })
+            .collect();
+        let mut s = Dopri5::new(
+            Dopri5Options {
+                rel_tol: tol,
+                abs_tol,
+                initial_step_secs: 1e-6,
+                max_step_secs: 1e-3,
+                min_step_secs: 1e-14,
+            },
+            0.0,
+            &y0,
+        );
         // Stop at every 1 ms tick, as the simulation does.
         for k in 1..=10 {
             s.advance_to(&mut model, k as f64 * 1e-3, &mut NoObserver).unwrap();
             assert_eq!(s.t(), k as f64 * 1e-3);
         }
         let e = err(s.y(), &reference, n);
-        eprintln!("dopri5 rel_tol {tol:.0e}: error {e:.3e} m, {} steps", s.stats().accepted_steps);
-        assert!(e < last / 5.0, "dopri5 tol {tol}: error {e:.3e} did not shrink (previous {last:.3e})");
+        eprintln!(
+            "dopri5 rel_tol {tol:.0e}: error {e:.3e} m, {} steps",
+            s.stats().accepted_steps
+        );
+        assert!(
+            e < last / 5.0,
+            "dopri5 tol {tol}: error {e:.3e} did not shrink (previous {last:.3e})"
+        );
         last = e;
     }
     assert!(last < 1e-9, "tightest tolerance error {last:.3e} m");
@@ -105,7 +133,10 @@ fn energy_drift_is_bounded_and_shrinks_with_the_order_of_rk4() {
     // RK4's amplification factor on a linear oscillator is
     // |R(i w h)|^2 = 1 - (w h)^6 / 72 + ..., so the energy lost over a fixed
     // time scales as h^5: a ratio of 32 per halving.
-    assert!((24.0..40.0).contains(&ratio), "energy drift ratio {ratio:.1} per halving ({d1:.3e} -> {d2:.3e})");
+    assert!(
+        (24.0..40.0).contains(&ratio),
+        "energy drift ratio {ratio:.1} per halving ({d1:.3e} -> {d2:.3e})"
+    );
 }
 
 #[test]
@@ -127,6 +158,9 @@ fn steppers_land_on_every_mesh_stiffness_switch() {
         switches += 1;
     }
     // 6 meshes, 2 switches per mesh cycle, 34 Hz, 0.1 s (phases coincide in pairs or more).
-    assert!(switches >= 2 * 34 / 10 && switches <= 6 * 2 * 34 / 10 + 6, "{switches} switches");
+    assert!(
+        switches >= 2 * 34 / 10 && switches <= 6 * 2 * 34 / 10 + 6,
+        "{switches} switches"
+    );
     assert!(s.stats().breakpoint_landings > 0);
 }

@@ -37,7 +37,12 @@ fn table3_every_frequency_within_one_percent_with_the_right_kind() {
     assert_eq!(f.len(), 18);
     for (i, ((want, kind), (got, got_kind))) in TABLE3.iter().zip(f.iter().zip(&m.kinds)).enumerate() {
         let rel = (got - want).abs() / want;
-        assert!(rel < 0.01, "mode {}: {got:.3} Hz vs Table 3 {want} Hz ({:.2}%)", i + 1, rel * 100.0);
+        assert!(
+            rel < 0.01,
+            "mode {}: {got:.3} Hz vs Table 3 {want} Hz ({:.2}%)",
+            i + 1,
+            rel * 100.0
+        );
         assert_eq!(got_kind, kind, "mode {} kind", i + 1);
     }
 }
@@ -103,8 +108,15 @@ fn modal_damping_is_diagonal_in_modal_coordinates() {
                     s += u[(i, a)] * m[i] * c_over_m[i * n + j] * u[(j, b)];
                 }
             }
-            let want = if a == b { 2.0 * xi * modes.omegas_rad_per_s[a] } else { 0.0 };
-            assert!((s - want).abs() < 1e-6 * (1.0 + want), "modal damping [{a},{b}] = {s}, want {want}");
+            let want = if a == b {
+                2.0 * xi * modes.omegas_rad_per_s[a]
+            } else {
+                0.0
+            };
+            assert!(
+                (s - want).abs() < 1e-6 * (1.0 + want),
+                "modal damping [{a},{b}] = {s}, want {want}"
+            );
         }
     }
 }

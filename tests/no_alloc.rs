@@ -51,6 +51,11 @@ fn ticks_allocate_nothing() {
             sim.model().rhs(0.1, &y, &mut dy);
         }
         let after = ALLOCS.load(Ordering::Relaxed);
-        assert_eq!(after - before, 0, "{method}: {} allocations in 300 ticks", after - before);
+        assert_eq!(
+            after - before,
+            0,
+            "{method}: {} allocations in 300 ticks",
+            after - before
+        );
     }
 }

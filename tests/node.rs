@@ -9,8 +9,13 @@ use common::reexec_in_netns;
 use gearbox_sim::ros::wire::*;
 use ros2_client::log::Log;
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::rcl_interfaces::{GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse};
-use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName};
+use ros2_client::rcl_interfaces::{
+    GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse,
+};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue, QosProfile, ServiceMapping,
+    ServiceTypeName,
+};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -24,11 +29,17 @@ fn watchdog(secs: u64) {
 }
 
 fn qos() -> QosProfile {
-    QosProfile::subscription_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 100 })
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 100 })
 }
 
 fn best_effort() -> QosProfile {
-    QosProfile::subscription_default().reliability_best_effort().durability(Durability::Volatile).history(History::KeepLast { depth: 100 })
+    QosProfile::subscription_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 100 })
 }
 
 struct Client {
@@ -38,19 +49,40 @@ struct Client {
 impl Client {
     fn new() -> Self {
         let ctx = Context::new().unwrap();
-        let mut node = ctx.new_node(NodeName::new("/test", "gearbox_client").unwrap(), NodeOptions::new()).unwrap();
+        let mut node = ctx
+            .new_node(NodeName::new("/test", "gearbox_client").unwrap(), NodeOptions::new())
+            .unwrap();
         let spinner = node.spinner().unwrap();
         std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
         Client { node }
     }
 
-    fn sub<T: 'static + serde::de::DeserializeOwned>(&mut self, ns: &str, base: &str, pkg: &str, ty: &str, q: &QosProfile) -> ros2_client::Subscription<T> {
-        let topic = self.node.create_topic(&Name::new(ns, base).unwrap(), MessageTypeName::new(pkg, ty), q).unwrap();
+    fn sub<T: 'static + serde::de::DeserializeOwned>(
+        &mut self,
+        ns: &str,
+        base: &str,
+        pkg: &str,
+        ty: &str,
+        q: &QosProfile,
+    ) -> ros2_client::Subscription<T> {
+        let topic = self
+            .node
+            .create_topic(&Name::new(ns, base).unwrap(), MessageTypeName::new(pkg, ty), q)
+            .unwrap();
         self.node.create_subscription::<T>(&topic, None).unwrap()
     }
 
-    fn publisher<T: serde::Serialize>(&mut self, ns: &str, base: &str, pkg: &str, ty: &str) -> ros2_client::Publisher<T> {
-        let topic = self.node.create_topic(&Name::new(ns, base).unwrap(), MessageTypeName::new(pkg, ty), &qos()).unwrap();
+    fn publisher<T: serde::Serialize>(
+        &mut self,
+        ns: &str,
+        base: &str,
+        pkg: &str,
+        ty: &str,
+    ) -> ros2_client::Publisher<T> {
+        let topic = self
+            .node
+            .create_topic(&Name::new(ns, base).unwrap(), MessageTypeName::new(pkg, ty), &qos())
+            .unwrap();
         self.node.create_publisher::<T>(&topic, None).unwrap()
     }
 
@@ -60,8 +92,19 @@ impl Client {
         Req: ros2_client::Message + Clone + 'static,
         Resp: ros2_client::Message + 'static,
     {
-        let q = QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).history(History::KeepLast { depth: 10 });
-        let client = self.node.create_client::<Req, Resp>(ServiceMapping::Enhanced, &Name::new(ns, base).unwrap(), &ServiceTypeName::new(pkg, ty), q.clone(), q).unwrap();
+        let q = QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::DEFAULT)
+            .history(History::KeepLast { depth: 10 });
+        let client = self
+            .node
+            .create_client::<Req, Resp>(
+                ServiceMapping::Enhanced,
+                &Name::new(ns, base).unwrap(),
+                &ServiceTypeName::new(pkg, ty),
+                q.clone(),
+                q,
+            )
+            .unwrap();
         futures::executor::block_on(client.wait_for_service(&self.node));
         let id = client.send_request(req).unwrap();
         let deadline = Instant::now() + Duration::from_secs(10);
@@ -78,7 +121,11 @@ impl Client {
 }
 
 fn start_node(args: &[&str]) -> Child {
-    let record: &[&str] = if args.contains(&"--record") { &[] } else { &["--no-record"] };
+    let record: &[&str] = if args.contains(&"--record") {
+        &[]
+    } else {
+        &["--no-record"]
+    };
     Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
         .args(["run", "--quiet"])
         .args(record)
@@ -123,7 +170,15 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     let aero = c.publisher::<Wrench>(ns, "aero_load", "geometry_msgs", "Wrench");
 
     // Constant stiffness, no gravity: the mean mesh force is the nominal one.
-    let mut node = start_node(&["--duration", "30", "--ros-args", "-p", "gravity_enabled:=false", "-p", "mesh_stiffness.variation:=constant"]);
+    let mut node = start_node(&[
+        "--duration",
+        "30",
+        "--ros-args",
+        "-p",
+        "gravity_enabled:=false",
+        "-p",
+        "mesh_stiffness.variation:=constant",
+    ]);
 
     // Discovery, then a first batch of telemetry.
     let start = Instant::now();
@@ -137,7 +192,11 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     assert!((base - 113.87e3).abs() < 0.01 * 113.87e3, "mean drive force {base}");
     let t0 = tf.last().unwrap().header.stamp.as_nanos();
     for w in tf.windows(2) {
-        assert_eq!(w[1].header.stamp.as_nanos() - w[0].header.stamp.as_nanos(), 1_000_000, "1 kHz, no gaps");
+        assert_eq!(
+            w[1].header.stamp.as_nanos() - w[0].header.stamp.as_nanos(),
+            1_000_000,
+            "1 kHz, no gaps"
+        );
     }
     assert_eq!(tf[0].header.frame_id, "gearbox_carrier");
 
@@ -152,7 +211,10 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     assert!(!m.is_empty() && m[0].sun_state.iter().all(|s| *s == MeshStates::DRIVE));
     assert!(!s.is_empty() && s[0].names.len() == 18 && s[0].position_m.len() == 18);
     assert!(!v.is_empty() && v[0].sample_rate_hz == 10_000.0 && !v[0].accel_x_m_per_s2.is_empty());
-    assert_eq!(v[0].header.frame_id, "gearbox_housing", "vibration is in the fixed frame");
+    assert_eq!(
+        v[0].header.frame_id, "gearbox_housing",
+        "vibration is in the fixed frame"
+    );
     assert!(!k.is_empty() && k.last().unwrap().clock.as_nanos() > t0);
 
     // A torque step: the mean drive force follows in proportion.
@@ -161,7 +223,10 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     drain(&tooth);
     std::thread::sleep(Duration::from_millis(300));
     let after = mean_sun_drive(&drain(&tooth));
-    assert!((after / base - 1.5).abs() < 0.02, "after a 1.5x torque step: {after} vs {base}");
+    assert!(
+        (after / base - 1.5).abs() < 0.02,
+        "after a 1.5x torque step: {after} vs {base}"
+    );
 
     // A command flood far above the tick rate does not slow the physics:
     // the node's own clock (in /diagnostics, at 1 Hz) keeps pace with the
@@ -170,7 +235,12 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     let newest = |since: Instant| loop {
         let mut last = None;
         while let Ok(Some((d, info))) = diag.take() {
-            let t: Option<f64> = d.status.iter().flat_map(|s| s.values.iter()).find(|kv| kv.key == "sim_time_s").and_then(|kv| kv.value.parse().ok());
+            let t: Option<f64> = d
+                .status
+                .iter()
+                .flat_map(|s| s.values.iter())
+                .find(|kv| kv.key == "sim_time_s")
+                .and_then(|kv| kv.value.parse().ok());
             if let (Some(t), Some(src)) = (t, info.source_timestamp()) {
                 last = Some((src.to_nanos() as f64 * 1e-9, t));
             }
@@ -195,18 +265,34 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     std::thread::sleep(Duration::from_millis(1100));
     let (p1, s1) = newest(Instant::now());
     let pace = (s1 - s0) / (p1 - p0);
-    eprintln!("flood: {sent} commands; the node simulated {:.3} s in {:.3} s of its wall time", s1 - s0, p1 - p0);
+    eprintln!(
+        "flood: {sent} commands; the node simulated {:.3} s in {:.3} s of its wall time",
+        s1 - s0,
+        p1 - p0
+    );
     assert!(sent > 10_000, "flood too slow to mean anything: {sent}");
     // Diagnostics are stamped by the node's loop (1 ms granularity).
     assert!((pace - 1.0).abs() < 0.1, "physics pace {pace} under a command flood");
 
     // Bad commands are rejected, logged and counted; the run goes on.
     torque.publish(Float64 { data: f64::NAN }).unwrap();
-    aero.publish(Wrench { force: Vector3 { x: f64::INFINITY, y: 0.0, z: 0.0 }, torque: Vector3::default() }).unwrap();
+    aero.publish(Wrench {
+        force: Vector3 {
+            x: f64::INFINITY,
+            y: 0.0,
+            z: 0.0,
+        },
+        torque: Vector3::default(),
+    })
+    .unwrap();
     torque.publish(Float64 { data: 1e12 }).unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     let logs = drain(&rosout);
-    assert!(logs.iter().any(|l| l.level == 30 && l.msg.contains("rejected")), "no rejection warning in /rosout: {:?}", logs.iter().map(|l| &l.msg).collect::<Vec<_>>());
+    assert!(
+        logs.iter().any(|l| l.level == 30 && l.msg.contains("rejected")),
+        "no rejection warning in /rosout: {:?}",
+        logs.iter().map(|l| &l.msg).collect::<Vec<_>>()
+    );
     let d = drain(&diag);
     let rejected: u64 = d
         .iter()
@@ -238,19 +324,52 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
 
     // Parameters: read one, set a run-time one, refuse a structural one.
     let node_ns = "/gearbox/gearbox_sim";
-    let g: GetParametersResponse = c.call(node_ns, "get_parameters", "rcl_interfaces", "GetParameters", GetParametersRequest { names: vec!["simulation.tick_rate_hz".into(), "sun.mass_kg".into()] });
+    let g: GetParametersResponse = c.call(
+        node_ns,
+        "get_parameters",
+        "rcl_interfaces",
+        "GetParameters",
+        GetParametersRequest {
+            names: vec!["simulation.tick_rate_hz".into(), "sun.mass_kg".into()],
+        },
+    );
     let vals: Vec<ParameterValue> = g.values.into_iter().map(ParameterValue::from).collect();
     assert_eq!(vals, vec![ParameterValue::Double(1000.0), ParameterValue::Double(51.0)]);
-    let set = |name: &str, value: ParameterValue| SetParametersRequest { parameter: vec![Parameter { name: name.into(), value }.into()] };
-    let r: SetParametersResponse = c.call(node_ns, "set_parameters", "rcl_interfaces", "SetParameters", set("aero.enabled", ParameterValue::Boolean(true)));
+    let set = |name: &str, value: ParameterValue| SetParametersRequest {
+        parameter: vec![Parameter {
+            name: name.into(),
+            value,
+        }
+        .into()],
+    };
+    let r: SetParametersResponse = c.call(
+        node_ns,
+        "set_parameters",
+        "rcl_interfaces",
+        "SetParameters",
+        set("aero.enabled", ParameterValue::Boolean(true)),
+    );
     assert!(r.results[0].successful, "{:?}", r.results[0]);
-    let r: SetParametersResponse = c.call(node_ns, "set_parameters", "rcl_interfaces", "SetParameters", set("sun.mass_kg", ParameterValue::Double(60.0)));
-    assert!(!r.results[0].successful && r.results[0].reason.contains("structural"), "{:?}", r.results[0]);
+    let r: SetParametersResponse = c.call(
+        node_ns,
+        "set_parameters",
+        "rcl_interfaces",
+        "SetParameters",
+        set("sun.mass_kg", ParameterValue::Double(60.0)),
+    );
+    assert!(
+        !r.results[0].successful && r.results[0].reason.contains("structural"),
+        "{:?}",
+        r.results[0]
+    );
 
     // Aero loads now on: the drive force varies with the 3rd carrier harmonic.
     std::thread::sleep(Duration::from_millis(600));
     let tf = drain(&tooth);
-    let (lo, hi) = tf.iter().flat_map(|m| m.sun_drive_force_n.iter()).fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+    let (lo, hi) = tf
+        .iter()
+        .flat_map(|m| m.sun_drive_force_n.iter())
+        .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
     assert!(hi - lo > 1e3, "aero on: spread {}", hi - lo);
 
     // SIGTERM shuts down cleanly.
@@ -277,7 +396,16 @@ fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
     let diag = c.sub::<DiagnosticArray>("/", "diagnostics", "diagnostic_msgs", "DiagnosticArray", &qos());
     // RK4 far beyond its stability limit (w_max h = 8.8): the state explodes
     // within a tick. Start paused, resume once discovery is done.
-    let mut node = start_node(&["--paused", "--duration", "20", "--ros-args", "-p", "integrator.method:=rk4", "-p", "integrator.rk4_step_s:=5.0e-4"]);
+    let mut node = start_node(&[
+        "--paused",
+        "--duration",
+        "20",
+        "--ros-args",
+        "-p",
+        "integrator.method:=rk4",
+        "-p",
+        "integrator.rk4_step_s:=5.0e-4",
+    ]);
     let start = Instant::now();
     while drain(&diag).is_empty() {
         assert!(start.elapsed() < Duration::from_secs(20), "no diagnostics while paused");
@@ -305,7 +433,10 @@ fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
             assert!(v.is_finite() && v.abs() < 1e9, "garbage on the topic: {v}");
         }
     }
-    let error = diags.iter().flat_map(|d| d.status.iter()).find(|s| s.level == DiagnosticStatus::ERROR);
+    let error = diags
+        .iter()
+        .flat_map(|d| d.status.iter())
+        .find(|s| s.level == DiagnosticStatus::ERROR);
     assert!(error.is_some(), "no ERROR diagnostic: {diags:?}");
 }
 
@@ -320,7 +451,14 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     let mut c = Client::new();
     let tooth = c.sub::<ToothForces>("/gearbox", "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
     let torque = c.publisher::<Float64>("/gearbox", "carrier_torque", "std_msgs", "Float64");
-    let mut node = start_node(&["--duration", "30", "--record", dir.to_str().unwrap(), "--flush-interval-ms", "200"]);
+    let mut node = start_node(&[
+        "--duration",
+        "30",
+        "--record",
+        dir.to_str().unwrap(),
+        "--flush-interval-ms",
+        "200",
+    ]);
     let start = Instant::now();
     while drain(&tooth).is_empty() {
         assert!(start.elapsed() < Duration::from_secs(20), "no telemetry");
@@ -336,15 +474,30 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     }
     assert!(node.wait().unwrap().success(), "SIGINT must end the run cleanly");
     assert!(dir.join("metadata.yaml").exists(), "metadata.yaml written on SIGINT");
-    let out = Command::new(env!("CARGO_BIN_EXE_gearbox-sim")).args(["info", "--json", dir.to_str().unwrap()]).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
+        .args(["info", "--json", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let count = |topic: &str| {
-        info["topics"].as_array().unwrap().iter().find(|t| t["name"] == topic).map(|t| t["message_count"].as_u64().unwrap()).unwrap_or(0)
+        info["topics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["name"] == topic)
+            .map(|t| t["message_count"].as_u64().unwrap())
+            .unwrap_or(0)
     };
     let ticks = count("/gearbox/tooth_forces");
     assert!(ticks > 1000, "{info}");
-    for t in ["/gearbox/bearing_loads", "/gearbox/mesh_states", "/gearbox/state", "/clock", "/gearbox/vibration"] {
+    for t in [
+        "/gearbox/bearing_loads",
+        "/gearbox/mesh_states",
+        "/gearbox/state",
+        "/clock",
+        "/gearbox/vibration",
+    ] {
         assert_eq!(count(t), ticks, "{t}");
     }
     // Every received command, the rejected NaN included.

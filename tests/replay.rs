@@ -35,15 +35,24 @@ struct Rrd {
 
 fn read_rrd(path: &Path) -> Rrd {
     let f = std::io::BufReader::new(std::fs::File::open(path).unwrap());
-    let mut out = Rrd { entities: BTreeMap::new(), blueprint_chunks: 0, timelines: BTreeSet::new() };
+    let mut out = Rrd {
+        entities: BTreeMap::new(),
+        blueprint_chunks: 0,
+        timelines: BTreeSet::new(),
+    };
     for msg in DecoderApp::decode_eager(f).expect("an rrd file") {
-        let LogMsg::ArrowMsg(store, arrow) = msg.expect("decodes") else { continue };
+        let LogMsg::ArrowMsg(store, arrow) = msg.expect("decodes") else {
+            continue;
+        };
         let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
         if store.kind() == rerun::StoreKind::Blueprint {
             out.blueprint_chunks += 1;
             continue;
         }
-        let e = out.entities.entry(chunk.entity_path().to_string().trim_start_matches('/').to_string()).or_default();
+        let e = out
+            .entities
+            .entry(chunk.entity_path().to_string().trim_start_matches('/').to_string())
+            .or_default();
         for d in chunk.component_descriptors() {
             if let Some(a) = &d.archetype {
                 e.archetypes.insert(a.short_name().to_string());
@@ -81,18 +90,34 @@ fn sample_bag_to_rrd() {
     assert!(info_events > 0);
 
     let rrd = read_rrd(&out);
-    let e = |p: &str| rrd.entities.get(p).unwrap_or_else(|| panic!("entity {p} missing; have {:?}", rrd.entities.keys().collect::<Vec<_>>()));
-    assert!(rrd.timelines.contains(viz::SIM_TIME) && rrd.timelines.contains(viz::CARRIER_MILLIREV), "{:?}", rrd.timelines);
+    let e = |p: &str| {
+        rrd.entities
+            .get(p)
+            .unwrap_or_else(|| panic!("entity {p} missing; have {:?}", rrd.entities.keys().collect::<Vec<_>>()))
+    };
+    assert!(
+        rrd.timelines.contains(viz::SIM_TIME) && rrd.timelines.contains(viz::CARRIER_MILLIREV),
+        "{:?}",
+        rrd.timelines
+    );
     assert!(rrd.blueprint_chunks > 0, "a blueprint is sent");
     for j in 1..=3 {
         for gear in ["sun", "ring"] {
             for flank in ["drive", "back"] {
                 let s = e(&paths::tooth_force(j, gear, flank));
                 assert_eq!(s.rows, 2000, "{j} {gear} {flank}");
-                assert!(s.archetypes.contains("Scalars") && s.archetypes.contains("SeriesLines"), "{:?}", s.archetypes);
+                assert!(
+                    s.archetypes.contains("Scalars") && s.archetypes.contains("SeriesLines"),
+                    "{:?}",
+                    s.archetypes
+                );
             }
             let st = e(&paths::contact_state(j, gear));
-            assert!(st.archetypes.contains("StateChange") && st.archetypes.contains("StateConfiguration"), "{:?}", st.archetypes);
+            assert!(
+                st.archetypes.contains("StateChange") && st.archetypes.contains("StateConfiguration"),
+                "{:?}",
+                st.archetypes
+            );
             assert!(st.rows >= 2, "states change in the sample");
             assert_eq!(e(&paths::radial_closure(j, gear)).rows, 2000);
         }
@@ -101,7 +126,11 @@ fn sample_bag_to_rrd() {
         }
         assert_eq!(e(&paths::load_sharing(j)).rows, 2000);
         let p = e(&paths::planet(j));
-        assert!(p.archetypes.contains("Transform3D") && p.archetypes.contains("LineStrips2D"), "{:?}", p.archetypes);
+        assert!(
+            p.archetypes.contains("Transform3D") && p.archetypes.contains("LineStrips2D"),
+            "{:?}",
+            p.archetypes
+        );
         assert_eq!(p.rows as u64, report.counts.schematic_frames);
         assert!(e(&paths::planet_bearing_load(j)).archetypes.contains("Arrows2D"));
     }
@@ -118,7 +147,11 @@ fn sample_bag_to_rrd() {
     let ev = e(paths::EVENTS);
     assert!(ev.archetypes.contains("TextLog"));
     // One onset per event; an end for each but those still wedged at the end.
-    assert!(ev.rows as u64 >= info_events && ev.rows as u64 <= 2 * info_events, "{} events", ev.rows);
+    assert!(
+        ev.rows as u64 >= info_events && ev.rows as u64 <= 2 * info_events,
+        "{} events",
+        ev.rows
+    );
     assert_eq!(e(paths::CARRIER_ANGLE).rows, 2000);
     // 10 kHz vibration over 2 s; the sample has no commands (simulate takes none).
     assert_eq!(rrd.entities.get(paths::VIBRATION_X).map_or(0, |e| e.rows), 20_000);
@@ -130,7 +163,15 @@ fn sample_bag_to_rrd() {
 fn every_tick_schematic() {
     let dir = tmp("every");
     let out = dir.join("every.rrd");
-    let r = replay_to(Path::new(SAMPLE), &out, &LoggerOptions { schematic_rate_hz: 0.0, ..Default::default() }).unwrap();
+    let r = replay_to(
+        Path::new(SAMPLE),
+        &out,
+        &LoggerOptions {
+            schematic_rate_hz: 0.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert_eq!(r.counts.schematic_frames, 2000);
     assert_eq!(read_rrd(&out).entities[paths::MESH_FORCES].rows, 2000);
     let _ = std::fs::remove_dir_all(&dir);
@@ -143,7 +184,13 @@ fn missing_bag() {
     assert!(matches!(err, VizError::NotFound { .. }), "{err}");
     assert!(err.to_string().contains("no such file"), "{err}");
     // The CLI says so and fails before creating the output.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gearbox-sim")).args(["replay"]).arg(dir.join("nope")).arg("--save").arg(dir.join("cli.rrd")).output().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
+        .args(["replay"])
+        .arg(dir.join("nope"))
+        .arg("--save")
+        .arg(dir.join("cli.rrd"))
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("no such file"), "{stderr}");
@@ -176,7 +223,16 @@ fn unknown_types_only() {
         let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
         let s = w.add_schema("foo_msgs/msg/Bar", "ros2msg", b"int32 x").unwrap();
         let c = w.add_channel(s, "/foo", "cdr", &Default::default()).unwrap();
-        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: c, sequence: 0, log_time: 1, publish_time: 1 }, &[0, 1, 0, 0, 7, 0, 0, 0]).unwrap();
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: c,
+                sequence: 0,
+                log_time: 1,
+                publish_time: 1,
+            },
+            &[0, 1, 0, 0, 7, 0, 0, 0],
+        )
+        .unwrap();
         w.finish().unwrap();
     }
     let err = replay_to(&path, &dir.join("o.rrd"), &LoggerOptions::default()).unwrap_err();
@@ -195,10 +251,17 @@ fn truncated_file_replays_what_it_can() {
     let out = dir.join("cut.rrd");
     let r = replay_to(&bag, &out, &LoggerOptions::default()).unwrap();
     assert_eq!(r.cut_files.len(), 1);
-    assert!(r.counts.ticks > 100 && r.counts.ticks < 2000, "{} ticks", r.counts.ticks);
+    assert!(
+        r.counts.ticks > 100 && r.counts.ticks < 2000,
+        "{} ticks",
+        r.counts.ticks
+    );
     assert!(r.to_string().contains("incomplete"), "{r}");
     let rrd = read_rrd(&out);
-    assert_eq!(rrd.entities[&paths::tooth_force(1, "sun", "drive")].rows as u64, r.counts.ticks);
+    assert_eq!(
+        rrd.entities[&paths::tooth_force(1, "sun", "drive")].rows as u64,
+        r.counts.ticks
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -212,17 +275,35 @@ fn run_streams_live_to_an_rrd() {
     let dir = tmp("live");
     let rrd = dir.join("live.rrd");
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
-        .args(["run", "--quiet", "--no-record", "--duration", "1", "--rerun", "save", "--rerun-out", rrd.to_str().unwrap(), "--report-json", dir.join("report.json").to_str().unwrap()])
+        .args([
+            "run",
+            "--quiet",
+            "--no-record",
+            "--duration",
+            "1",
+            "--rerun",
+            "save",
+            "--rerun-out",
+            rrd.to_str().unwrap(),
+            "--report-json",
+            dir.join("report.json").to_str().unwrap(),
+        ])
         .status()
         .unwrap();
     assert!(status.success());
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     let dropped = report["rerun_dropped"].as_u64().unwrap() as usize;
     let r = read_rrd(&rrd);
     let rows = |p: &str| r.entities.get(p).map(|e| e.rows).unwrap_or(0);
     // One row per published tick (1000 in 1 s), as in replay; a full
     // stream queue drops and counts, never silently.
-    assert_eq!(rows("tooth_force/planet_1/sun/drive_N") + dropped, 1000, "{:?}", r.entities.keys().collect::<Vec<_>>());
+    assert_eq!(
+        rows("tooth_force/planet_1/sun/drive_N") + dropped,
+        1000,
+        "{:?}",
+        r.entities.keys().collect::<Vec<_>>()
+    );
     assert!(dropped < 100, "{dropped} dropped at real time");
     assert!(rows("vibration/accel_x_m_per_s2") >= 9 * (1000 - dropped));
     assert!(r.blueprint_chunks > 0);
@@ -233,10 +314,16 @@ fn run_streams_live_to_an_rrd() {
 /// scripts/test), found through its Python package.
 fn viewer_binary() -> PathBuf {
     let out = std::process::Command::new("python3")
-        .args(["-c", "import rerun_cli, os; print(os.path.join(os.path.dirname(rerun_cli.__file__), 'rerun'))"])
+        .args([
+            "-c",
+            "import rerun_cli, os; print(os.path.join(os.path.dirname(rerun_cli.__file__), 'rerun'))",
+        ])
         .output()
         .expect("python3 runs");
-    assert!(out.status.success(), "the Rerun viewer is missing: pip install rerun-sdk==0.36.3 (scripts/test does)");
+    assert!(
+        out.status.success(),
+        "the Rerun viewer is missing: pip install rerun-sdk==0.36.3 (scripts/test does)"
+    );
     PathBuf::from(String::from_utf8(out.stdout).unwrap().trim())
 }
 
@@ -260,7 +347,10 @@ fn stop_when_saved(pid: u32, path: &Path) {
 fn wait_for_port(port: u16) {
     let start = std::time::Instant::now();
     while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(start.elapsed() < std::time::Duration::from_secs(30), "the viewer never listened on port {port}");
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(30),
+            "the viewer never listened on port {port}"
+        );
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
 }
@@ -282,13 +372,21 @@ fn replay_connects_to_a_real_viewer() {
         .spawn()
         .unwrap();
     wait_for_port(9877);
-    let out = common::bin().args(["replay", SAMPLE, "--connect", "rerun+http://127.0.0.1:9877/proxy"]).output().unwrap();
+    let out = common::bin()
+        .args(["replay", SAMPLE, "--connect", "rerun+http://127.0.0.1:9877/proxy"])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     stop_when_saved(viewer.id(), &saved);
     let _ = viewer.wait();
     let r = read_rrd(&saved);
     let rows = |p: &str| r.entities.get(p).map_or(0, |e| e.rows);
-    assert_eq!(rows("tooth_force/planet_1/sun/drive_N"), 2000, "{:?}", r.entities.keys().collect::<Vec<_>>());
+    assert_eq!(
+        rows("tooth_force/planet_1/sun/drive_N"),
+        2000,
+        "{:?}",
+        r.entities.keys().collect::<Vec<_>>()
+    );
     assert_eq!(rows(paths::VIBRATION_X), 20_000);
     assert_eq!(rows(paths::MESH_FORCES), 401);
     assert!(r.entities[paths::EVENTS].archetypes.contains("TextLog"));
@@ -308,7 +406,16 @@ fn run_spawns_a_real_viewer() {
     let saved = dir.join("viewer.rrd");
     let pidfile = dir.join("viewer.pid");
     let wrapper = dir.join("rerun");
-    std::fs::write(&wrapper, format!("#!/bin/sh\necho $$ > '{}'\nexec '{}' --save '{}' \"$@\"\n", pidfile.display(), viewer_binary().display(), saved.display())).unwrap();
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\necho $$ > '{}'\nexec '{}' --save '{}' \"$@\"\n",
+            pidfile.display(),
+            viewer_binary().display(),
+            saved.display()
+        ),
+    )
+    .unwrap();
     std::fs::set_permissions(&wrapper, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
     let path = format!("{}:{}", dir.display(), std::env::var("PATH").unwrap_or_default());
     let report = dir.join("report.json");
@@ -316,13 +423,31 @@ fn run_spawns_a_real_viewer() {
     let log = dir.join("run.log");
     let status = common::bin()
         .env("PATH", path)
-        .args(["run", "--quiet", "--no-record", "--duration", "1", "--rerun", "spawn", "--report-json", report.to_str().unwrap()])
+        .args([
+            "run",
+            "--quiet",
+            "--no-record",
+            "--duration",
+            "1",
+            "--rerun",
+            "spawn",
+            "--report-json",
+            report.to_str().unwrap(),
+        ])
         .stdout(std::process::Stdio::null())
         .stderr(std::fs::File::create(&log).unwrap())
         .status()
         .unwrap();
-    assert!(status.success(), "{}", std::fs::read_to_string(&log).unwrap_or_default());
-    let pid: u32 = std::fs::read_to_string(&pidfile).expect("the wrapper ran").trim().parse().unwrap();
+    assert!(
+        status.success(),
+        "{}",
+        std::fs::read_to_string(&log).unwrap_or_default()
+    );
+    let pid: u32 = std::fs::read_to_string(&pidfile)
+        .expect("the wrapper ran")
+        .trim()
+        .parse()
+        .unwrap();
     // The spawned viewer outlives the node, as a user's would; stop it here.
     stop_when_saved(pid, &saved);
     let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
@@ -330,7 +455,12 @@ fn run_spawns_a_real_viewer() {
     let dropped = report["rerun_dropped"].as_u64().unwrap() as usize;
     let r = read_rrd(&saved);
     let rows = |p: &str| r.entities.get(p).map_or(0, |e| e.rows);
-    assert_eq!(rows("tooth_force/planet_1/sun/drive_N") + dropped, 1000, "{:?}", r.entities.keys().collect::<Vec<_>>());
+    assert_eq!(
+        rows("tooth_force/planet_1/sun/drive_N") + dropped,
+        1000,
+        "{:?}",
+        r.entities.keys().collect::<Vec<_>>()
+    );
     assert!(r.blueprint_chunks > 0);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -19,10 +19,17 @@ fn static_forces(p: GearboxParams, t: f64) -> (GearboxModel, Vec<MeshForce>) {
 fn without_gravity_every_mesh_carries_the_nominal_load() {
     let cfg = common::config_with(&["gravity_enabled:=false"]);
     let nominal = cfg.model.nominal_mesh_load_n();
-    assert!((nominal - 113.9e3).abs() < 50.0, "T / (N r_c (cos a_s + cos a_r)) = {nominal}");
+    assert!(
+        (nominal - 113.9e3).abs() < 50.0,
+        "T / (N r_c (cos a_s + cos a_r)) = {nominal}"
+    );
     let (_, f) = static_forces(cfg.model, 0.0);
     for m in &f {
-        assert!((m.drive_n - nominal).abs() < 1e-6 * nominal, "drive {} vs {nominal}", m.drive_n);
+        assert!(
+            (m.drive_n - nominal).abs() < 1e-6 * nominal,
+            "drive {} vs {nominal}",
+            m.drive_n
+        );
         assert_eq!(m.back_n, 0.0);
         assert_eq!(m.state, ContactState::Drive);
     }
@@ -31,7 +38,10 @@ fn without_gravity_every_mesh_carries_the_nominal_load() {
 #[test]
 fn under_the_paper_torque_every_drive_force_is_positive_and_scales_with_torque() {
     let (_, f1) = static_forces(common::config_with(&["gravity_enabled:=false"]).model, 0.0);
-    let (_, f2) = static_forces(common::config_with(&["gravity_enabled:=false", "operating.carrier_torque_n_m:=90000.0"]).model, 0.0);
+    let (_, f2) = static_forces(
+        common::config_with(&["gravity_enabled:=false", "operating.carrier_torque_n_m:=90000.0"]).model,
+        0.0,
+    );
     for (a, b) in f1.iter().zip(&f2) {
         assert!(a.drive_n > 0.0);
         assert!((a.drive_n / b.drive_n - 2.0).abs() < 1e-9);
@@ -55,7 +65,11 @@ fn without_gravity_planets_share_equally_for_any_equal_spacing() {
         let nominal = cfg.model.nominal_mesh_load_n();
         let (_, f) = static_forces(cfg.model, 0.0);
         for m in &f {
-            assert!((m.drive_n - nominal).abs() < 1e-6 * nominal, "N = {n}: {} vs {nominal}", m.drive_n);
+            assert!(
+                (m.drive_n - nominal).abs() < 1e-6 * nominal,
+                "N = {n}: {} vs {nominal}",
+                m.drive_n
+            );
         }
     }
 }
@@ -67,9 +81,17 @@ fn unequal_spacing_without_gravity_still_carries_the_torque() {
     let cfg = common::config_with(&["gravity_enabled:=false", "planets.angles_deg:=[0.0, 115.0, 245.0]"]);
     let p = cfg.model.clone();
     let (_, f) = static_forces(cfg.model, 0.0);
-    let (ca_s, ca_r) = (p.sun_mesh.pressure_angle_rad.cos(), p.ring_mesh.pressure_angle_rad.cos());
-    let torque: f64 = (0..3).map(|j| (f[2 * j].drive_n * ca_s + f[2 * j + 1].drive_n * ca_r) * p.geometry.centre_distance_m).sum();
-    assert!((torque - p.carrier_torque_n_m).abs() < 1e-6 * p.carrier_torque_n_m, "{torque}");
+    let (ca_s, ca_r) = (
+        p.sun_mesh.pressure_angle_rad.cos(),
+        p.ring_mesh.pressure_angle_rad.cos(),
+    );
+    let torque: f64 = (0..3)
+        .map(|j| (f[2 * j].drive_n * ca_s + f[2 * j + 1].drive_n * ca_r) * p.geometry.centre_distance_m)
+        .sum();
+    assert!(
+        (torque - p.carrier_torque_n_m).abs() < 1e-6 * p.carrier_torque_n_m,
+        "{torque}"
+    );
 }
 
 #[test]
@@ -77,7 +99,8 @@ fn gravity_solution_is_rotation_equivariant() {
     use std::f64::consts::PI;
     let base = common::config_with(&["mesh_stiffness.variation:=constant"]).model;
     let (_, f0) = static_forces(base.clone(), 0.0);
-    let close = |a: &MeshForce, b: &MeshForce| (a.drive_n - b.drive_n).abs() < 1e-3 && (a.back_n - b.back_n).abs() < 1e-3;
+    let close =
+        |a: &MeshForce, b: &MeshForce| (a.drive_n - b.drive_n).abs() < 1e-3 && (a.back_n - b.back_n).abs() < 1e-3;
     // (a) Planets shifted by 120 degrees, gravity kept: the same physical
     // set, relabelled, so planet j now behaves as planet j+1 did.
     let mut shifted = base.clone();
@@ -92,7 +115,11 @@ fn gravity_solution_is_rotation_equivariant() {
     for j in 0..3 {
         for g in 0..2 {
             let a = &f0[2 * ((j + 1) % 3) + g];
-            assert!(close(a, &f1[2 * j + g]), "shift: planet {j} gear {g}: {a:?} vs {:?}", f1[2 * j + g]);
+            assert!(
+                close(a, &f1[2 * j + g]),
+                "shift: planet {j} gear {g}: {a:?} vs {:?}",
+                f1[2 * j + g]
+            );
             assert!(close(&f0[2 * j + g], &f2[2 * j + g]), "rotation: planet {j} gear {g}");
         }
     }
@@ -127,7 +154,11 @@ fn jacobian_matches_finite_differences() {
         for i in 0..n {
             let fd = -(rp[i] - rm[i]) / (2.0 * h);
             let scale = k[i * n + i].abs().max(1e6);
-            assert!((fd - k[i * n + j]).abs() < 1e-5 * scale, "K[{i},{j}] = {} vs finite difference {fd}", k[i * n + j]);
+            assert!(
+                (fd - k[i * n + j]).abs() < 1e-5 * scale,
+                "K[{i},{j}] = {} vs finite difference {fd}",
+                k[i * n + j]
+            );
         }
     }
 }
@@ -137,25 +168,49 @@ fn quasi_static_sweep_matches_the_papers_fe_wedging_intervals() {
     // Paper, Figs. 6-7 (FE and analytical, 34 Hz, gravity): wedging at the
     // 2nd sun-planet mesh over about [0.60, 0.92] of the carrier cycle and
     // at the 2nd ring-planet mesh over [0, 0.08] and [0.78, 1].
-    let out = common::bin().args(["static", "--sweep", "680", "--json"]).output().unwrap();
+    let out = common::bin()
+        .args(["static", "--sweep", "680", "--json"])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let find = |planet: u64, gear: &str| {
-        v.as_array().unwrap().iter().find(|m| m["planet"] == planet && m["gear"] == gear).unwrap()["wedged_intervals"].as_array().unwrap().clone()
+        v.as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["planet"] == planet && m["gear"] == gear)
+            .unwrap()["wedged_intervals"]
+            .as_array()
+            .unwrap()
+            .clone()
     };
-    let covered = |iv: &[serde_json::Value], a: f64, b: f64| iv.iter().map(|w| (w[0].as_f64().unwrap(), w[1].as_f64().unwrap())).map(|(s, e)| (e.min(b) - s.max(a)).max(0.0)).sum::<f64>();
+    let covered = |iv: &[serde_json::Value], a: f64, b: f64| {
+        iv.iter()
+            .map(|w| (w[0].as_f64().unwrap(), w[1].as_f64().unwrap()))
+            .map(|(s, e)| (e.min(b) - s.max(a)).max(0.0))
+            .sum::<f64>()
+    };
     let sun2 = find(2, "sun");
     // The main interval [0.60, 0.92] is covered to within 0.02 at each end.
     assert!(covered(&sun2, 0.62, 0.90) > 0.28 - 1e-9, "{sun2:?}");
-    assert!(covered(&sun2, 0.0, 0.58) < 1e-9 && covered(&sun2, 0.94, 1.0) < 1e-9, "{sun2:?}");
+    assert!(
+        covered(&sun2, 0.0, 0.58) < 1e-9 && covered(&sun2, 0.94, 1.0) < 1e-9,
+        "{sun2:?}"
+    );
     let ring2 = find(2, "ring");
-    assert!(covered(&ring2, 0.0, 0.07) > 0.07 - 1e-9 && covered(&ring2, 0.79, 1.0) > 0.21 - 1e-9, "{ring2:?}");
+    assert!(
+        covered(&ring2, 0.0, 0.07) > 0.07 - 1e-9 && covered(&ring2, 0.79, 1.0) > 0.21 - 1e-9,
+        "{ring2:?}"
+    );
     assert!(covered(&ring2, 0.10, 0.76) < 1e-9, "{ring2:?}");
 }
 
 #[test]
 fn static_json_from_the_binary_has_every_mesh() {
-    let out = common::bin().args(["static", "--json", "--ros-args", "-p", "gravity_enabled:=false"]).output().unwrap();
+    let out = common::bin()
+        .args(["static", "--json", "--ros-args", "-p", "gravity_enabled:=false"])
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let meshes = v["meshes"].as_array().unwrap();
@@ -171,11 +226,19 @@ fn static_json_from_the_binary_has_every_mesh() {
 #[test]
 fn smoothed_contact_law_approaches_the_exact_one() {
     let exact = common::config_with(&["mesh_stiffness.variation:=constant"]).model;
-    let smooth = common::config_with(&["mesh_stiffness.variation:=constant", "contact.law:=smoothed", "contact.smoothing_sigma:=500.0"]).model;
+    let smooth = common::config_with(&[
+        "mesh_stiffness.variation:=constant",
+        "contact.law:=smoothed",
+        "contact.smoothing_sigma:=500.0",
+    ])
+    .model;
     let (_, fe) = static_forces(exact, 0.0);
     let (_, fs) = static_forces(smooth, 0.0);
     for (a, b) in fe.iter().zip(&fs) {
-        assert!((a.drive_n - b.drive_n).abs() < 1e-3 * a.drive_n.max(1.0), "{a:?} vs {b:?}");
+        assert!(
+            (a.drive_n - b.drive_n).abs() < 1e-3 * a.drive_n.max(1.0),
+            "{a:?} vs {b:?}"
+        );
         assert!((a.back_n - b.back_n).abs() < 1e-3 * 113.9e3, "{a:?} vs {b:?}");
         assert_eq!(a.state, b.state);
     }
@@ -197,6 +260,11 @@ fn external_carrier_force_moves_the_equilibrium() {
     model.mesh_forces_with_mode(0.0, &base.x, StiffnessMode::Mean, &mut f0);
     model.mesh_forces_with_mode(0.0, &moved.x, StiffnessMode::Mean, &mut f1);
     let mean = |f: &[MeshForce]| f.iter().map(|m| m.drive_n - m.back_n).sum::<f64>() / 6.0;
-    assert!((mean(&f1) / mean(&f0) - 1.1).abs() < 1e-3, "{} {}", mean(&f1), mean(&f0));
+    assert!(
+        (mean(&f1) / mean(&f0) - 1.1).abs() < 1e-3,
+        "{} {}",
+        mean(&f1),
+        mean(&f0)
+    );
     assert!(moved.x[0] > base.x[0] + 1e-6, "carrier moved along +x");
 }

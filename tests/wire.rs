@@ -9,7 +9,9 @@ use gearbox_sim::telemetry::Sample;
 fn tick_messages_carry_the_sample() {
     let cfg = common::config_with(&[]);
     let mut sim = Simulation::new(&cfg).unwrap();
-    let names = (0..sim.model().dofs()).map(|i| sim.model().layout().dof_name(i)).collect();
+    let names = (0..sim.model().dofs())
+        .map(|i| sim.model().layout().dof_name(i))
+        .collect();
     let mut msgs = TickMessages::new(names);
     let mut s = Sample::for_model(sim.model());
     for _ in 0..7 {

@@ -5,7 +5,10 @@
 
 pub mod raw;
 
-use crate::model::{AeroLoads, BearingParams, CentralMember, ContactLaw, GearboxParams, Geometry, MeshParams, PlanetBody, StiffnessVariation};
+use crate::model::{
+    AeroLoads, BearingParams, CentralMember, ContactLaw, GearboxParams, Geometry, MeshParams, PlanetBody,
+    StiffnessVariation,
+};
 use raw::*;
 use serde::Serialize;
 use serde_yaml_ng::{Mapping, Value};
@@ -47,7 +50,11 @@ pub enum ConfigError {
     #[error("{origin}: no `ros__parameters` for node `{node}` (top-level keys: {keys})")]
     NoParameters { origin: String, node: String, keys: String },
     #[error("{origin}: parameter `{field}`: {message}")]
-    Field { origin: String, field: String, message: String },
+    Field {
+        origin: String,
+        field: String,
+        message: String,
+    },
     #[error("bad override `{arg}`: {message}")]
     Override { arg: String, message: String },
     #[error("invalid configuration ({} problem{}):\n  {}", .0.len(), if .0.len() == 1 { "" } else { "s" }, .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("\n  "))]
@@ -58,11 +65,22 @@ pub enum ConfigError {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "method", rename_all = "snake_case")]
 pub enum IntegratorSettings {
-    Rk4 { step_secs: f64 },
-    Dopri5 { rel_tol: f64, abs_tol_m: f64, max_step_secs: f64 },
+    Rk4 {
+        step_secs: f64,
+    },
+    Dopri5 {
+        rel_tol: f64,
+        abs_tol_m: f64,
+        max_step_secs: f64,
+    },
     /// Exact solution of the piecewise-linear system between events, with
     /// DOPRI5 (these tolerances) where the system is not piecewise linear.
-    Exact { substep_secs: f64, rel_tol: f64, abs_tol_m: f64, max_step_secs: f64 },
+    Exact {
+        substep_secs: f64,
+        rel_tol: f64,
+        abs_tol_m: f64,
+        max_step_secs: f64,
+    },
 }
 
 /// Simulation settings outside the physics.
@@ -104,7 +122,10 @@ impl ConfigSource {
     pub fn load_with_parameters(&self) -> Result<(Config, Vec<(String, Value)>), ConfigError> {
         let (mut params, mut origin) = match &self.file {
             Some(p) => (read_params_file(p)?, p.display().to_string()),
-            None => (params_of(PAPER_EXAMPLE_YAML, "embedded paper_example.yaml")?, "embedded paper_example.yaml".to_string()),
+            None => (
+                params_of(PAPER_EXAMPLE_YAML, "embedded paper_example.yaml")?,
+                "embedded paper_example.yaml".to_string(),
+            ),
         };
         for f in &self.params_files {
             merge(&mut params, read_params_file(f)?);
@@ -124,20 +145,31 @@ impl ConfigSource {
 }
 
 fn read_params_file(path: &Path) -> Result<Value, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
     params_of(&text, &path.display().to_string())
 }
 
 /// Extracts and merges the `ros__parameters` of every entry that applies to
 /// our node: `/**`, `gearbox_sim`, `/gearbox_sim`, `/<ns>/gearbox_sim`.
 pub fn params_of(text: &str, origin: &str) -> Result<Value, ConfigError> {
-    let doc: Value = serde_yaml_ng::from_str(text).map_err(|e| ConfigError::Yaml { origin: origin.into(), message: e.to_string() })?;
-    let map = doc.as_mapping().ok_or_else(|| ConfigError::Yaml { origin: origin.into(), message: "top level is not a mapping of node names".into() })?;
+    let doc: Value = serde_yaml_ng::from_str(text).map_err(|e| ConfigError::Yaml {
+        origin: origin.into(),
+        message: e.to_string(),
+    })?;
+    let map = doc.as_mapping().ok_or_else(|| ConfigError::Yaml {
+        origin: origin.into(),
+        message: "top level is not a mapping of node names".into(),
+    })?;
     let mut out = Value::Mapping(Mapping::new());
     let mut found = false;
     for (k, v) in map {
         let key = k.as_str().unwrap_or_default();
-        let applies = key == "/**" || key == DEFAULT_NODE_NAME || key.trim_start_matches('/').rsplit('/').next() == Some(DEFAULT_NODE_NAME);
+        let applies = key == "/**"
+            || key == DEFAULT_NODE_NAME
+            || key.trim_start_matches('/').rsplit('/').next() == Some(DEFAULT_NODE_NAME);
         if !applies {
             continue;
         }
@@ -148,7 +180,11 @@ pub fn params_of(text: &str, origin: &str) -> Result<Value, ConfigError> {
     }
     if !found {
         let keys = map.keys().filter_map(|k| k.as_str()).collect::<Vec<_>>().join(", ");
-        return Err(ConfigError::NoParameters { origin: origin.into(), node: DEFAULT_NODE_NAME.into(), keys });
+        return Err(ConfigError::NoParameters {
+            origin: origin.into(),
+            node: DEFAULT_NODE_NAME.into(),
+            keys,
+        });
     }
     Ok(out)
 }
@@ -159,7 +195,11 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
         Value::Mapping(m) => {
             for (k, v) in m {
                 let key = k.as_str().map(str::to_string).unwrap_or_else(|| format!("{k:?}"));
-                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                let name = if prefix.is_empty() {
+                    key
+                } else {
+                    format!("{prefix}.{key}")
+                };
                 flatten(&name, v, out);
             }
         }
@@ -186,16 +226,30 @@ fn merge(base: &mut Value, over: Value) {
 
 /// Applies `a.b.c:=value` (ROS 2 `-p` syntax; the value is read as YAML).
 pub fn apply_override(params: &mut Value, arg: &str) -> Result<(), ConfigError> {
-    let (name, value) = arg.split_once(":=").ok_or_else(|| ConfigError::Override { arg: arg.into(), message: "expected name:=value".into() })?;
+    let (name, value) = arg.split_once(":=").ok_or_else(|| ConfigError::Override {
+        arg: arg.into(),
+        message: "expected name:=value".into(),
+    })?;
     if name.is_empty() || name.split('.').any(str::is_empty) {
-        return Err(ConfigError::Override { arg: arg.into(), message: "empty parameter name".into() });
+        return Err(ConfigError::Override {
+            arg: arg.into(),
+            message: "empty parameter name".into(),
+        });
     }
-    let value: Value = serde_yaml_ng::from_str(value).map_err(|e| ConfigError::Override { arg: arg.into(), message: e.to_string() })?;
+    let value: Value = serde_yaml_ng::from_str(value).map_err(|e| ConfigError::Override {
+        arg: arg.into(),
+        message: e.to_string(),
+    })?;
     let mut slot = params;
     for part in name.split('.') {
         let map = match slot {
             Value::Mapping(m) => m,
-            _ => return Err(ConfigError::Override { arg: arg.into(), message: format!("`{part}` is inside a value that is not a group") }),
+            _ => {
+                return Err(ConfigError::Override {
+                    arg: arg.into(),
+                    message: format!("`{part}` is inside a value that is not a group"),
+                })
+            }
         };
         let key = Value::String(part.to_string());
         if !map.contains_key(&key) {
@@ -210,7 +264,11 @@ pub fn apply_override(params: &mut Value, arg: &str) -> Result<(), ConfigError> 
 fn to_raw(params: Value, origin: &str) -> Result<RawConfig, ConfigError> {
     serde_path_to_error::deserialize(params).map_err(|e| {
         let field = e.path().to_string();
-        ConfigError::Field { origin: origin.into(), field, message: e.into_inner().to_string() }
+        ConfigError::Field {
+            origin: origin.into(),
+            field,
+            message: e.into_inner().to_string(),
+        }
     })
 }
 
@@ -221,7 +279,11 @@ struct Checker {
 
 impl Checker {
     fn fail(&mut self, field: &str, value: impl fmt::Display, constraint: &str) {
-        self.errors.push(FieldError { field: field.into(), value: value.to_string(), constraint: constraint.into() });
+        self.errors.push(FieldError {
+            field: field.into(),
+            value: value.to_string(),
+            constraint: constraint.into(),
+        });
     }
     fn finite(&mut self, field: &str, v: f64) -> bool {
         if !v.is_finite() {
@@ -262,7 +324,11 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         None => crate::model::equally_spaced(n.max(2)),
         Some(a) => {
             if a.len() != n {
-                c.fail("planets.angles_deg", format!("{a:?}"), &format!("must list exactly planets.count = {n} angles"));
+                c.fail(
+                    "planets.angles_deg",
+                    format!("{a:?}"),
+                    &format!("must list exactly planets.count = {n} angles"),
+                );
             }
             for (i, v) in a.iter().enumerate() {
                 c.finite(&format!("planets.angles_deg[{i}]"), *v);
@@ -270,13 +336,24 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             a.iter().map(|d| d * DEG).collect()
         }
     };
-    for (name, z) in [("teeth.sun", r.teeth.sun), ("teeth.planet", r.teeth.planet), ("teeth.ring", r.teeth.ring)] {
+    for (name, z) in [
+        ("teeth.sun", r.teeth.sun),
+        ("teeth.planet", r.teeth.planet),
+        ("teeth.ring", r.teeth.ring),
+    ] {
         if z < 3 {
             c.fail(name, z, "must be >= 3");
         }
     }
     if r.teeth.ring > 0 && r.teeth.ring != r.teeth.sun + 2 * r.teeth.planet {
-        c.fail("teeth.ring", r.teeth.ring, &format!("must equal teeth.sun + 2 teeth.planet = {} for a planetary stage", r.teeth.sun + 2 * r.teeth.planet));
+        c.fail(
+            "teeth.ring",
+            r.teeth.ring,
+            &format!(
+                "must equal teeth.sun + 2 teeth.planet = {} for a planetary stage",
+                r.teeth.sun + 2 * r.teeth.planet
+            ),
+        );
     }
 
     let g = &r.geometry;
@@ -292,7 +369,11 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     }
     let pitch_centre = 0.5 * (g.sun_pitch_diameter_mm + g.planet_pitch_diameter_mm);
     if g.centre_distance_mm.is_finite() && (g.centre_distance_mm - pitch_centre).abs() > g.module_mm.abs().max(1e-9) {
-        c.fail("geometry.centre_distance_mm", g.centre_distance_mm, &format!("must be within one module of (sun + planet pitch diameter) / 2 = {pitch_centre} mm"));
+        c.fail(
+            "geometry.centre_distance_mm",
+            g.centre_distance_mm,
+            &format!("must be within one module of (sun + planet pitch diameter) / 2 = {pitch_centre} mm"),
+        );
     }
     // Planets must not overlap: neighbouring centres farther apart than a tip diameter.
     let tip_diameter_mm = g.planet_pitch_diameter_mm + 2.0 * g.module_mm;
@@ -301,13 +382,21 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         sorted.sort_by(f64::total_cmp);
         let min_gap = (0..sorted.len())
             .map(|i| {
-                let next = if i + 1 < sorted.len() { sorted[i + 1] } else { sorted[0] + 2.0 * PI };
+                let next = if i + 1 < sorted.len() {
+                    sorted[i + 1]
+                } else {
+                    sorted[0] + 2.0 * PI
+                };
                 next - sorted[i]
             })
             .fold(f64::INFINITY, f64::min);
         let chord_mm = 2.0 * g.centre_distance_mm * (0.5 * min_gap).sin();
         if chord_mm <= tip_diameter_mm {
-            let field = if r.planets.angles_deg.is_some() { "planets.angles_deg" } else { "planets.count" };
+            let field = if r.planets.angles_deg.is_some() {
+                "planets.angles_deg"
+            } else {
+                "planets.count"
+            };
             c.fail(
                 field,
                 if r.planets.angles_deg.is_some() { format!("{:?}", r.planets.angles_deg.as_ref().unwrap()) } else { n.to_string() },
@@ -321,8 +410,14 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     let central = |c: &mut Checker, name: &str, m: &RawCentral| {
         c.positive(&format!("{name}.mass_kg"), m.mass_kg);
         c.positive(&format!("{name}.equivalent_mass_kg"), m.equivalent_mass_kg);
-        c.non_negative(&format!("{name}.support_stiffness_n_per_m"), m.support_stiffness_n_per_m);
-        c.non_negative(&format!("{name}.torsional_stiffness_n_per_m"), m.torsional_stiffness_n_per_m);
+        c.non_negative(
+            &format!("{name}.support_stiffness_n_per_m"),
+            m.support_stiffness_n_per_m,
+        );
+        c.non_negative(
+            &format!("{name}.torsional_stiffness_n_per_m"),
+            m.torsional_stiffness_n_per_m,
+        );
         CentralMember {
             mass_kg: m.mass_kg,
             equivalent_mass_kg: m.equivalent_mass_kg,
@@ -340,8 +435,14 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         c.range(&format!("{name}.pressure_angle_deg"), m.pressure_angle_deg, 5.0, 45.0);
         c.positive(&format!("{name}.mean_stiffness_n_per_m"), m.mean_stiffness_n_per_m);
         c.range(&format!("{name}.contact_ratio"), m.contact_ratio, 1.0, 2.0);
-        if c.finite(&format!("{name}.two_pair_stiffness_ratio"), m.two_pair_stiffness_ratio) && m.two_pair_stiffness_ratio < 1.0 {
-            c.fail(&format!("{name}.two_pair_stiffness_ratio"), m.two_pair_stiffness_ratio, "must be >= 1 (two pairs are stiffer than one)");
+        if c.finite(&format!("{name}.two_pair_stiffness_ratio"), m.two_pair_stiffness_ratio)
+            && m.two_pair_stiffness_ratio < 1.0
+        {
+            c.fail(
+                &format!("{name}.two_pair_stiffness_ratio"),
+                m.two_pair_stiffness_ratio,
+                "must be >= 1 (two pairs are stiffer than one)",
+            );
         }
         c.non_negative(&format!("{name}.backlash_mm"), m.backlash_mm);
         c.non_negative(&format!("{name}.radial_gap_mm"), m.radial_gap_mm);
@@ -365,18 +466,28 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             StiffnessVariation::Constant
         }
     };
-    c.finite("mesh_stiffness.ring_sun_phase_offset_cycles", r.mesh_stiffness.ring_sun_phase_offset_cycles);
+    c.finite(
+        "mesh_stiffness.ring_sun_phase_offset_cycles",
+        r.mesh_stiffness.ring_sun_phase_offset_cycles,
+    );
 
     let bearing = |c: &mut Checker, name: &str, b: &RawBearing| {
         c.non_negative(&format!("{name}.stiffness_n_per_m"), b.stiffness_n_per_m);
         c.non_negative(&format!("{name}.clearance_mm"), b.clearance_mm);
-        BearingParams { stiffness_n_per_m: b.stiffness_n_per_m, clearance_m: b.clearance_mm * MM }
+        BearingParams {
+            stiffness_n_per_m: b.stiffness_n_per_m,
+            clearance_m: b.clearance_mm * MM,
+        }
     };
     let planet_bearing = bearing(&mut c, "planet_bearing", &r.planet_bearing);
     let carrier_ring_bearing = bearing(&mut c, "carrier_ring_bearing", &r.carrier_ring_bearing);
     let sun_ring_bearing = bearing(&mut c, "sun_ring_bearing", &r.sun_ring_bearing);
     if planet_bearing.stiffness_n_per_m == 0.0 {
-        c.fail("planet_bearing.stiffness_n_per_m", 0, "must be > 0 (the planets are held by nothing else)");
+        c.fail(
+            "planet_bearing.stiffness_n_per_m",
+            0,
+            "must be > 0 (the planets are held by nothing else)",
+        );
     }
 
     let contact = match r.contact.law.as_str() {
@@ -384,7 +495,10 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         "smoothed" => {
             c.positive("contact.smoothing_sigma", r.contact.smoothing_sigma);
             c.positive("contact.characteristic_length_m", r.contact.characteristic_length_m);
-            ContactLaw::Smoothed { sigma: r.contact.smoothing_sigma, characteristic_length_m: r.contact.characteristic_length_m }
+            ContactLaw::Smoothed {
+                sigma: r.contact.smoothing_sigma,
+                characteristic_length_m: r.contact.characteristic_length_m,
+            }
         }
         other => {
             c.fail("contact.law", other, "must be `exact` or `smoothed`");
@@ -394,7 +508,10 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
 
     c.positive("operating.mesh_frequency_hz", r.operating.mesh_frequency_hz);
     c.finite("operating.carrier_torque_n_m", r.operating.carrier_torque_n_m);
-    c.finite("operating.initial_carrier_angle_deg", r.operating.initial_carrier_angle_deg);
+    c.finite(
+        "operating.initial_carrier_angle_deg",
+        r.operating.initial_carrier_angle_deg,
+    );
     c.non_negative("gravity_m_per_s2", r.gravity_m_per_s2);
     let a = &r.aero;
     for (name, v) in [
@@ -413,20 +530,31 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     let integrator = match i.method.as_str() {
         "rk4" => {
             c.positive("integrator.rk4_step_s", i.rk4_step_s);
-            IntegratorSettings::Rk4 { step_secs: i.rk4_step_s }
+            IntegratorSettings::Rk4 {
+                step_secs: i.rk4_step_s,
+            }
         }
         "dopri5" => {
             c.range("integrator.rel_tol", i.rel_tol, 1e-14, 0.1);
             c.positive("integrator.abs_tol_m", i.abs_tol_m);
             c.positive("integrator.max_step_s", i.max_step_s);
-            IntegratorSettings::Dopri5 { rel_tol: i.rel_tol, abs_tol_m: i.abs_tol_m, max_step_secs: i.max_step_s }
+            IntegratorSettings::Dopri5 {
+                rel_tol: i.rel_tol,
+                abs_tol_m: i.abs_tol_m,
+                max_step_secs: i.max_step_s,
+            }
         }
         "exact" => {
             c.range("integrator.exact_substep_s", i.exact_substep_s, 1e-6, 1e-3);
             c.range("integrator.rel_tol", i.rel_tol, 1e-14, 0.1);
             c.positive("integrator.abs_tol_m", i.abs_tol_m);
             c.positive("integrator.max_step_s", i.max_step_s);
-            IntegratorSettings::Exact { substep_secs: i.exact_substep_s, rel_tol: i.rel_tol, abs_tol_m: i.abs_tol_m, max_step_secs: i.max_step_s }
+            IntegratorSettings::Exact {
+                substep_secs: i.exact_substep_s,
+                rel_tol: i.rel_tol,
+                abs_tol_m: i.abs_tol_m,
+                max_step_secs: i.max_step_s,
+            }
         }
         other => {
             c.fail("integrator.method", other, "must be `exact`, `dopri5` or `rk4`");
@@ -439,10 +567,19 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     if c.finite("simulation.publish_rate_hz", s.publish_rate_hz) && s.tick_rate_hz.is_finite() {
         let k = s.tick_rate_hz / s.publish_rate_hz;
         if !(s.publish_rate_hz > 0.0 && s.publish_rate_hz <= s.tick_rate_hz && (k - k.round()).abs() < 1e-9) {
-            c.fail("simulation.publish_rate_hz", s.publish_rate_hz, &format!("must divide simulation.tick_rate_hz = {}", s.tick_rate_hz));
+            c.fail(
+                "simulation.publish_rate_hz",
+                s.publish_rate_hz,
+                &format!("must divide simulation.tick_rate_hz = {}", s.tick_rate_hz),
+            );
         }
     }
-    c.range("simulation.vibration_sample_rate_hz", s.vibration_sample_rate_hz, 1.0, 1e6);
+    c.range(
+        "simulation.vibration_sample_rate_hz",
+        s.vibration_sample_rate_hz,
+        1.0,
+        1e6,
+    );
 
     if !c.errors.is_empty() {
         return Err(ConfigError::Invalid(c.errors));
@@ -463,7 +600,10 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         carrier,
         ring,
         sun,
-        planet: PlanetBody { mass_kg: r.planet.mass_kg, equivalent_mass_kg: r.planet.equivalent_mass_kg },
+        planet: PlanetBody {
+            mass_kg: r.planet.mass_kg,
+            equivalent_mass_kg: r.planet.equivalent_mass_kg,
+        },
         sun_mesh,
         ring_mesh,
         stiffness_variation,
@@ -488,7 +628,10 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         },
         modal_damping_ratio: r.damping.modal_damping_ratio,
     };
-    Ok(Config { model, integrator, simulation: SimulationSettings {
+    Ok(Config {
+        model,
+        integrator,
+        simulation: SimulationSettings {
             tick_rate_hz: s.tick_rate_hz,
             real_time_factor: s.real_time_factor,
             publish_rate_hz: s.publish_rate_hz,

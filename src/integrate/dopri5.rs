@@ -2,7 +2,7 @@
 //! Solving ODEs I, sec. II.4), first-same-as-last, landing exactly on stop
 //! times and breakpoints.
 
-use super::{step_end, IntegrateError, OdeSystem, Statistics, StopReason, Stepper};
+use super::{step_end, IntegrateError, OdeSystem, Statistics, Stepper, StopReason};
 
 /// Tolerances and step limits.
 #[derive(Debug, Clone)]
@@ -106,7 +106,10 @@ impl Stepper for Dopri5 {
 
     fn step<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
         if t_stop < self.t {
-            return Err(IntegrateError::StopTimeBehind { t_secs: self.t, stop_secs: t_stop });
+            return Err(IntegrateError::StopTimeBehind {
+                t_secs: self.t,
+                stop_secs: t_stop,
+            });
         }
         if t_stop == self.t {
             return Ok(StopReason::StopTimeReached);
@@ -117,7 +120,10 @@ impl Stepper for Dopri5 {
             let h = t1 - self.t;
             let clamped = h < self.h;
             if h < self.opts.min_step_secs && !clamped {
-                return Err(IntegrateError::StepSizeTooSmall { t_secs: self.t, h_secs: h });
+                return Err(IntegrateError::StepSizeTooSmall {
+                    t_secs: self.t,
+                    h_secs: h,
+                });
             }
             sys.prepare_interval(self.t, t1);
             let t = self.t;
@@ -197,7 +203,11 @@ impl Stepper for Dopri5 {
                 if on_bp {
                     self.stats.breakpoint_landings += 1;
                 }
-                return Ok(if t1 >= t_stop { StopReason::StopTimeReached } else { StopReason::InternalStep });
+                return Ok(if t1 >= t_stop {
+                    StopReason::StopTimeReached
+                } else {
+                    StopReason::InternalStep
+                });
             }
             self.stats.rejected_steps += 1;
             self.last_rejected = true;
@@ -205,7 +215,10 @@ impl Stepper for Dopri5 {
             self.fsal_valid = true;
             self.h = h / (fac11 / SAFE).min(5.0);
             if self.h < self.opts.min_step_secs {
-                return Err(IntegrateError::StepSizeTooSmall { t_secs: t, h_secs: self.h });
+                return Err(IntegrateError::StepSizeTooSmall {
+                    t_secs: t,
+                    h_secs: self.h,
+                });
             }
         }
     }

@@ -97,9 +97,17 @@ pub trait Stepper {
     fn step<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError>;
 
     /// Steps until exactly `t_stop`, calling `obs` after every step.
-    fn advance_to<S: OdeSystem, O: StepObserver>(&mut self, sys: &mut S, t_stop: f64, obs: &mut O) -> Result<StopReason, IntegrateError> {
+    fn advance_to<S: OdeSystem, O: StepObserver>(
+        &mut self,
+        sys: &mut S,
+        t_stop: f64,
+        obs: &mut O,
+    ) -> Result<StopReason, IntegrateError> {
         if t_stop < self.t() {
-            return Err(IntegrateError::StopTimeBehind { t_secs: self.t(), stop_secs: t_stop });
+            return Err(IntegrateError::StopTimeBehind {
+                t_secs: self.t(),
+                stop_secs: t_stop,
+            });
         }
         while self.t() < t_stop {
             let t_prev = self.t();

@@ -17,7 +17,7 @@
 //! Where the system is not piecewise linear (smoothed contact, a clearance
 //! bearing in contact), the stepper hands over to an embedded DOPRI5.
 
-use super::{clip_step, Dopri5, IntegrateError, OdeSystem, Statistics, StopReason, Stepper};
+use super::{clip_step, Dopri5, IntegrateError, OdeSystem, Statistics, Stepper, StopReason};
 use nalgebra::DMatrix;
 use std::collections::HashMap;
 
@@ -55,7 +55,9 @@ impl HarmonicForcing {
 
     /// Same harmonic content (the part baked into the regime matrices)?
     fn same_harmonics(&self, other: &HarmonicForcing) -> bool {
-        self.phase_rate_rad_per_s == other.phase_rate_rad_per_s && self.phase0_rad == other.phase0_rad && self.harmonics == other.harmonics
+        self.phase_rate_rad_per_s == other.phase_rate_rad_per_s
+            && self.phase0_rad == other.phase0_rad
+            && self.harmonics == other.harmonics
     }
 }
 
@@ -93,7 +95,13 @@ pub struct PiecewiseOptions {
 
 impl Default for PiecewiseOptions {
     fn default() -> Self {
-        PiecewiseOptions { substep_secs: 1e-4, levels: 4, event_bisections: 8, max_events_per_step: 32, max_cached_regimes: 4096 }
+        PiecewiseOptions {
+            substep_secs: 1e-4,
+            levels: 4,
+            event_bisections: 8,
+            max_events_per_step: 32,
+            max_cached_regimes: 4096,
+        }
     }
 }
 
@@ -308,7 +316,10 @@ impl PiecewiseExact {
     /// Zeroes the counters (the regime cache stays).
     pub fn reset_statistics(&mut self) {
         self.stats = Statistics::default();
-        self.pstats = PiecewiseStatistics { regimes_built: self.pstats.regimes_built, ..Default::default() };
+        self.pstats = PiecewiseStatistics {
+            regimes_built: self.pstats.regimes_built,
+            ..Default::default()
+        };
     }
 
     pub fn reset(&mut self, t: f64, y: &[f64]) {
@@ -323,7 +334,11 @@ impl PiecewiseExact {
     /// with other harmonics are dropped.
     pub fn invalidate<S: PiecewiseLinear>(&mut self, sys: &S) {
         let f = sys.forcing();
-        assert_eq!(f.harmonics.len(), self.forcing.harmonics.len(), "harmonic count is fixed per system");
+        assert_eq!(
+            f.harmonics.len(),
+            self.forcing.harmonics.len(),
+            "harmonic count is fixed per system"
+        );
         if !f.same_harmonics(&self.forcing) {
             self.cache.clear();
         }
@@ -380,7 +395,13 @@ impl PiecewiseExact {
         let a_cm = column_major_padded(&a, rows, stride);
         self.pstats.regimes_built += 1;
         let forced = vec![vec![0.0; stride]; l + 1];
-        Regime { levels, a: a_cm, c: self.c_scratch.clone(), forced, forced_gen: vec![0; l + 1] }
+        Regime {
+            levels,
+            a: a_cm,
+            c: self.c_scratch.clone(),
+            forced,
+            forced_gen: vec![0; l + 1],
+        }
     }
 
     fn ensure_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) {
@@ -486,7 +507,10 @@ impl PiecewiseExact {
     /// One step towards `t_stop`, never past it nor past a breakpoint.
     pub fn step<S: PiecewiseLinear>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
         if t_stop < self.t {
-            return Err(IntegrateError::StopTimeBehind { t_secs: self.t, stop_secs: t_stop });
+            return Err(IntegrateError::StopTimeBehind {
+                t_secs: self.t,
+                stop_secs: t_stop,
+            });
         }
         if t_stop == self.t {
             return Ok(StopReason::StopTimeReached);
@@ -576,10 +600,20 @@ impl PiecewiseExact {
             self.z_valid = false;
             self.next_bp = sys.next_breakpoint(end);
         }
-        Ok(if end >= t_stop { StopReason::StopTimeReached } else { StopReason::InternalStep })
+        Ok(if end >= t_stop {
+            StopReason::StopTimeReached
+        } else {
+            StopReason::InternalStep
+        })
     }
 
-    fn fallback_to<S: PiecewiseLinear>(&mut self, sys: &mut S, end: f64, on_bp: bool, t_stop: f64) -> Result<StopReason, IntegrateError> {
+    fn fallback_to<S: PiecewiseLinear>(
+        &mut self,
+        sys: &mut S,
+        end: f64,
+        on_bp: bool,
+        t_stop: f64,
+    ) -> Result<StopReason, IntegrateError> {
         // DOPRI5 freezes the system's parts itself, step by step.
         self.z_valid = false;
         self.segment_ready = false;
@@ -598,6 +632,10 @@ impl PiecewiseExact {
         }
         self.next_bp = sys.next_breakpoint(end);
         self.t = end;
-        Ok(if end >= t_stop { StopReason::StopTimeReached } else { StopReason::InternalStep })
+        Ok(if end >= t_stop {
+            StopReason::StopTimeReached
+        } else {
+            StopReason::InternalStep
+        })
     }
 }

@@ -1,6 +1,6 @@
 //! Classical fixed-step fourth-order Runge-Kutta.
 
-use super::{step_end, IntegrateError, OdeSystem, Statistics, StopReason, Stepper};
+use super::{step_end, IntegrateError, OdeSystem, Statistics, Stepper, StopReason};
 
 /// Fixed-step RK4. Steps are shortened only to land on stop times and
 /// breakpoints.
@@ -18,7 +18,14 @@ impl Rk4 {
     pub fn new(step_secs: f64, t0: f64, y0: &[f64]) -> Self {
         assert!(step_secs > 0.0 && step_secs.is_finite(), "RK4 step must be positive");
         let n = y0.len();
-        Rk4 { h: step_secs, t: t0, y: y0.to_vec(), k: std::array::from_fn(|_| vec![0.0; n]), tmp: vec![0.0; n], stats: Statistics::default() }
+        Rk4 {
+            h: step_secs,
+            t: t0,
+            y: y0.to_vec(),
+            k: std::array::from_fn(|_| vec![0.0; n]),
+            tmp: vec![0.0; n],
+            stats: Statistics::default(),
+        }
     }
     pub fn step_secs(&self) -> f64 {
         self.h
@@ -43,7 +50,10 @@ impl Stepper for Rk4 {
 
     fn step<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
         if t_stop < self.t {
-            return Err(IntegrateError::StopTimeBehind { t_secs: self.t, stop_secs: t_stop });
+            return Err(IntegrateError::StopTimeBehind {
+                t_secs: self.t,
+                stop_secs: t_stop,
+            });
         }
         if t_stop == self.t {
             return Ok(StopReason::StopTimeReached);
@@ -81,6 +91,10 @@ impl Stepper for Rk4 {
         if on_bp {
             self.stats.breakpoint_landings += 1;
         }
-        Ok(if t1 >= t_stop { StopReason::StopTimeReached } else { StopReason::InternalStep })
+        Ok(if t1 >= t_stop {
+            StopReason::StopTimeReached
+        } else {
+            StopReason::InternalStep
+        })
     }
 }

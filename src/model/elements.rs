@@ -70,9 +70,12 @@ impl Law {
     pub(crate) fn new(law: &ContactLaw) -> Self {
         match *law {
             ContactLaw::Exact => Law::Exact,
-            ContactLaw::Smoothed { sigma, characteristic_length_m } => {
-                Law::Smoothed { sigma_per_m: sigma / characteristic_length_m }
-            }
+            ContactLaw::Smoothed {
+                sigma,
+                characteristic_length_m,
+            } => Law::Smoothed {
+                sigma_per_m: sigma / characteristic_length_m,
+            },
         }
     }
 
@@ -98,7 +101,10 @@ impl Law {
             }
             Law::Smoothed { sigma_per_m } => {
                 let th = (sigma_per_m * z).tanh();
-                (0.5 * z * (1.0 + th), 0.5 * (1.0 + th) + 0.5 * sigma_per_m * z * (1.0 - th * th))
+                (
+                    0.5 * z * (1.0 + th),
+                    0.5 * (1.0 + th) + 0.5 * sigma_per_m * z * (1.0 - th * th),
+                )
             }
         }
     }
@@ -164,7 +170,14 @@ fn frac(x: f64) -> f64 {
 }
 
 impl ToothMesh {
-    pub(crate) fn new(gear: Gear, planet: usize, psi: f64, mesh: &MeshParams, layout: &Layout, phase_cycles: f64) -> Self {
+    pub(crate) fn new(
+        gear: Gear,
+        planet: usize,
+        psi: f64,
+        mesh: &MeshParams,
+        layout: &Layout,
+        phase_cycles: f64,
+    ) -> Self {
         let a = mesh.pressure_angle_rad;
         let (sa, ca) = a.sin_cos();
         let (sp, cp) = psi.sin_cos();
@@ -233,7 +246,11 @@ impl ToothMesh {
         let s = mesh_cycles - self.phase_cycles;
         let base = s.floor();
         let mut best = f64::INFINITY;
-        for cand in [base + self.two_pair_fraction, base + 1.0, base + 1.0 + self.two_pair_fraction] {
+        for cand in [
+            base + self.two_pair_fraction,
+            base + 1.0,
+            base + 1.0 + self.two_pair_fraction,
+        ] {
             if cand > s + EPS && cand < best {
                 best = cand;
             }
@@ -318,7 +335,11 @@ impl ToothMesh {
     pub(crate) fn regime_bits_from(&self, k_drive: f64, dd: f64, db: f64, dr: f64) -> u8 {
         let mut bits = (k_drive > self.mean_stiffness_n_per_m) as u8 | (((dd > 0.0) as u8) << 1);
         let wedged = dr > self.radial_gap_m;
-        let thr = if wedged { self.wedged_threshold_m } else { self.backlash_m };
+        let thr = if wedged {
+            self.wedged_threshold_m
+        } else {
+            self.backlash_m
+        };
         if db > thr {
             bits |= if wedged { 2 << 2 } else { 1 << 2 };
         }
@@ -351,7 +372,11 @@ impl ToothMesh {
             }
         }
         if back != 0 {
-            let thr = if back == 2 { self.wedged_threshold_m } else { self.backlash_m };
+            let thr = if back == 2 {
+                self.wedged_threshold_m
+            } else {
+                self.backlash_m
+            };
             for a in 0..6 {
                 c[self.dofs[a]] += kb * thr * self.grad_back[a];
             }
@@ -363,7 +388,11 @@ impl ToothMesh {
         let dd = self.dot(&self.grad_drive, x).max(0.0);
         let db = self.dot(&self.grad_back, x);
         let dr = self.dot(&self.grad_radial, x);
-        let thr = if dr > self.radial_gap_m { self.wedged_threshold_m } else { self.backlash_m };
+        let thr = if dr > self.radial_gap_m {
+            self.wedged_threshold_m
+        } else {
+            self.backlash_m
+        };
         let zb = (db - thr).max(0.0);
         0.5 * k_drive * dd * dd + 0.5 * self.mean_stiffness_n_per_m * zb * zb
     }
@@ -480,7 +509,11 @@ impl ClearanceBearing {
                 let (np, nq) = (p / delta, q / delta);
                 let radial = kk * s;
                 let hoop = kk * v / delta;
-                (radial * np * np + hoop * nq * nq, (radial - hoop) * np * nq, radial * nq * nq + hoop * np * np)
+                (
+                    radial * np * np + hoop * nq * nq,
+                    (radial - hoop) * np * nq,
+                    radial * nq * nq + hoop * np * np,
+                )
             }
         };
         for i in 0..6 {
@@ -556,7 +589,11 @@ impl Elements {
             .map(|(j, &psi)| ClearanceBearing::planet(j, psi, &p.planet_bearing, layout))
             .collect();
         let mut support_diag = vec![0.0; layout.dim()];
-        for (base, m) in [(layout.carrier(), &p.carrier), (layout.ring(), &p.ring), (layout.sun(), &p.sun)] {
+        for (base, m) in [
+            (layout.carrier(), &p.carrier),
+            (layout.ring(), &p.ring),
+            (layout.sun(), &p.sun),
+        ] {
             support_diag[base] = m.support_stiffness_n_per_m;
             support_diag[base + 1] = m.support_stiffness_n_per_m;
             support_diag[base + 2] = m.torsional_stiffness_n_per_m;

@@ -24,7 +24,9 @@ use thiserror::Error;
 pub enum ModelError {
     #[error("static equilibrium did not converge after {iterations} Newton iterations (residual {residual_n:.3e} N)")]
     StaticNotConverged { iterations: usize, residual_n: f64 },
-    #[error("the stiffness matrix is singular at the static solve (the gear set is not held: check supports and torque)")]
+    #[error(
+        "the stiffness matrix is singular at the static solve (the gear set is not held: check supports and torque)"
+    )]
     SingularStiffness,
 }
 
@@ -107,8 +109,12 @@ impl RegimeProbe {
         if !matches!(law, Law::Exact) || elements.meshes.len() > 32 {
             return None;
         }
-        let bearings: Vec<(usize, f64)> =
-            elements.bearings().enumerate().filter(|(_, b)| b.stiffness_n_per_m > 0.0 && b.clearance_m > 0.0).map(|(i, b)| (i, b.clearance_m)).collect();
+        let bearings: Vec<(usize, f64)> = elements
+            .bearings()
+            .enumerate()
+            .filter(|(_, b)| b.stiffness_n_per_m > 0.0 && b.clearance_m > 0.0)
+            .map(|(i, b)| (i, b.clearance_m))
+            .collect();
         let meshes = elements.meshes.len();
         let rows = 3 * meshes + 2 * bearings.len();
         if rows > Self::MAX_ROWS {
@@ -130,7 +136,12 @@ impl RegimeProbe {
                 matrix[dof * rows + 3 * meshes + 2 * i + 1] += b.grad_q[a];
             }
         }
-        Some(RegimeProbe { rows, meshes, matrix, bearings })
+        Some(RegimeProbe {
+            rows,
+            meshes,
+            matrix,
+            bearings,
+        })
     }
 }
 
@@ -141,7 +152,11 @@ impl GearboxModel {
         let n = layout.dim();
         let elements = Elements::new(&params, &layout);
         let mut mass = vec![0.0; n];
-        for (base, m) in [(layout.carrier(), &params.carrier), (layout.ring(), &params.ring), (layout.sun(), &params.sun)] {
+        for (base, m) in [
+            (layout.carrier(), &params.carrier),
+            (layout.ring(), &params.ring),
+            (layout.sun(), &params.sun),
+        ] {
             mass[base] = m.mass_kg;
             mass[base + 1] = m.mass_kg;
             mass[base + 2] = m.equivalent_mass_kg;
@@ -170,7 +185,9 @@ impl GearboxModel {
             k_drive,
         };
         model.modes = modal::analyse(&model);
-        model.damping_over_mass = model.modes.damping_over_mass(model.params.modal_damping_ratio, &model.mass);
+        model.damping_over_mass = model
+            .modes
+            .damping_over_mass(model.params.modal_damping_ratio, &model.mass);
         model.prepare_interval(0.0, 0.0);
         model
     }
@@ -216,7 +233,9 @@ impl GearboxModel {
     pub fn mesh_stiffness_at(&self, e: usize, t: f64, mode: StiffnessMode) -> f64 {
         let m = &self.elements.meshes[e];
         match (mode, self.params.stiffness_variation) {
-            (StiffnessMode::TimeVarying, StiffnessVariation::Rectangular) => m.stiffness_at(self.params.mesh_frequency_hz * t),
+            (StiffnessMode::TimeVarying, StiffnessVariation::Rectangular) => {
+                m.stiffness_at(self.params.mesh_frequency_hz * t)
+            }
             _ => m.mean_stiffness_n_per_m,
         }
     }
@@ -254,7 +273,11 @@ impl GearboxModel {
         if loads.gravity_enabled {
             let g = params.gravity_m_per_s2;
             // Central members: -m g (sin phi, cos phi).
-            for (base, m) in [(c, &params.carrier), (layout.ring(), &params.ring), (layout.sun(), &params.sun)] {
+            for (base, m) in [
+                (c, &params.carrier),
+                (layout.ring(), &params.ring),
+                (layout.sun(), &params.sun),
+            ] {
                 g_sin[base] = -m.mass_kg * g;
                 g_cos[base + 1] = -m.mass_kg * g;
             }
@@ -274,8 +297,16 @@ impl GearboxModel {
             phase0_rad: params.initial_carrier_angle_rad,
             constant,
             harmonics: vec![
-                Harmonic { multiple: 1.0, sin: g_sin, cos: g_cos },
-                Harmonic { multiple: 3.0, sin: aero_sin, cos: vec![0.0; n] },
+                Harmonic {
+                    multiple: 1.0,
+                    sin: g_sin,
+                    cos: g_cos,
+                },
+                Harmonic {
+                    multiple: 3.0,
+                    sin: aero_sin,
+                    cos: vec![0.0; n],
+                },
             ],
         }
     }
@@ -433,7 +464,12 @@ impl OdeSystem for GearboxModel {
         }
         let fm = self.params.mesh_frequency_hz;
         let s = fm * t;
-        let next = self.elements.meshes.iter().map(|m| m.next_switch_cycles(s)).fold(f64::INFINITY, f64::min);
+        let next = self
+            .elements
+            .meshes
+            .iter()
+            .map(|m| m.next_switch_cycles(s))
+            .fold(f64::INFINITY, f64::min);
         next / fm
     }
 

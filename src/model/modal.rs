@@ -70,7 +70,9 @@ pub fn analyse(model: &GearboxModel) -> Modes {
     let m = model.mass_diag();
     let inv_sqrt: Vec<f64> = m.iter().map(|mi| 1.0 / mi.sqrt()).collect();
     // Symmetric form M^-1/2 K M^-1/2.
-    let a = DMatrix::from_fn(n, n, |i, j| 0.5 * (k[i * n + j] + k[j * n + i]) * inv_sqrt[i] * inv_sqrt[j]);
+    let a = DMatrix::from_fn(n, n, |i, j| {
+        0.5 * (k[i * n + j] + k[j * n + i]) * inv_sqrt[i] * inv_sqrt[j]
+    });
     let eig = SymmetricEigen::new(a);
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
@@ -104,5 +106,9 @@ pub fn analyse(model: &GearboxModel) -> Modes {
             ModeKind::Translational
         });
     }
-    Modes { omegas_rad_per_s: omegas, shapes, kinds }
+    Modes {
+        omegas_rad_per_s: omegas,
+        shapes,
+        kinds,
+    }
 }

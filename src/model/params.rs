@@ -182,7 +182,10 @@ impl GearboxParams {
                 support_stiffness_n_per_m: 0.0,
                 torsional_stiffness_n_per_m: 1.19e9,
             },
-            planet: PlanetBody { mass_kg: 114.0, equivalent_mass_kg: 51.9 },
+            planet: PlanetBody {
+                mass_kg: 114.0,
+                equivalent_mass_kg: 51.9,
+            },
             sun_mesh: MeshParams {
                 pressure_angle_rad: 28.0 * deg,
                 mean_stiffness_n_per_m: 3.55e9,
@@ -201,9 +204,18 @@ impl GearboxParams {
             },
             stiffness_variation: StiffnessVariation::Rectangular,
             ring_sun_phase_offset_cycles: 0.0,
-            planet_bearing: BearingParams { stiffness_n_per_m: 5.29e9, clearance_m: 0.0 },
-            carrier_ring_bearing: BearingParams { stiffness_n_per_m: 3.59e9, clearance_m: 1.0 * MM },
-            sun_ring_bearing: BearingParams { stiffness_n_per_m: 0.0, clearance_m: 0.0 },
+            planet_bearing: BearingParams {
+                stiffness_n_per_m: 5.29e9,
+                clearance_m: 0.0,
+            },
+            carrier_ring_bearing: BearingParams {
+                stiffness_n_per_m: 3.59e9,
+                clearance_m: 1.0 * MM,
+            },
+            sun_ring_bearing: BearingParams {
+                stiffness_n_per_m: 0.0,
+                clearance_m: 0.0,
+            },
             contact: ContactLaw::Exact,
             mesh_frequency_hz: 34.0,
             carrier_torque_n_m: 180e3,

@@ -18,7 +18,12 @@ pub struct StaticOptions {
 
 impl Default for StaticOptions {
     fn default() -> Self {
-        StaticOptions { max_iterations: 200, displacement_tol_m: 1e-11, residual_tol_n: 1e-2, stiffness: StiffnessMode::Mean }
+        StaticOptions {
+            max_iterations: 200,
+            displacement_tol_m: 1e-11,
+            residual_tol_n: 1e-2,
+            stiffness: StiffnessMode::Mean,
+        }
     }
 }
 
@@ -39,12 +44,19 @@ pub struct StaticSolution {
 /// Equilibrium at time `t` (gravity direction and, with
 /// `StiffnessMode::TimeVarying`, mesh stiffness at `t`), starting from `x0`
 /// or from the linear solution.
-pub fn solve(model: &GearboxModel, t: f64, opts: &StaticOptions, x0: Option<&[f64]>) -> Result<StaticSolution, ModelError> {
+pub fn solve(
+    model: &GearboxModel,
+    t: f64,
+    opts: &StaticOptions,
+    x0: Option<&[f64]>,
+) -> Result<StaticSolution, ModelError> {
     match newton(model, t, opts, x0) {
         Ok(s) => Ok(s),
         Err(e) if matches!(model.law(), Law::Exact) => {
             let mut smooth = model.clone();
-            smooth.law = Law::Smoothed { sigma_per_m: 500.0 / 1e-6 };
+            smooth.law = Law::Smoothed {
+                sigma_per_m: 500.0 / 1e-6,
+            };
             let mut s = newton(&smooth, t, opts, x0).map_err(|_| e)?;
             s.smoothed_fallback = true;
             Ok(s)
@@ -53,7 +65,12 @@ pub fn solve(model: &GearboxModel, t: f64, opts: &StaticOptions, x0: Option<&[f6
     }
 }
 
-fn newton(model: &GearboxModel, t: f64, opts: &StaticOptions, x0: Option<&[f64]>) -> Result<StaticSolution, ModelError> {
+fn newton(
+    model: &GearboxModel,
+    t: f64,
+    opts: &StaticOptions,
+    x0: Option<&[f64]>,
+) -> Result<StaticSolution, ModelError> {
     let n = model.dofs();
     let mut k_drive = vec![0.0; model.elements().meshes.len()];
     let mut r = vec![0.0; n];
@@ -63,7 +80,11 @@ fn newton(model: &GearboxModel, t: f64, opts: &StaticOptions, x0: Option<&[f64]>
             let k = DMatrix::from_row_slice(n, n, &model.linear_stiffness());
             model.external_forces(t, &mut r);
             let f = DVector::from_column_slice(&r);
-            k.lu().solve(&f).ok_or(ModelError::SingularStiffness)?.as_slice().to_vec()
+            k.lu()
+                .solve(&f)
+                .ok_or(ModelError::SingularStiffness)?
+                .as_slice()
+                .to_vec()
         }
     };
     let mut kt = vec![0.0; n * n];
@@ -105,10 +126,19 @@ fn newton(model: &GearboxModel, t: f64, opts: &StaticOptions, x0: Option<&[f64]>
         let step = dx.amax() * alpha;
         let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         if step < opts.displacement_tol_m && rmax < opts.residual_tol_n {
-            return Ok(StaticSolution { t, x, iterations: it, residual_n: rmax, smoothed_fallback: false });
+            return Ok(StaticSolution {
+                t,
+                x,
+                iterations: it,
+                residual_n: rmax,
+                smoothed_fallback: false,
+            });
         }
     }
-    Err(ModelError::StaticNotConverged { iterations: opts.max_iterations, residual_n: r.iter().fold(0.0f64, |a, v| a.max(v.abs())) })
+    Err(ModelError::StaticNotConverged {
+        iterations: opts.max_iterations,
+        residual_n: r.iter().fold(0.0f64, |a, v| a.max(v.abs())),
+    })
 }
 
 fn l2(v: &[f64]) -> f64 {

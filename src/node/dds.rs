@@ -10,10 +10,12 @@ use crate::config::Config;
 use crate::model::{AeroLoads, ContactState};
 use crate::ros::wire::*;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
-use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::dds::{Publisher, Server, ServiceMapping, Subscription};
 use ros2_client::log::LogLevel;
-use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile, ServiceTypeName};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile, ServiceTypeName,
+};
 use std::io::{IsTerminal, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -44,20 +46,32 @@ pub struct NodeSettings {
 /// QoS of each topic (documented in the README).
 fn telemetry_qos() -> QosProfile {
     // What `ros2 topic echo` and rosbag2 request by default.
-    QosProfile::publisher_default().reliability_reliable(WhenFull::Fail).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
 }
 
 fn clock_qos() -> QosProfile {
     // rclcpp's ClockQoS: best effort, keep last 1.
-    QosProfile::publisher_default().reliability_best_effort().durability(Durability::Volatile).history(History::KeepLast { depth: 1 })
+    QosProfile::publisher_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 })
 }
 
 fn command_qos() -> QosProfile {
-    QosProfile::subscription_default().reliability_reliable(WhenFull::Fail).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
 }
 
 fn service_qos() -> QosProfile {
-    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::Volatile).history(History::KeepLast { depth: 10 })
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
 }
 
 /// Parameters that may change while running; everything else is structural.
@@ -78,7 +92,9 @@ fn to_parameter(v: &serde_yaml_ng::Value) -> Option<ParameterValue> {
         V::Number(n) if n.is_i64() => ParameterValue::Integer(n.as_i64()?),
         V::Number(n) => ParameterValue::Double(n.as_f64()?),
         V::String(s) => ParameterValue::String(s.clone()),
-        V::Sequence(items) if items.iter().all(|i| i.is_number()) => ParameterValue::DoubleArray(items.iter().filter_map(|i| i.as_f64()).collect()),
+        V::Sequence(items) if items.iter().all(|i| i.is_number()) => {
+            ParameterValue::DoubleArray(items.iter().filter_map(|i| i.as_f64()).collect())
+        }
         V::Sequence(items) => ParameterValue::StringArray(items.iter().map(|i| format!("{i:?}")).collect()),
         _ => return None,
     })
@@ -95,7 +111,9 @@ fn as_f64(v: &ParameterValue) -> Option<f64> {
 /// Checks a parameter change; the refusal text reaches `ros2 param set`.
 fn validate_parameter(name: &str, value: &ParameterValue, tick_rate_hz: f64) -> Result<(), String> {
     if !RUNTIME_PARAMETERS.contains(&name) {
-        return Err(format!("`{name}` is structural and read-only while running; restart with --ros-args -p {name}:=<value>"));
+        return Err(format!(
+            "`{name}` is structural and read-only while running; restart with --ros-args -p {name}:=<value>"
+        ));
     }
     match name {
         "gravity_enabled" | "aero.enabled" => match value {
@@ -104,10 +122,16 @@ fn validate_parameter(name: &str, value: &ParameterValue, tick_rate_hz: f64) -> 
         },
         "simulation.real_time_factor" => match as_f64(value) {
             Some(f) if f.is_finite() && (0.0..=1000.0).contains(&f) => Ok(()),
-            _ => Err(format!("`{name}` must be a number in [0, 1000] (0 = as fast as possible)")),
+            _ => Err(format!(
+                "`{name}` must be a number in [0, 1000] (0 = as fast as possible)"
+            )),
         },
         "simulation.publish_rate_hz" => match as_f64(value) {
-            Some(f) if f > 0.0 && f <= tick_rate_hz && ((tick_rate_hz / f) - (tick_rate_hz / f).round()).abs() < 1e-9 => Ok(()),
+            Some(f)
+                if f > 0.0 && f <= tick_rate_hz && ((tick_rate_hz / f) - (tick_rate_hz / f).round()).abs() < 1e-9 =>
+            {
+                Ok(())
+            }
             _ => Err(format!("`{name}` must divide the tick rate {tick_rate_hz} Hz")),
         },
         _ => match as_f64(value) {
@@ -187,10 +211,16 @@ pub(super) fn run(
             if !action_started.load(Ordering::Relaxed) {
                 return Ok(());
             }
-            let send = |c| action_controls.try_send(c).map_err(|_| "the simulation is not accepting changes".to_string());
+            let send = |c| {
+                action_controls
+                    .try_send(c)
+                    .map_err(|_| "the simulation is not accepting changes".to_string())
+            };
             match name {
                 "simulation.real_time_factor" => send(Control::RealTimeFactor(as_f64(value).unwrap_or(1.0))),
-                "simulation.publish_rate_hz" => send(Control::PublishEveryTicks((tick_rate / as_f64(value).unwrap_or(tick_rate)).round() as u64)),
+                "simulation.publish_rate_hz" => send(Control::PublishEveryTicks(
+                    (tick_rate / as_f64(value).unwrap_or(tick_rate)).round() as u64,
+                )),
                 "gravity_enabled" => send(Control::Gravity(matches!(value, ParameterValue::Boolean(true)))),
                 _ if name.starts_with("aero.") => {
                     let mut a = action_aero.lock().map_err(|_| "poisoned".to_string())?;
@@ -208,7 +238,12 @@ pub(super) fn run(
                 _ => Ok(()),
             }
         }));
-    let node_name = NodeName::new(&settings.namespace, &settings.node_name).map_err(|e| NodeError::Environment(format!("node name {}/{}: {e:?}", settings.namespace, settings.node_name)))?;
+    let node_name = NodeName::new(&settings.namespace, &settings.node_name).map_err(|e| {
+        NodeError::Environment(format!(
+            "node name {}/{}: {e:?}",
+            settings.namespace, settings.node_name
+        ))
+    })?;
     let mut node = ctx.new_node(node_name, options).map_err(dds_err)?;
     started.store(true, Ordering::Relaxed);
     let spinner = node.spinner().map_err(dds_err)?;
@@ -220,12 +255,22 @@ pub(super) fn run(
         .map_err(|e| NodeError::Dds(e.to_string()))?;
 
     let ns = settings.namespace.clone();
-    let remap = |base: &str| settings.remaps.iter().find(|(f, _)| f == base).map(|(_, t)| t.clone()).unwrap_or_else(|| base.to_string());
+    let remap = |base: &str| {
+        settings
+            .remaps
+            .iter()
+            .find(|(f, _)| f == base)
+            .map(|(_, t)| t.clone())
+            .unwrap_or_else(|| base.to_string())
+    };
     let name = |base: &str| -> Result<Name, NodeError> {
         let target = remap(base);
         match target.strip_prefix('/') {
             Some(abs) => {
-                let (n, b) = abs.rsplit_once('/').map(|(n, b)| (format!("/{n}"), b.to_string())).unwrap_or(("/".into(), abs.to_string()));
+                let (n, b) = abs
+                    .rsplit_once('/')
+                    .map(|(n, b)| (format!("/{n}"), b.to_string()))
+                    .unwrap_or(("/".into(), abs.to_string()));
                 Name::new(&n, &b)
             }
             None => Name::new(&ns, &target),
@@ -234,7 +279,9 @@ pub(super) fn run(
     };
     macro_rules! publisher {
         ($t:ty, $base:expr, $pkg:expr, $ty:expr, $qos:expr) => {{
-            let topic = node.create_topic(&name($base)?, MessageTypeName::new($pkg, $ty), &$qos).map_err(dds_err)?;
+            let topic = node
+                .create_topic(&name($base)?, MessageTypeName::new($pkg, $ty), &$qos)
+                .map_err(dds_err)?;
             node.create_publisher::<$t>(&topic, None).map_err(dds_err)?
         }};
     }
@@ -248,15 +295,39 @@ pub(super) fn run(
         clock: publisher!(Clock, "/clock", "rosgraph_msgs", "Clock", clock_qos()),
         diagnostics: publisher!(DiagnosticArray, "/diagnostics", "diagnostic_msgs", "DiagnosticArray", q),
     };
-    let torque_topic = node.create_topic(&name("carrier_torque")?, MessageTypeName::new("std_msgs", "Float64"), &command_qos()).map_err(dds_err)?;
+    let torque_topic = node
+        .create_topic(
+            &name("carrier_torque")?,
+            MessageTypeName::new("std_msgs", "Float64"),
+            &command_qos(),
+        )
+        .map_err(dds_err)?;
     let torque_sub: Subscription<Float64> = node.create_subscription(&torque_topic, None).map_err(dds_err)?;
-    let aero_topic = node.create_topic(&name("aero_load")?, MessageTypeName::new("geometry_msgs", "Wrench"), &command_qos()).map_err(dds_err)?;
+    let aero_topic = node
+        .create_topic(
+            &name("aero_load")?,
+            MessageTypeName::new("geometry_msgs", "Wrench"),
+            &command_qos(),
+        )
+        .map_err(dds_err)?;
     let aero_sub: Subscription<Wrench> = node.create_subscription(&aero_topic, None).map_err(dds_err)?;
     let trigger = ServiceTypeName::new("std_srvs", "Trigger");
     let mut server = |base: &str| -> Result<Server<TriggerRequest, TriggerResponse>, NodeError> {
-        node.create_server(settings.service_mapping, &name(base)?, &trigger, service_qos(), service_qos()).map_err(dds_err)
+        node.create_server(
+            settings.service_mapping,
+            &name(base)?,
+            &trigger,
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(dds_err)
     };
-    let services = Services { pause: server("pause")?, resume: server("resume")?, step: server("step")?, reset: server("reset")? };
+    let services = Services {
+        pause: server("pause")?,
+        resume: server("resume")?,
+        step: server("step")?,
+        reset: server("reset")?,
+    };
 
     let names: Vec<String> = {
         let m = crate::model::GearboxModel::new(config.model.clone());
@@ -275,7 +346,14 @@ pub(super) fn run(
     let vibration_rate = config.simulation.vibration_sample_rate_hz;
     let mut paused = settings.start_paused;
     let mut fault_sent = false;
-    ros2_client::rosout!(node, LogLevel::Info, "gearbox_sim started: domain {}, namespace {}, tick {} Hz", env.domain_id, settings.namespace, tick_rate);
+    ros2_client::rosout!(
+        node,
+        LogLevel::Info,
+        "gearbox_sim started: domain {}, namespace {}, tick {} Hz",
+        env.domain_id,
+        settings.namespace,
+        tick_rate
+    );
 
     loop {
         let mut disconnected = false;
@@ -286,13 +364,32 @@ pub(super) fn run(
                 let mut next = Some(first);
                 while let Some(out) = next {
                     lateness.record(out.lateness_ns);
-                    publish_tick(&topics, &mut msgs, &out, &settings.frame_id, vibration_rate, &mut last_states, &counters);
+                    publish_tick(
+                        &topics,
+                        &mut msgs,
+                        &out,
+                        &settings.frame_id,
+                        vibration_rate,
+                        &mut last_states,
+                        &counters,
+                    );
                     last_integrator = out.integrator.clone();
                     if let Some(v) = &viz {
                         // A copy for the viewer (this thread may allocate; physics does not).
                         // The tick and its vibration batch go, or are dropped, together.
-                        let vib = (!out.vibration_x.is_empty()).then(|| Vibration::batch(out.vibration_start_secs, vibration_rate, &out.vibration_x, &out.vibration_y));
-                        offer(Some(v), LiveItem::Tick(Box::new(out.sample.clone()), vib), &counters.viz_dropped);
+                        let vib = (!out.vibration_x.is_empty()).then(|| {
+                            Vibration::batch(
+                                out.vibration_start_secs,
+                                vibration_rate,
+                                &out.vibration_x,
+                                &out.vibration_y,
+                            )
+                        });
+                        offer(
+                            Some(v),
+                            LiveItem::Tick(Box::new(out.sample.clone()), vib),
+                            &counters.viz_dropped,
+                        );
                     }
                     forward(out, recorder.as_ref(), &pool, &rec_counters);
                     next = samples.try_recv().ok();
@@ -309,11 +406,21 @@ pub(super) fn run(
             // Every received command is recorded, accepted or not.
             offer(recorder.as_ref(), RecordItem::Torque(now_ns, m), &rec_counters.dropped);
             if m.data.is_finite() {
-                offer(viz.as_ref(), LiveItem::Torque(now_ns as i64, m.data), &counters.viz_dropped);
+                offer(
+                    viz.as_ref(),
+                    LiveItem::Torque(now_ns as i64, m.data),
+                    &counters.viz_dropped,
+                );
             }
             match validate_torque(m.data, settings.max_torque_n_m) {
                 Ok(t) => torque_cmd = Some(t),
-                Err(why) => reject(&node, &counters, &mut last_warn, &mut suppressed_warnings, &format!("carrier_torque rejected: {why}")),
+                Err(why) => reject(
+                    &node,
+                    &counters,
+                    &mut last_warn,
+                    &mut suppressed_warnings,
+                    &format!("carrier_torque rejected: {why}"),
+                ),
             }
         }
         if let Some(t) = torque_cmd {
@@ -325,7 +432,13 @@ pub(super) fn run(
             offer(viz.as_ref(), LiveItem::Aero(now_ns as i64, w), &counters.viz_dropped);
             match validate_wrench(&w, settings.max_force_n, settings.max_torque_n_m) {
                 Ok(c) => aero_cmd = Some(c),
-                Err(why) => reject(&node, &counters, &mut last_warn, &mut suppressed_warnings, &format!("aero_load rejected: {why}")),
+                Err(why) => reject(
+                    &node,
+                    &counters,
+                    &mut last_warn,
+                    &mut suppressed_warnings,
+                    &format!("aero_load rejected: {why}"),
+                ),
             }
         }
         if let Some(c) = aero_cmd {
@@ -333,7 +446,12 @@ pub(super) fn run(
         }
 
         // World control.
-        for (srv, what) in [(&services.pause, "pause"), (&services.resume, "resume"), (&services.step, "step"), (&services.reset, "reset")] {
+        for (srv, what) in [
+            (&services.pause, "pause"),
+            (&services.resume, "resume"),
+            (&services.step, "step"),
+            (&services.reset, "reset"),
+        ] {
             while let Ok(Some((id, _))) = srv.receive_request() {
                 let (control, ok, message) = match what {
                     "pause" => {
@@ -345,8 +463,16 @@ pub(super) fn run(
                         (Some(Control::Resume), true, "running".to_string())
                     }
                     "step" if paused => (Some(Control::Step), true, "stepped one tick".to_string()),
-                    "step" => (None, false, "step needs a paused simulation (call pause first)".to_string()),
-                    _ => (Some(Control::Reset), true, "reset to the initial static state at t = 0".to_string()),
+                    "step" => (
+                        None,
+                        false,
+                        "step needs a paused simulation (call pause first)".to_string(),
+                    ),
+                    _ => (
+                        Some(Control::Reset),
+                        true,
+                        "reset to the initial static state at t = 0".to_string(),
+                    ),
                 };
                 let ok = match control {
                     Some(c) => ok && controls.try_send(c).is_ok(),
@@ -363,9 +489,22 @@ pub(super) fn run(
         }
         if last_diag.elapsed() >= Duration::from_secs(1) || (disconnected && !fault_sent) {
             last_diag = Instant::now();
-            let d = diagnostics(&counters, &last_integrator, &rec_counters, recorder.is_some(), &lateness, paused, disconnected, fault);
+            let d = diagnostics(
+                &counters,
+                &last_integrator,
+                &rec_counters,
+                recorder.is_some(),
+                &lateness,
+                paused,
+                disconnected,
+                fault,
+            );
             if recorder.is_some() {
-                offer(recorder.as_ref(), RecordItem::Diagnostics(counters.sim_time_ns.load(Ordering::Relaxed), d.clone()), &rec_counters.dropped);
+                offer(
+                    recorder.as_ref(),
+                    RecordItem::Diagnostics(counters.sim_time_ns.load(Ordering::Relaxed), d.clone()),
+                    &rec_counters.dropped,
+                );
             }
             let _ = topics.diagnostics.publish(d);
             if disconnected {
@@ -401,7 +540,15 @@ pub(super) fn run(
     }
 }
 
-fn publish_tick(topics: &Topics, msgs: &mut TickMessages, out: &TickOut, frame_id: &str, vibration_rate_hz: f64, last_states: &mut Vec<ContactState>, counters: &Counters) {
+fn publish_tick(
+    topics: &Topics,
+    msgs: &mut TickMessages,
+    out: &TickOut,
+    frame_id: &str,
+    vibration_rate_hz: f64,
+    last_states: &mut Vec<ContactState>,
+    counters: &Counters,
+) {
     let s = &out.sample;
     msgs.fill(s, frame_id);
     // Wedging onsets (for diagnostics and the status line).
@@ -414,13 +561,20 @@ fn publish_tick(topics: &Topics, msgs: &mut TickMessages, out: &TickOut, frame_i
         }
         *last = m.state;
     }
-    let _ = topics.clock.publish(Clock { clock: Time::from_secs(s.t_secs) });
+    let _ = topics.clock.publish(Clock {
+        clock: Time::from_secs(s.t_secs),
+    });
     let _ = topics.tooth_forces.publish(msgs.tooth_forces.clone());
     let _ = topics.bearing_loads.publish(msgs.bearing_loads.clone());
     let _ = topics.mesh_states.publish(msgs.mesh_states.clone());
     let _ = topics.state.publish(msgs.state.clone());
     if !out.vibration_x.is_empty() {
-        let _ = topics.vibration.publish(Vibration::batch(out.vibration_start_secs, vibration_rate_hz, &out.vibration_x, &out.vibration_y));
+        let _ = topics.vibration.publish(Vibration::batch(
+            out.vibration_start_secs,
+            vibration_rate_hz,
+            &out.vibration_x,
+            &out.vibration_y,
+        ));
     }
 }
 
@@ -440,15 +594,25 @@ fn validate_wrench(w: &Wrench, max_force: f64, max_torque: f64) -> Result<Contro
         return Err(format!("{v} is not a finite number"));
     }
     if w.force.x.hypot(w.force.y) > max_force {
-        return Err(format!("|force| {} N exceeds the limit {max_force} N", w.force.x.hypot(w.force.y)));
+        return Err(format!(
+            "|force| {} N exceeds the limit {max_force} N",
+            w.force.x.hypot(w.force.y)
+        ));
     }
     if w.torque.z.abs() > max_torque {
-        return Err(format!("|torque.z| {} N m exceeds the limit {max_torque} N m", w.torque.z.abs()));
+        return Err(format!(
+            "|torque.z| {} N m exceeds the limit {max_torque} N m",
+            w.torque.z.abs()
+        ));
     }
     if w.force.z != 0.0 || w.torque.x != 0.0 || w.torque.y != 0.0 {
         return Err("force.z, torque.x and torque.y must be 0 (the model is planar)".into());
     }
-    Ok(Control::AeroWrench { force_x_n: w.force.x, force_y_n: w.force.y, torque_n_m: w.torque.z })
+    Ok(Control::AeroWrench {
+        force_x_n: w.force.x,
+        force_y_n: w.force.y,
+        torque_n_m: w.torque.z,
+    })
 }
 
 fn send_command(controls: &Sender<Control>, counters: &Counters, c: Control) {
@@ -464,7 +628,11 @@ fn send_command(controls: &Sender<Control>, counters: &Counters, c: Control) {
 fn reject(node: &Node, counters: &Counters, last: &mut Option<Instant>, suppressed: &mut u64, why: &str) {
     counters.rejected_commands.fetch_add(1, Ordering::Relaxed);
     if last.is_none_or(|l| l.elapsed() >= Duration::from_secs(1)) {
-        let extra = if *suppressed > 0 { format!(" ({} more since the last warning)", suppressed) } else { String::new() };
+        let extra = if *suppressed > 0 {
+            format!(" ({} more since the last warning)", suppressed)
+        } else {
+            String::new()
+        };
         ros2_client::rosout!(*node, LogLevel::Warn, "{why}; keeping the last good command{extra}");
         *last = Some(Instant::now());
         *suppressed = 0;
@@ -502,47 +670,125 @@ fn forward(out: TickOut, recorder: Option<&Sender<RecordItem>>, pool: &Sender<Ti
 }
 
 #[allow(clippy::too_many_arguments)]
-fn diagnostics(counters: &Counters, integrator: &crate::integrate::Statistics, rec: &RecordCounters, recording: bool, lateness: &Lateness, paused: bool, stopped: bool, fault: bool) -> DiagnosticArray {
+fn diagnostics(
+    counters: &Counters,
+    integrator: &crate::integrate::Statistics,
+    rec: &RecordCounters,
+    recording: bool,
+    lateness: &Lateness,
+    paused: bool,
+    stopped: bool,
+    fault: bool,
+) -> DiagnosticArray {
     let c = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed).to_string();
     let t = counters.sim_time_ns.load(Ordering::Relaxed) as f64 * 1e-9;
     let mut values = vec![
-        KeyValue { key: "sim_time_s".into(), value: format!("{t:.6}") },
-        KeyValue { key: "ticks".into(), value: c(&counters.ticks) },
-        KeyValue { key: "tick_overruns".into(), value: c(&counters.overruns) },
-        KeyValue { key: "dropped_samples".into(), value: c(&counters.dropped_samples) },
-        KeyValue { key: "dropped_vibration_samples".into(), value: c(&counters.dropped_vibration_samples) },
-        KeyValue { key: "rejected_commands".into(), value: c(&counters.rejected_commands) },
-        KeyValue { key: "accepted_commands".into(), value: c(&counters.accepted_commands) },
-        KeyValue { key: "wedging_events".into(), value: c(&counters.wedging_events) },
-        KeyValue { key: "tick_lateness_p99_us".into(), value: format!("{:.0}", lateness.percentile(0.99)) },
-        KeyValue { key: "paused".into(), value: paused.to_string() },
-        KeyValue { key: "realtime_priority".into(), value: counters.realtime_priority.load(Ordering::Relaxed).to_string() },
+        KeyValue {
+            key: "sim_time_s".into(),
+            value: format!("{t:.6}"),
+        },
+        KeyValue {
+            key: "ticks".into(),
+            value: c(&counters.ticks),
+        },
+        KeyValue {
+            key: "tick_overruns".into(),
+            value: c(&counters.overruns),
+        },
+        KeyValue {
+            key: "dropped_samples".into(),
+            value: c(&counters.dropped_samples),
+        },
+        KeyValue {
+            key: "dropped_vibration_samples".into(),
+            value: c(&counters.dropped_vibration_samples),
+        },
+        KeyValue {
+            key: "rejected_commands".into(),
+            value: c(&counters.rejected_commands),
+        },
+        KeyValue {
+            key: "accepted_commands".into(),
+            value: c(&counters.accepted_commands),
+        },
+        KeyValue {
+            key: "wedging_events".into(),
+            value: c(&counters.wedging_events),
+        },
+        KeyValue {
+            key: "tick_lateness_p99_us".into(),
+            value: format!("{:.0}", lateness.percentile(0.99)),
+        },
+        KeyValue {
+            key: "paused".into(),
+            value: paused.to_string(),
+        },
+        KeyValue {
+            key: "realtime_priority".into(),
+            value: counters.realtime_priority.load(Ordering::Relaxed).to_string(),
+        },
     ];
     let ticks = counters.ticks.load(Ordering::Relaxed).max(1);
-    values.push(KeyValue { key: "compute_per_tick_us".into(), value: format!("{:.1}", counters.compute_ns.load(Ordering::Relaxed) as f64 / ticks as f64 / 1e3) });
+    values.push(KeyValue {
+        key: "compute_per_tick_us".into(),
+        value: format!(
+            "{:.1}",
+            counters.compute_ns.load(Ordering::Relaxed) as f64 / ticks as f64 / 1e3
+        ),
+    });
     let s = integrator;
-    values.push(KeyValue { key: "integrator_steps".into(), value: s.accepted_steps.to_string() });
-    values.push(KeyValue { key: "integrator_rejected_steps".into(), value: s.rejected_steps.to_string() });
-    values.push(KeyValue { key: "integrator_rhs_evaluations".into(), value: s.rhs_evaluations.to_string() });
-    values.push(KeyValue { key: "recording".into(), value: recording.to_string() });
+    values.push(KeyValue {
+        key: "integrator_steps".into(),
+        value: s.accepted_steps.to_string(),
+    });
+    values.push(KeyValue {
+        key: "integrator_rejected_steps".into(),
+        value: s.rejected_steps.to_string(),
+    });
+    values.push(KeyValue {
+        key: "integrator_rhs_evaluations".into(),
+        value: s.rhs_evaluations.to_string(),
+    });
+    values.push(KeyValue {
+        key: "recording".into(),
+        value: recording.to_string(),
+    });
     if recording {
-        values.push(KeyValue { key: "recording_dropped".into(), value: rec.dropped.load(Ordering::Relaxed).to_string() });
-        values.push(KeyValue { key: "recording_lost_messages".into(), value: rec.lost.load(Ordering::Relaxed).to_string() });
+        values.push(KeyValue {
+            key: "recording_dropped".into(),
+            value: rec.dropped.load(Ordering::Relaxed).to_string(),
+        });
+        values.push(KeyValue {
+            key: "recording_lost_messages".into(),
+            value: rec.lost.load(Ordering::Relaxed).to_string(),
+        });
     }
     let rec_failure = rec.failure.lock().ok().and_then(|f| f.clone());
     let (level, message) = if fault {
-        (DiagnosticStatus::ERROR, "the simulation stopped on a fault (numerical blow-up); see /rosout".to_string())
+        (
+            DiagnosticStatus::ERROR,
+            "the simulation stopped on a fault (numerical blow-up); see /rosout".to_string(),
+        )
     } else if stopped {
         (DiagnosticStatus::OK, "finished".to_string())
     } else if let Some(f) = rec_failure {
         (DiagnosticStatus::WARN, format!("running; recording failed: {f}"))
     } else if counters.overruns.load(Ordering::Relaxed) > 0 || counters.dropped_samples.load(Ordering::Relaxed) > 0 {
-        (DiagnosticStatus::WARN, "running; ticks overran or samples were dropped".to_string())
+        (
+            DiagnosticStatus::WARN,
+            "running; ticks overran or samples were dropped".to_string(),
+        )
     } else {
         (DiagnosticStatus::OK, "running".to_string())
     };
     DiagnosticArray {
         header: Header::at(t, ""),
-        status: vec![DiagnosticStatus { level, name: "gearbox_sim: simulation".into(), message, hardware_id: "gearbox_sim".into(), values }],
+        status: vec![DiagnosticStatus {
+            level,
+            name: "gearbox_sim: simulation".into(),
+            message,
+            hardware_id: "gearbox_sim".into(),
+            values,
+        }],
     }
 }

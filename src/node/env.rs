@@ -31,18 +31,29 @@ impl DdsEnvironment {
 
     /// Reads through `get` (testable without touching the environment).
     pub fn from_vars(get: impl Fn(&str) -> Option<String>) -> Result<Self, NodeError> {
-        let domain_id = match get("ROS_DOMAIN_ID").map(|s| s.trim().to_string()).filter(|s| !s.is_empty()) {
+        let domain_id = match get("ROS_DOMAIN_ID")
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty())
+        {
             None => 0,
             Some(s) => match s.parse::<u16>() {
                 // DDS allows 0..=232 with the default port mapping.
                 Ok(d) if d <= 232 => d,
-                _ => return Err(NodeError::Environment(format!("ROS_DOMAIN_ID = {s:?}: must be an integer in [0, 232]"))),
+                _ => {
+                    return Err(NodeError::Environment(format!(
+                        "ROS_DOMAIN_ID = {s:?}: must be an integer in [0, 232]"
+                    )))
+                }
             },
         };
         let localhost_only = match get("ROS_LOCALHOST_ONLY").as_deref().map(str::trim) {
             None | Some("") | Some("0") => false,
             Some("1") => true,
-            Some(other) => return Err(NodeError::Environment(format!("ROS_LOCALHOST_ONLY = {other:?}: must be 0 or 1"))),
+            Some(other) => {
+                return Err(NodeError::Environment(format!(
+                    "ROS_LOCALHOST_ONLY = {other:?}: must be 0 or 1"
+                )))
+            }
         };
         let range = match get("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref().map(str::trim) {
             None | Some("") | Some("SUBNET") | Some("SYSTEM_DEFAULT") => DiscoveryRange::Subnet,
@@ -55,7 +66,11 @@ impl DdsEnvironment {
             }
         };
         // As rmw does: the deprecated ROS_LOCALHOST_ONLY=1 narrows to loopback.
-        let range = if localhost_only { DiscoveryRange::Localhost } else { range };
+        let range = if localhost_only {
+            DiscoveryRange::Localhost
+        } else {
+            range
+        };
         Ok(DdsEnvironment { domain_id, range })
     }
 
@@ -82,16 +97,38 @@ mod tests {
 
     #[test]
     fn defaults_domain_and_ranges() {
-        assert_eq!(env(&[]).unwrap(), DdsEnvironment { domain_id: 0, range: DiscoveryRange::Subnet });
+        assert_eq!(
+            env(&[]).unwrap(),
+            DdsEnvironment {
+                domain_id: 0,
+                range: DiscoveryRange::Subnet
+            }
+        );
         assert_eq!(env(&[("ROS_DOMAIN_ID", "42")]).unwrap().domain_id, 42);
-        assert_eq!(env(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")]).unwrap().range, DiscoveryRange::Localhost);
-        assert_eq!(env(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")]).unwrap().range, DiscoveryRange::Off);
-        assert_eq!(env(&[("ROS_LOCALHOST_ONLY", "1"), ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")]).unwrap().range, DiscoveryRange::Localhost);
+        assert_eq!(
+            env(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")]).unwrap().range,
+            DiscoveryRange::Localhost
+        );
+        assert_eq!(
+            env(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")]).unwrap().range,
+            DiscoveryRange::Off
+        );
+        assert_eq!(
+            env(&[("ROS_LOCALHOST_ONLY", "1"), ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")])
+                .unwrap()
+                .range,
+            DiscoveryRange::Localhost
+        );
     }
 
     #[test]
     fn bad_values_name_the_variable() {
-        for (k, v) in [("ROS_DOMAIN_ID", "300"), ("ROS_DOMAIN_ID", "x"), ("ROS_LOCALHOST_ONLY", "yes"), ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN")] {
+        for (k, v) in [
+            ("ROS_DOMAIN_ID", "300"),
+            ("ROS_DOMAIN_ID", "x"),
+            ("ROS_LOCALHOST_ONLY", "yes"),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN"),
+        ] {
             let e = env(&[(k, v)]).unwrap_err().to_string();
             assert!(e.contains(k), "{e}");
         }

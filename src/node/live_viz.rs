@@ -21,7 +21,10 @@ pub fn run(config_json: Vec<u8>, planets: usize, sink: Sink, items: Receiver<Liv
     let rec = open_stream(&sink, "gearbox-sim run")?;
     let geo = Geometry::from_config_json(&config_json).unwrap_or_else(|_| Geometry::default_config());
     // Small batches: the viewer shows the last ~0.1 s within a tenth of a second.
-    let opts = LoggerOptions { batch_rows: 100, ..Default::default() };
+    let opts = LoggerOptions {
+        batch_rows: 100,
+        ..Default::default()
+    };
     let mut log = TelemetryLogger::new(rec, geo, planets, opts)?;
     for item in items.iter() {
         match item {

@@ -52,7 +52,11 @@ pub enum Fault {
 #[derive(Debug, Clone)]
 pub enum Control {
     CarrierTorque(f64),
-    AeroWrench { force_x_n: f64, force_y_n: f64, torque_n_m: f64 },
+    AeroWrench {
+        force_x_n: f64,
+        force_y_n: f64,
+        torque_n_m: f64,
+    },
     Gravity(bool),
     Aero(AeroLoads),
     RealTimeFactor(f64),
@@ -154,7 +158,8 @@ pub fn run(
     {
         let s = shutdown.clone();
         // SIGINT and SIGTERM (ctrlc's `termination` feature).
-        ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| NodeError::Environment(format!("signal handler: {e}")))?;
+        ctrlc::set_handler(move || s.store(true, Ordering::Relaxed))
+            .map_err(|e| NodeError::Environment(format!("signal handler: {e}")))?;
     }
     let counters = Arc::new(Counters::default());
     let (control_tx, control_rx) = crossbeam_channel::bounded::<Control>(256);
@@ -162,7 +167,9 @@ pub fn run(
     let (pool_tx, pool_rx) = crossbeam_channel::bounded::<TickOut>(128);
     {
         let model = crate::model::GearboxModel::new(config.model.clone());
-        let per_batch = ((opts.vibration_rate_hz / config.simulation.tick_rate_hz).ceil() as usize + 2) * opts.publish_every_ticks as usize * 4;
+        let per_batch = ((opts.vibration_rate_hz / config.simulation.tick_rate_hz).ceil() as usize + 2)
+            * opts.publish_every_ticks as usize
+            * 4;
         for _ in 0..96 {
             let _ = pool_tx.try_send(TickOut {
                 sample: Sample::for_model(&model),
@@ -205,10 +212,30 @@ pub fn run(
         }
     };
     let io = {
-        let (config, counters, shutdown, pool_tx, rec_counters) = (config.clone(), counters.clone(), shutdown.clone(), pool_tx.clone(), rec_counters.clone());
+        let (config, counters, shutdown, pool_tx, rec_counters) = (
+            config.clone(),
+            counters.clone(),
+            shutdown.clone(),
+            pool_tx.clone(),
+            rec_counters.clone(),
+        );
         std::thread::Builder::new()
             .name("dds-io".into())
-            .spawn(move || dds::run(&config, parameters, settings, out_rx, pool_tx, control_tx, counters, shutdown, rec_tx, rec_counters, viz_tx))
+            .spawn(move || {
+                dds::run(
+                    &config,
+                    parameters,
+                    settings,
+                    out_rx,
+                    pool_tx,
+                    control_tx,
+                    counters,
+                    shutdown,
+                    rec_tx,
+                    rec_counters,
+                    viz_tx,
+                )
+            })
             .expect("spawn dds thread")
     };
     let physics = {
@@ -216,7 +243,16 @@ pub fn run(
         std::thread::Builder::new()
             .name("physics".into())
             .spawn(move || {
-                let r = physics::run(&config, opts, control_rx, out_tx, pool_rx, pool_tx, counters, shutdown.clone());
+                let r = physics::run(
+                    &config,
+                    opts,
+                    control_rx,
+                    out_tx,
+                    pool_rx,
+                    pool_tx,
+                    counters,
+                    shutdown.clone(),
+                );
                 r
             })
             .expect("spawn physics thread")
@@ -291,7 +327,11 @@ pub struct Lateness {
 
 impl Default for Lateness {
     fn default() -> Self {
-        Lateness { bins: vec![0; 100_001], count: 0, max_ns: 0 }
+        Lateness {
+            bins: vec![0; 100_001],
+            count: 0,
+            max_ns: 0,
+        }
     }
 }
 

@@ -68,9 +68,14 @@ fn run_inner(
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // One carrier cycle ahead and back: the first real-time cycle then
     // finds every regime propagator built.
-    sim.prewarm(config.model.carrier_period_secs().min(10.0)).map_err(|e| Fault::Start(format!("{e:#}")))?;
+    sim.prewarm(config.model.carrier_period_secs().min(10.0))
+        .map_err(|e| Fault::Start(format!("{e:#}")))?;
     let tick_secs = sim.tick_secs();
-    let mut vib = VibrationSampler::new(sim.model(), opts.vibration_rate_hz, VibrationSampler::capacity_for(tick_secs, opts.vibration_rate_hz, opts.publish_every_ticks));
+    let mut vib = VibrationSampler::new(
+        sim.model(),
+        opts.vibration_rate_hz,
+        VibrationSampler::capacity_for(tick_secs, opts.vibration_rate_hz, opts.publish_every_ticks),
+    );
     let mut rtf = opts.real_time_factor;
     let mut publish_every = opts.publish_every_ticks.max(1);
     let mut paused = opts.start_paused;
@@ -96,7 +101,11 @@ fn run_inner(
                     loads.carrier_torque_n_m = t;
                     loads_changed = true;
                 }
-                Control::AeroWrench { force_x_n, force_y_n, torque_n_m } => {
+                Control::AeroWrench {
+                    force_x_n,
+                    force_y_n,
+                    torque_n_m,
+                } => {
                     loads.external_force_x_n = force_x_n;
                     loads.external_force_y_n = force_y_n;
                     loads.external_torque_n_m = torque_n_m;
@@ -125,7 +134,8 @@ fn run_inner(
                 Control::Step => steps_pending += 1,
                 Control::Reset => {
                     sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
-                    sim.prewarm(config.model.carrier_period_secs().min(10.0)).map_err(|e| Fault::Start(format!("{e:#}")))?;
+                    sim.prewarm(config.model.carrier_period_secs().min(10.0))
+                        .map_err(|e| Fault::Start(format!("{e:#}")))?;
                     loads = sim.model().loads().clone();
                     vib.restart(0.0);
                     origin_wall = Instant::now();
@@ -151,16 +161,28 @@ fn run_inner(
         if let Err(e) = sim.advance_tick(&mut vib) {
             return Err(blowup(&e, sim.t_secs()));
         }
-        counters.compute_ns.fetch_add(compute_start.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        counters
+            .compute_ns
+            .fetch_add(compute_start.elapsed().as_nanos() as u64, Ordering::Relaxed);
         let t = sim.t_secs();
-        let x_max = sim.state()[..sim.model().dofs()].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let x_max = sim.state()[..sim.model().dofs()]
+            .iter()
+            .fold(0.0f64, |a, v| a.max(v.abs()));
         if !x_max.is_finite() || x_max > opts.blowup_displacement_m {
-            return Err(Fault::BlowUp { t_secs: t, detail: format!("largest displacement {x_max:.3e} m exceeds {} m", opts.blowup_displacement_m) });
+            return Err(Fault::BlowUp {
+                t_secs: t,
+                detail: format!(
+                    "largest displacement {x_max:.3e} m exceeds {} m",
+                    opts.blowup_displacement_m
+                ),
+            });
         }
         counters.ticks.fetch_add(1, Ordering::Relaxed);
         let overflow = vib.take_overflow();
         if overflow > 0 {
-            counters.dropped_vibration_samples.fetch_add(overflow, Ordering::Relaxed);
+            counters
+                .dropped_vibration_samples
+                .fetch_add(overflow, Ordering::Relaxed);
         }
         counters.sim_time_ns.store((t * 1e9) as u64, Ordering::Relaxed);
 
@@ -219,7 +241,10 @@ fn run_inner(
 }
 
 fn blowup(e: &SimError, t: f64) -> Fault {
-    Fault::BlowUp { t_secs: t, detail: format!("{e:#}") }
+    Fault::BlowUp {
+        t_secs: t,
+        detail: format!("{e:#}"),
+    }
 }
 
 /// Sleeps to shortly before `due`, then spins: `thread::sleep` overshoots by
@@ -243,7 +268,9 @@ pub(super) fn raise_priority(priority: i32) -> bool {
     #[cfg(target_os = "linux")]
     {
         // Middle priorities: above normal threads, below kernel helpers.
-        let param = libc::sched_param { sched_priority: priority };
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
         // SAFETY: plain syscall on the calling thread with a valid param.
         unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0 }
     }

@@ -75,7 +75,12 @@ pub fn run(
                     if out.vibration_x.is_empty() {
                         return Ok(());
                     }
-                    vib.set_batch(out.vibration_start_secs, vibration_rate_hz, &out.vibration_x, &out.vibration_y);
+                    vib.set_batch(
+                        out.vibration_start_secs,
+                        vibration_rate_hz,
+                        &out.vibration_x,
+                        &out.vibration_y,
+                    );
                     rec.write_message(ch.vibration, (out.vibration_start_secs * 1e9).round() as u64, &vib)
                 });
                 let _ = pool.try_send(out);

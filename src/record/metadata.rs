@@ -41,9 +41,17 @@ pub struct Qos {
 
 impl Qos {
     /// Reliable, volatile, keep last 10 (rclcpp's default for publishers).
-    pub const DEFAULT: Qos = Qos { history: History::KeepLast(10), reliability: Reliability::Reliable, durability: Durability::Volatile };
+    pub const DEFAULT: Qos = Qos {
+        history: History::KeepLast(10),
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+    };
     /// rclcpp's `ClockQoS`: best effort, keep last 1.
-    pub const CLOCK: Qos = Qos { history: History::KeepLast(1), reliability: Reliability::BestEffort, durability: Durability::Volatile };
+    pub const CLOCK: Qos = Qos {
+        history: History::KeepLast(1),
+        reliability: Reliability::BestEffort,
+        durability: Durability::Volatile,
+    };
 
     /// One-element `offered_qos_profiles` YAML sequence, as rosbag2's
     /// `serialize_rclcpp_qos_vector` dumps it (no trailing newline).
@@ -149,7 +157,11 @@ impl BagMetadata {
         let _ = writeln!(o, "{ind}files:");
         for f in &self.files {
             let _ = writeln!(o, "{ind}  - path: {}", f.path);
-            let _ = writeln!(o, "{ind}    starting_time:\n{ind}      nanoseconds_since_epoch: {}", f.starting_time_ns);
+            let _ = writeln!(
+                o,
+                "{ind}    starting_time:\n{ind}      nanoseconds_since_epoch: {}",
+                f.starting_time_ns
+            );
             let _ = writeln!(o, "{ind}    duration:\n{ind}      nanoseconds: {}", f.duration_ns);
             let _ = writeln!(o, "{ind}    message_count: {}", f.message_count);
         }
@@ -178,9 +190,20 @@ mod tests {
     #[test]
     fn metadata_yaml_parses_back_with_the_expected_fields() {
         let mut m = BagMetadata::default();
-        m.topics.push(TopicEntry { name: "/clock".into(), type_name: "rosgraph_msgs/msg/Clock".into(), offered_qos_profiles: Qos::CLOCK.profiles_yaml(), message_count: 3 });
-        m.files.push(FileEntry { path: "b_0.mcap".into(), starting_time_ns: 1_000_000, duration_ns: 2_000_000, message_count: 3 });
-        m.custom_data.insert("gearbox_sim.config_json".into(), "{\"a\": \"x\\ny\"}".into());
+        m.topics.push(TopicEntry {
+            name: "/clock".into(),
+            type_name: "rosgraph_msgs/msg/Clock".into(),
+            offered_qos_profiles: Qos::CLOCK.profiles_yaml(),
+            message_count: 3,
+        });
+        m.files.push(FileEntry {
+            path: "b_0.mcap".into(),
+            starting_time_ns: 1_000_000,
+            duration_ns: 2_000_000,
+            message_count: 3,
+        });
+        m.custom_data
+            .insert("gearbox_sim.config_json".into(), "{\"a\": \"x\\ny\"}".into());
         let v: serde_yaml_ng::Value = serde_yaml_ng::from_str(&m.to_yaml()).unwrap();
         let b = &v["rosbag2_bagfile_information"];
         assert_eq!(b["version"].as_u64(), Some(8));
@@ -188,10 +211,14 @@ mod tests {
         assert_eq!(b["starting_time"]["nanoseconds_since_epoch"].as_u64(), Some(1_000_000));
         let t = &b["topics_with_message_count"][0];
         assert_eq!(t["message_count"].as_u64(), Some(3));
-        let qos: serde_yaml_ng::Value = serde_yaml_ng::from_str(t["topic_metadata"]["offered_qos_profiles"].as_str().unwrap()).unwrap();
+        let qos: serde_yaml_ng::Value =
+            serde_yaml_ng::from_str(t["topic_metadata"]["offered_qos_profiles"].as_str().unwrap()).unwrap();
         assert_eq!(qos[0]["reliability"].as_u64(), Some(2));
         assert_eq!(qos[0]["deadline"]["sec"].as_u64(), Some(9223372036));
-        assert_eq!(b["custom_data"]["gearbox_sim.config_json"].as_str(), Some("{\"a\": \"x\\ny\"}"));
+        assert_eq!(
+            b["custom_data"]["gearbox_sim.config_json"].as_str(),
+            Some("{\"a\": \"x\\ny\"}")
+        );
         assert_eq!(b["files"][0]["path"].as_str(), Some("b_0.mcap"));
         assert_eq!(b["relative_file_paths"][0].as_str(), Some("b_0.mcap"));
     }

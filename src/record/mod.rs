@@ -40,7 +40,9 @@ mod sink;
 mod writer;
 
 pub use metadata::{Durability, History, Qos, Reliability};
-pub use read::{bag_files, decode_cdr, info, repair, BagInfo, FileInfo, RepairReport, RepairedFile, TopicInfo, WedgingEvents};
+pub use read::{
+    bag_files, decode_cdr, info, repair, BagInfo, FileInfo, RepairReport, RepairedFile, TopicInfo, WedgingEvents,
+};
 pub use sink::{dof_names, SinkOptions, TelemetryRecorder, TELEMETRY_TOPICS};
 pub use writer::{BagSummary, BagWriter, ChannelId, LossCounter, OnWriteError, RecordOptions, RunInfo};
 
@@ -57,7 +59,11 @@ pub enum RecordError {
     #[error("cannot create {path}")]
     CreateFile { path: PathBuf, source: std::io::Error },
     #[error("cannot write {path} ({lost} messages lost so far)")]
-    Write { path: PathBuf, lost: u64, source: mcap::McapError },
+    Write {
+        path: PathBuf,
+        lost: u64,
+        source: mcap::McapError,
+    },
     #[error("recording to {path} stopped after an earlier write failure")]
     Stopped { path: PathBuf },
     #[error("cannot write {path}")]
@@ -65,9 +71,17 @@ pub enum RecordError {
     #[error("topic {topic}: CDR encoding failed")]
     Encode { topic: String, source: cdr_encoding::Error },
     #[error("topic {topic}: no definition for type {type_name}")]
-    UnknownType { topic: String, type_name: String, source: crate::msgdef::MsgDefError },
+    UnknownType {
+        topic: String,
+        type_name: String,
+        source: crate::msgdef::MsgDefError,
+    },
     #[error("topic {topic} is already recorded with type {existing}, not {requested}")]
-    TopicTypeConflict { topic: String, existing: String, requested: String },
+    TopicTypeConflict {
+        topic: String,
+        existing: String,
+        requested: String,
+    },
     #[error("too many topics for one MCAP file")]
     TooManyTopics,
     #[error("cannot read {path}")]
@@ -77,7 +91,13 @@ pub enum RecordError {
     #[error("{path}: not a bag ({reason})")]
     NotABag { path: PathBuf, reason: String },
     #[error("{path}: message {index} on {topic} does not decode as {type_name}")]
-    Decode { path: PathBuf, topic: String, type_name: String, index: u64, source: cdr_encoding::Error },
+    Decode {
+        path: PathBuf,
+        topic: String,
+        type_name: String,
+        index: u64,
+        source: cdr_encoding::Error,
+    },
     #[error("{path}: invalid option: {message}")]
     Options { path: PathBuf, message: String },
 }

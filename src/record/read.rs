@@ -8,7 +8,7 @@
 use super::metadata::{BagMetadata, FileEntry, TopicEntry};
 use super::writer::write_atomically;
 use super::RecordError;
-use crate::ros::wire::{Message, MeshStates};
+use crate::ros::wire::{MeshStates, Message};
 use mcap::records::Record;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -86,7 +86,11 @@ fn secs(ns: u64) -> String {
 impl fmt::Display for BagInfo {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let size: u64 = self.files.iter().map(|x| x.size_bytes).sum();
-        let names: Vec<String> = self.files.iter().map(|x| x.path.file_name().unwrap_or_default().to_string_lossy().into_owned()).collect();
+        let names: Vec<String> = self
+            .files
+            .iter()
+            .map(|x| x.path.file_name().unwrap_or_default().to_string_lossy().into_owned())
+            .collect();
         writeln!(f, "Files:             {}", names.join("\n                   "))?;
         writeln!(f, "Bag size:          {:.1} KiB", size as f64 / 1024.0)?;
         writeln!(f, "Storage id:        mcap")?;
@@ -97,27 +101,57 @@ impl fmt::Display for BagInfo {
         let w = self.topics.iter().map(|t| t.name.len()).max().unwrap_or(0);
         let tw = self.topics.iter().map(|t| t.type_name.len()).max().unwrap_or(0);
         for (i, t) in self.topics.iter().enumerate() {
-            let lead = if i == 0 { "Topic information: " } else { "                   " };
-            writeln!(f, "{lead}Topic: {:<w$} | Type: {:<tw$} | Count: {:>7} | Rate: {:>8.1} Hz | Serialization Format: cdr", t.name, t.type_name, t.message_count, t.rate_hz)?;
+            let lead = if i == 0 {
+                "Topic information: "
+            } else {
+                "                   "
+            };
+            writeln!(
+                f,
+                "{lead}Topic: {:<w$} | Type: {:<tw$} | Count: {:>7} | Rate: {:>8.1} Hz | Serialization Format: cdr",
+                t.name, t.type_name, t.message_count, t.rate_hz
+            )?;
         }
         if let Some(v) = &self.program_version {
-            writeln!(f, "Recorded by:       {v}, seed {}", self.seed.as_deref().unwrap_or("?"))?;
+            writeln!(
+                f,
+                "Recorded by:       {v}, seed {}",
+                self.seed.as_deref().unwrap_or("?")
+            )?;
         }
         if let Some(l) = self.lost_messages {
             writeln!(f, "Lost messages:     {l}")?;
         }
         if !self.wedging.is_empty() {
             let total: u64 = self.wedging.iter().map(|m| m.events).sum();
-            writeln!(f, "Wedging events:    {total} (transitions into WEDGED in the recorded mesh states)")?;
+            writeln!(
+                f,
+                "Wedging events:    {total} (transitions into WEDGED in the recorded mesh states)"
+            )?;
             for m in &self.wedging {
-                writeln!(f, "                   {:<14} {:>5} events, wedged {:.1}% of samples", m.mesh, m.events, 100.0 * m.wedged_fraction)?;
+                writeln!(
+                    f,
+                    "                   {:<14} {:>5} events, wedged {:.1}% of samples",
+                    m.mesh,
+                    m.events,
+                    100.0 * m.wedged_fraction
+                )?;
             }
         }
         for x in self.files.iter().filter(|x| !x.complete) {
-            writeln!(f, "Incomplete:        {} (read up to its last complete chunk: {} messages; {}); run `gearbox-sim repair`", x.path.display(), x.message_count, x.cut.as_deref().unwrap_or("no footer"))?;
+            writeln!(
+                f,
+                "Incomplete:        {} (read up to its last complete chunk: {} messages; {}); run `gearbox-sim repair`",
+                x.path.display(),
+                x.message_count,
+                x.cut.as_deref().unwrap_or("no footer")
+            )?;
         }
         if !self.has_metadata_yaml {
-            writeln!(f, "No metadata.yaml:  the recording did not finish; run `gearbox-sim repair`")?;
+            writeln!(
+                f,
+                "No metadata.yaml:  the recording did not finish; run `gearbox-sim repair`"
+            )?;
         }
         Ok(())
     }
@@ -125,10 +159,18 @@ impl fmt::Display for BagInfo {
 
 /// The `.mcap` files of `dir`, in split order (`<name>_<N>.mcap` by N).
 pub fn bag_files(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
-    let rd = std::fs::read_dir(dir).map_err(|source| RecordError::Read { path: dir.to_path_buf(), source })?;
+    let rd = std::fs::read_dir(dir).map_err(|source| RecordError::Read {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let mut files: Vec<(u64, PathBuf)> = Vec::new();
     for e in rd {
-        let p = e.map_err(|source| RecordError::Read { path: dir.to_path_buf(), source })?.path();
+        let p = e
+            .map_err(|source| RecordError::Read {
+                path: dir.to_path_buf(),
+                source,
+            })?
+            .path();
         if p.extension().is_some_and(|x| x == "mcap") {
             let stem = p.file_stem().unwrap_or_default().to_string_lossy().into_owned();
             let n = stem.rsplit('_').next().and_then(|n| n.parse().ok()).unwrap_or(u64::MAX);
@@ -137,7 +179,10 @@ pub fn bag_files(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
     }
     files.sort();
     if files.is_empty() {
-        return Err(RecordError::NotABag { path: dir.to_path_buf(), reason: "no .mcap files".into() });
+        return Err(RecordError::NotABag {
+            path: dir.to_path_buf(),
+            reason: "no .mcap files".into(),
+        });
     }
     Ok(files.into_iter().map(|(_, p)| p).collect())
 }
@@ -150,16 +195,44 @@ pub(crate) struct ScanEnd {
 
 /// Calls `on` for every data-section record of `buf` (chunks flattened) up
 /// to the data end, or up to the first unreadable record of a cut file.
-pub(crate) fn scan<'a>(path: &Path, buf: &'a [u8], mut on: impl FnMut(Record<'a>) -> Result<(), RecordError>) -> Result<ScanEnd, RecordError> {
+pub(crate) fn scan<'a>(
+    path: &Path,
+    buf: &'a [u8],
+    mut on: impl FnMut(Record<'a>) -> Result<(), RecordError>,
+) -> Result<ScanEnd, RecordError> {
     let has_footer = mcap::read::footer(buf).is_ok();
-    let mut it = mcap::read::ChunkFlattener::new_with_options(buf, mcap::read::Options::IgnoreEndMagic.into()).map_err(|source| RecordError::Mcap { path: path.into(), source })?;
+    let mut it = mcap::read::ChunkFlattener::new_with_options(buf, mcap::read::Options::IgnoreEndMagic.into())
+        .map_err(|source| RecordError::Mcap {
+            path: path.into(),
+            source,
+        })?;
     loop {
         match it.next() {
-            None => return Ok(ScanEnd { complete: false, cut: Some("ends without a data end record".into()) }),
-            Some(Ok(Record::DataEnd(_))) => return Ok(ScanEnd { complete: has_footer, cut: (!has_footer).then(|| "no footer".into()) }),
+            None => {
+                return Ok(ScanEnd {
+                    complete: false,
+                    cut: Some("ends without a data end record".into()),
+                })
+            }
+            Some(Ok(Record::DataEnd(_))) => {
+                return Ok(ScanEnd {
+                    complete: has_footer,
+                    cut: (!has_footer).then(|| "no footer".into()),
+                })
+            }
             Some(Ok(r)) => on(r)?,
-            Some(Err(source)) if has_footer => return Err(RecordError::Mcap { path: path.into(), source }),
-            Some(Err(e)) => return Ok(ScanEnd { complete: false, cut: Some(format!("cut: {e}")) }),
+            Some(Err(source)) if has_footer => {
+                return Err(RecordError::Mcap {
+                    path: path.into(),
+                    source,
+                })
+            }
+            Some(Err(e)) => {
+                return Ok(ScanEnd {
+                    complete: false,
+                    cut: Some(format!("cut: {e}")),
+                })
+            }
         }
     }
 }
@@ -167,7 +240,10 @@ pub(crate) fn scan<'a>(path: &Path, buf: &'a [u8], mut on: impl FnMut(Record<'a>
 /// The file's bytes, memory-mapped: long recordings are gigabytes, and only
 /// the pages being decoded need to be resident.
 pub(crate) fn read(path: &Path) -> Result<memmap2::Mmap, RecordError> {
-    let err = |source| RecordError::Read { path: path.into(), source };
+    let err = |source| RecordError::Read {
+        path: path.into(),
+        source,
+    };
     let file = std::fs::File::open(path).map_err(err)?;
     // SAFETY: the map is read-only and lives while one file is read. Our
     // writer only appends and `repair` replaces files by rename, so the mapped
@@ -213,7 +289,14 @@ pub fn info(dir: impl AsRef<Path>) -> Result<BagInfo, RecordError> {
                     let i = match out.topics.iter().position(|t| t.name == c.topic) {
                         Some(i) => i,
                         None => {
-                            out.topics.push(TopicInfo { name: c.topic.clone(), type_name, message_count: 0, first_ns: u64::MAX, last_ns: 0, rate_hz: 0.0 });
+                            out.topics.push(TopicInfo {
+                                name: c.topic.clone(),
+                                type_name,
+                                message_count: 0,
+                                first_ns: u64::MAX,
+                                last_ns: 0,
+                                rate_hz: 0.0,
+                            });
                             out.topics.len() - 1
                         }
                     };
@@ -225,7 +308,10 @@ pub fn info(dir: impl AsRef<Path>) -> Result<BagInfo, RecordError> {
                 }
                 Record::Message { header, data } => {
                     let Some(&i) = chans.get(&header.channel_id) else {
-                        return Err(RecordError::NotABag { path: path.clone(), reason: format!("message on unknown channel {}", header.channel_id) });
+                        return Err(RecordError::NotABag {
+                            path: path.clone(),
+                            reason: format!("message on unknown channel {}", header.channel_id),
+                        });
                     };
                     let t = &mut out.topics[i];
                     t.message_count += 1;
@@ -261,7 +347,13 @@ pub fn info(dir: impl AsRef<Path>) -> Result<BagInfo, RecordError> {
             Ok(())
         })?;
         out.message_count += count;
-        out.files.push(FileInfo { path, size_bytes: buf.len() as u64, message_count: count, complete: end.complete, cut: end.cut });
+        out.files.push(FileInfo {
+            path,
+            size_bytes: buf.len() as u64,
+            message_count: count,
+            complete: end.complete,
+            cut: end.cut,
+        });
     }
     for t in &mut out.topics {
         if t.message_count == 0 {
@@ -281,12 +373,18 @@ pub fn info(dir: impl AsRef<Path>) -> Result<BagInfo, RecordError> {
     out.wedging = wedge
         .iter()
         .enumerate()
-        .map(|(k, w)| WedgingEvents { mesh: format!("planet_{}.{}", k / 2 + 1, if k % 2 == 0 { "sun" } else { "ring" }), events: w.1, wedged_fraction: w.2 as f64 / w.3.max(1) as f64 })
+        .map(|(k, w)| WedgingEvents {
+            mesh: format!("planet_{}.{}", k / 2 + 1, if k % 2 == 0 { "sun" } else { "ring" }),
+            events: w.1,
+            wedged_fraction: w.2 as f64 / w.3.max(1) as f64,
+        })
         .collect();
     if out.has_metadata_yaml {
         if let Ok(text) = std::fs::read_to_string(dir.join("metadata.yaml")) {
             if let Ok(v) = serde_yaml_ng::from_str::<serde_yaml_ng::Value>(&text) {
-                out.lost_messages = v["rosbag2_bagfile_information"]["custom_data"]["gearbox_sim.lost_messages"].as_str().and_then(|s| s.parse().ok());
+                out.lost_messages = v["rosbag2_bagfile_information"]["custom_data"]["gearbox_sim.lost_messages"]
+                    .as_str()
+                    .and_then(|s| s.parse().ok());
             }
         }
     }
@@ -303,7 +401,11 @@ pub(crate) struct Readable {
 pub(crate) fn readable(path: &Path) -> Result<Readable, RecordError> {
     let buf = read(path)?;
     let mut topics: BTreeMap<u16, String> = BTreeMap::new();
-    let mut r = Readable { total: 0, per_topic: BTreeMap::new(), bounds_ns: None };
+    let mut r = Readable {
+        total: 0,
+        per_topic: BTreeMap::new(),
+        bounds_ns: None,
+    };
     scan(path, &buf, |rec| {
         match rec {
             Record::Channel(c) => {
@@ -311,7 +413,9 @@ pub(crate) fn readable(path: &Path) -> Result<Readable, RecordError> {
             }
             Record::Message { header, .. } => {
                 r.total += 1;
-                *r.per_topic.entry(topics.get(&header.channel_id).cloned().unwrap_or_default()).or_default() += 1;
+                *r.per_topic
+                    .entry(topics.get(&header.channel_id).cloned().unwrap_or_default())
+                    .or_default() += 1;
                 let t = header.log_time;
                 r.bounds_ns = Some(r.bounds_ns.map_or((t, t), |(s, e)| (s.min(t), e.max(t))));
             }
@@ -326,7 +430,9 @@ pub(crate) fn readable(path: &Path) -> Result<Readable, RecordError> {
 /// as this program writes).
 pub fn decode_cdr<T: serde::de::DeserializeOwned>(data: &[u8]) -> Result<T, cdr_encoding::Error> {
     if data.len() < 4 || data[1] != 0x01 {
-        return Err(cdr_encoding::Error::Message("not CDR little-endian with an encapsulation header".into()));
+        return Err(cdr_encoding::Error::Message(
+            "not CDR little-endian with an encapsulation header".into(),
+        ));
     }
     cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&data[4..]).map(|(v, _)| v)
 }
@@ -352,7 +458,13 @@ impl fmt::Display for RepairReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         for x in &self.files {
             if x.rewritten {
-                writeln!(f, "rewrote {}: {} messages recovered ({})", x.path.display(), x.message_count, x.cut.as_deref().unwrap_or("cut"))?;
+                writeln!(
+                    f,
+                    "rewrote {}: {} messages recovered ({})",
+                    x.path.display(),
+                    x.message_count,
+                    x.cut.as_deref().unwrap_or("cut")
+                )?;
             } else {
                 writeln!(f, "kept {}: complete, {} messages", x.path.display(), x.message_count)?;
             }
@@ -370,7 +482,10 @@ impl fmt::Display for RepairReport {
 pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
     let dir = dir.as_ref();
     let mut meta = BagMetadata::default();
-    let mut report = RepairReport { files: vec![], metadata_yaml: dir.join("metadata.yaml") };
+    let mut report = RepairReport {
+        files: vec![],
+        metadata_yaml: dir.join("metadata.yaml"),
+    };
     let mut repaired = Vec::new();
     for path in bag_files(dir)? {
         let buf = read(&path)?;
@@ -378,36 +493,75 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
         let rel = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
         let file = if complete {
             let f = collect(&path, &buf, &mut meta, None)?;
-            RepairedFile { path: path.clone(), message_count: f.message_count, rewritten: false, cut: None }
+            RepairedFile {
+                path: path.clone(),
+                message_count: f.message_count,
+                rewritten: false,
+                cut: None,
+            }
         } else {
             let tmp = path.with_extension("mcap.repairing");
-            let out = std::fs::File::create(&tmp).map_err(|source| RecordError::CreateFile { path: tmp.clone(), source })?;
-            let w = mcap::Writer::with_options(std::io::BufWriter::new(out), mcap::WriteOptions::new().profile("ros2").compression(Some(mcap::Compression::Zstd)).compression_threads(0))
-                .map_err(|source| RecordError::Write { path: tmp.clone(), lost: 0, source })?;
+            let out = std::fs::File::create(&tmp).map_err(|source| RecordError::CreateFile {
+                path: tmp.clone(),
+                source,
+            })?;
+            let w = mcap::Writer::with_options(
+                std::io::BufWriter::new(out),
+                mcap::WriteOptions::new()
+                    .profile("ros2")
+                    .compression(Some(mcap::Compression::Zstd))
+                    .compression_threads(0),
+            )
+            .map_err(|source| RecordError::Write {
+                path: tmp.clone(),
+                lost: 0,
+                source,
+            })?;
             let mut w = Some(w);
             let f = collect(&path, &buf, &mut meta, Some((&mut w, &tmp)))?;
             let mut w = w.expect("writer");
             // As the writer does: the bag's metadata up to and including this file.
             let serialized = meta.yaml_body("");
             let done = (|| {
-                w.write_metadata(&mcap::records::Metadata { name: "rosbag2".into(), metadata: BTreeMap::from([("serialized_metadata".to_string(), serialized)]) })?;
+                w.write_metadata(&mcap::records::Metadata {
+                    name: "rosbag2".into(),
+                    metadata: BTreeMap::from([("serialized_metadata".to_string(), serialized)]),
+                })?;
                 w.finish()?;
                 let mut inner = w.into_inner();
                 inner.flush()?;
                 inner.get_ref().sync_data()?;
                 Ok::<_, mcap::McapError>(())
             })();
-            done.map_err(|source| RecordError::Write { path: tmp.clone(), lost: 0, source })?;
-            std::fs::rename(&tmp, &path).map_err(|source| RecordError::CreateFile { path: path.clone(), source })?;
+            done.map_err(|source| RecordError::Write {
+                path: tmp.clone(),
+                lost: 0,
+                source,
+            })?;
+            std::fs::rename(&tmp, &path).map_err(|source| RecordError::CreateFile {
+                path: path.clone(),
+                source,
+            })?;
             repaired.push(rel.clone());
-            RepairedFile { path: path.clone(), message_count: f.message_count, rewritten: true, cut: f.cut.clone() }
+            RepairedFile {
+                path: path.clone(),
+                message_count: f.message_count,
+                rewritten: true,
+                cut: f.cut.clone(),
+            }
         };
         report.files.push(file);
     }
     if !repaired.is_empty() {
-        meta.custom_data.insert("gearbox_sim.repaired".into(), repaired.join(" "));
+        meta.custom_data
+            .insert("gearbox_sim.repaired".into(), repaired.join(" "));
     }
-    write_atomically(&report.metadata_yaml, meta.to_yaml().as_bytes()).map_err(|source| RecordError::WriteMetadata { path: report.metadata_yaml.clone(), source })?;
+    write_atomically(&report.metadata_yaml, meta.to_yaml().as_bytes()).map_err(|source| {
+        RecordError::WriteMetadata {
+            path: report.metadata_yaml.clone(),
+            source,
+        }
+    })?;
     Ok(report)
 }
 
@@ -422,12 +576,25 @@ type RepairWriter = mcap::Writer<std::io::BufWriter<std::fs::File>>;
 
 /// Reads one file into `meta` (topics, counts, file entry, custom data),
 /// copying its records into `copy` if given.
-fn collect(path: &Path, buf: &[u8], meta: &mut BagMetadata, mut copy: Option<(&mut Option<RepairWriter>, &Path)>) -> Result<Collected, RecordError> {
+fn collect(
+    path: &Path,
+    buf: &[u8],
+    meta: &mut BagMetadata,
+    mut copy: Option<(&mut Option<RepairWriter>, &Path)>,
+) -> Result<Collected, RecordError> {
     let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
     // Channel id -> (topic index in meta, id in the copy).
     let mut chans: BTreeMap<u16, (usize, u16)> = BTreeMap::new();
-    let mut c = Collected { message_count: 0, bounds_ns: None, cut: None };
-    let werr = |tmp: &Path, source| RecordError::Write { path: tmp.to_path_buf(), lost: 0, source };
+    let mut c = Collected {
+        message_count: 0,
+        bounds_ns: None,
+        cut: None,
+    };
+    let werr = |tmp: &Path, source| RecordError::Write {
+        path: tmp.to_path_buf(),
+        lost: 0,
+        source,
+    };
     let end = scan(path, buf, |r| {
         match r {
             Record::Schema { header, data } => {
@@ -450,14 +617,23 @@ fn collect(path: &Path, buf: &[u8], meta: &mut BagMetadata, mut copy: Option<(&m
                 let mut id = ch.id;
                 if let Some((w, tmp)) = copy.as_mut() {
                     let w = w.as_mut().expect("writer");
-                    let s = if encoding.is_empty() && data.is_empty() && type_name.is_empty() { 0 } else { w.add_schema(&type_name, &encoding, &data).map_err(|e| werr(tmp, e))? };
-                    id = w.add_channel(s, &ch.topic, &ch.message_encoding, &ch.metadata).map_err(|e| werr(tmp, e))?;
+                    let s = if encoding.is_empty() && data.is_empty() && type_name.is_empty() {
+                        0
+                    } else {
+                        w.add_schema(&type_name, &encoding, &data).map_err(|e| werr(tmp, e))?
+                    };
+                    id = w
+                        .add_channel(s, &ch.topic, &ch.message_encoding, &ch.metadata)
+                        .map_err(|e| werr(tmp, e))?;
                 }
                 chans.insert(ch.id, (i, id));
             }
             Record::Message { header, data } => {
                 let Some(&(i, id)) = chans.get(&header.channel_id) else {
-                    return Err(RecordError::NotABag { path: path.into(), reason: format!("message on unknown channel {}", header.channel_id) });
+                    return Err(RecordError::NotABag {
+                        path: path.into(),
+                        reason: format!("message on unknown channel {}", header.channel_id),
+                    });
                 };
                 meta.topics[i].message_count += 1;
                 c.message_count += 1;
@@ -466,13 +642,25 @@ fn collect(path: &Path, buf: &[u8], meta: &mut BagMetadata, mut copy: Option<(&m
                     Some((s, e)) => (s.min(header.log_time), e.max(header.log_time)),
                 });
                 if let Some((w, tmp)) = copy.as_mut() {
-                    let h = mcap::records::MessageHeader { channel_id: id, ..header };
-                    w.as_mut().expect("writer").write_to_known_channel(&h, &data).map_err(|e| werr(tmp, e))?;
+                    let h = mcap::records::MessageHeader {
+                        channel_id: id,
+                        ..header
+                    };
+                    w.as_mut()
+                        .expect("writer")
+                        .write_to_known_channel(&h, &data)
+                        .map_err(|e| werr(tmp, e))?;
                 }
             }
             Record::Attachment { header, data, .. } => {
                 if let Some((w, tmp)) = copy.as_mut() {
-                    let a = mcap::Attachment { log_time: header.log_time, create_time: header.create_time, name: header.name, media_type: header.media_type, data: Cow::Borrowed(&data) };
+                    let a = mcap::Attachment {
+                        log_time: header.log_time,
+                        create_time: header.create_time,
+                        name: header.name,
+                        media_type: header.media_type,
+                        data: Cow::Borrowed(&data),
+                    };
                     w.as_mut().expect("writer").attach(&a).map_err(|e| werr(tmp, e))?;
                 }
             }
@@ -483,7 +671,10 @@ fn collect(path: &Path, buf: &[u8], meta: &mut BagMetadata, mut copy: Option<(&m
                 // The rosbag2 record is regenerated for the rewritten file.
                 if m.name != "rosbag2" {
                     if let Some((w, tmp)) = copy.as_mut() {
-                        w.as_mut().expect("writer").write_metadata(&m).map_err(|e| werr(tmp, e))?;
+                        w.as_mut()
+                            .expect("writer")
+                            .write_metadata(&m)
+                            .map_err(|e| werr(tmp, e))?;
                     }
                 }
             }
@@ -494,6 +685,11 @@ fn collect(path: &Path, buf: &[u8], meta: &mut BagMetadata, mut copy: Option<(&m
     c.cut = end.cut;
     let (s, e) = c.bounds_ns.unwrap_or((0, 0));
     let rel = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
-    meta.files.push(FileEntry { path: rel, starting_time_ns: s, duration_ns: e - s, message_count: c.message_count });
+    meta.files.push(FileEntry {
+        path: rel,
+        starting_time_ns: s,
+        duration_ns: e - s,
+        message_count: c.message_count,
+    });
     Ok(c)
 }

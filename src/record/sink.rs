@@ -5,7 +5,7 @@
 
 use super::writer::{BagSummary, BagWriter, ChannelId, LossCounter, RecordOptions, RunInfo};
 use super::{encode_cdr, Qos, RecordError};
-use crate::ros::wire::{BearingLoads, Clock, GearboxState, Message, MeshStates, TickMessages, Time, ToothForces};
+use crate::ros::wire::{BearingLoads, Clock, GearboxState, MeshStates, Message, TickMessages, Time, ToothForces};
 use crate::telemetry::Sample;
 use std::path::Path;
 
@@ -29,7 +29,13 @@ pub struct SinkOptions {
 
 impl Default for SinkOptions {
     fn default() -> Self {
-        SinkOptions { namespace: "/gearbox".into(), frame_id: crate::ros::wire::CARRIER_FRAME_ID.into(), every_ticks: 1, include: vec![], exclude: vec![] }
+        SinkOptions {
+            namespace: "/gearbox".into(),
+            frame_id: crate::ros::wire::CARRIER_FRAME_ID.into(),
+            every_ticks: 1,
+            include: vec![],
+            exclude: vec![],
+        }
     }
 }
 
@@ -50,14 +56,19 @@ impl SinkOptions {
     }
 
     pub fn wants(&self, topic: &str) -> bool {
-        (self.include.is_empty() || self.include.iter().any(|p| glob(p, topic))) && !self.exclude.iter().any(|p| glob(p, topic))
+        (self.include.is_empty() || self.include.iter().any(|p| glob(p, topic)))
+            && !self.exclude.iter().any(|p| glob(p, topic))
     }
 }
 
 /// `*` matches any run of characters; everything else literally.
 fn glob(pattern: &str, s: &str) -> bool {
-    let Some((head, rest)) = pattern.split_once('*') else { return pattern == s };
-    let Some(mut s) = s.strip_prefix(head) else { return false };
+    let Some((head, rest)) = pattern.split_once('*') else {
+        return pattern == s;
+    };
+    let Some(mut s) = s.strip_prefix(head) else {
+        return false;
+    };
     let parts: Vec<&str> = rest.split('*').collect();
     for (i, p) in parts.iter().enumerate() {
         if i == parts.len() - 1 {
@@ -84,12 +95,27 @@ pub struct TelemetryRecorder {
 
 impl TelemetryRecorder {
     /// `dof_names`: `Layout::dof_name` of every coordinate (see [`dof_names`]).
-    pub fn create(dir: impl AsRef<Path>, dof_names: Vec<String>, run: RunInfo, opts: SinkOptions, record: RecordOptions) -> Result<Self, RecordError> {
+    pub fn create(
+        dir: impl AsRef<Path>,
+        dof_names: Vec<String>,
+        run: RunInfo,
+        opts: SinkOptions,
+        record: RecordOptions,
+    ) -> Result<Self, RecordError> {
         if opts.every_ticks == 0 {
-            return Err(RecordError::Options { path: dir.as_ref().to_path_buf(), message: "every_ticks must be at least 1".into() });
+            return Err(RecordError::Options {
+                path: dir.as_ref().to_path_buf(),
+                message: "every_ticks must be at least 1".into(),
+            });
         }
         let mut writer = BagWriter::create(dir, run, record)?;
-        let types = [ToothForces::TYPE_NAME, BearingLoads::TYPE_NAME, MeshStates::TYPE_NAME, GearboxState::TYPE_NAME, Clock::TYPE_NAME];
+        let types = [
+            ToothForces::TYPE_NAME,
+            BearingLoads::TYPE_NAME,
+            MeshStates::TYPE_NAME,
+            GearboxState::TYPE_NAME,
+            Clock::TYPE_NAME,
+        ];
         let mut channels = [None; 5];
         for (i, rel) in TELEMETRY_TOPICS.iter().enumerate() {
             let name = opts.topic(rel);
@@ -98,7 +124,14 @@ impl TelemetryRecorder {
                 channels[i] = Some(writer.add_topic(&name, types[i], qos)?);
             }
         }
-        Ok(TelemetryRecorder { writer, opts, msgs: TickMessages::new(dof_names), clock: Clock::default(), buf: Vec::with_capacity(4096), channels })
+        Ok(TelemetryRecorder {
+            writer,
+            opts,
+            msgs: TickMessages::new(dof_names),
+            clock: Clock::default(),
+            buf: Vec::with_capacity(4096),
+            channels,
+        })
     }
 
     /// Records `s` if its tick is one to record; returns whether it did.
@@ -137,7 +170,12 @@ impl TelemetryRecorder {
     }
 
     /// Records `msg` on a topic from [`add_topic`](Self::add_topic) at simulation time `time_ns`.
-    pub fn write_message<M: Message>(&mut self, ch: Option<ChannelId>, time_ns: u64, msg: &M) -> Result<(), RecordError> {
+    pub fn write_message<M: Message>(
+        &mut self,
+        ch: Option<ChannelId>,
+        time_ns: u64,
+        msg: &M,
+    ) -> Result<(), RecordError> {
         put(&mut self.writer, &mut self.buf, ch, time_ns, msg)
     }
 
@@ -166,9 +204,18 @@ impl TelemetryRecorder {
     }
 }
 
-fn put<M: Message>(w: &mut BagWriter, buf: &mut Vec<u8>, ch: Option<ChannelId>, t_ns: u64, msg: &M) -> Result<(), RecordError> {
+fn put<M: Message>(
+    w: &mut BagWriter,
+    buf: &mut Vec<u8>,
+    ch: Option<ChannelId>,
+    t_ns: u64,
+    msg: &M,
+) -> Result<(), RecordError> {
     let Some(ch) = ch else { return Ok(()) };
-    encode_cdr(msg, buf).map_err(|source| RecordError::Encode { topic: M::TYPE_NAME.to_string(), source })?;
+    encode_cdr(msg, buf).map_err(|source| RecordError::Encode {
+        topic: M::TYPE_NAME.to_string(),
+        source,
+    })?;
     w.write(ch, t_ns, buf)
 }
 
@@ -187,7 +234,10 @@ mod tests {
         assert!(!glob("/gearbox/*", "/clock"));
         assert!(glob("*state*", "/gearbox/mesh_states"));
         assert!(glob("/clock", "/clock") && !glob("/clock", "/clockx"));
-        let o = SinkOptions { exclude: vec!["*/state".into()], ..Default::default() };
+        let o = SinkOptions {
+            exclude: vec!["*/state".into()],
+            ..Default::default()
+        };
         assert!(o.wants("/gearbox/tooth_forces") && !o.wants("/gearbox/state"));
         assert_eq!(o.topic("state"), "/gearbox/state");
         assert_eq!(o.topic("/clock"), "/clock");

@@ -91,7 +91,10 @@ impl RunInfo {
             ("gearbox_sim.version".to_string(), self.program_version.clone()),
             ("gearbox_sim.seed".to_string(), self.seed.to_string()),
             ("gearbox_sim.config_json".to_string(), self.config_json.clone()),
-            ("gearbox_sim.time_base".to_string(), "simulation time (log_time = publish_time = header stamp, ns)".to_string()),
+            (
+                "gearbox_sim.time_base".to_string(),
+                "simulation time (log_time = publish_time = header stamp, ns)".to_string(),
+            ),
         ])
     }
 }
@@ -225,8 +228,14 @@ impl BagWriter {
     /// Creates `dir` (which must not exist or be empty) and its first file.
     pub fn create(dir: impl AsRef<Path>, run: RunInfo, opts: RecordOptions) -> Result<Self, RecordError> {
         let dir = dir.as_ref().to_path_buf();
-        if opts.chunk_size_bytes == 0 || opts.max_file_duration_ns == Some(0) || opts.flush_interval == Some(Duration::ZERO) {
-            return Err(RecordError::Options { path: dir, message: "chunk size, flush interval and split duration must be positive".into() });
+        if opts.chunk_size_bytes == 0
+            || opts.max_file_duration_ns == Some(0)
+            || opts.flush_interval == Some(Duration::ZERO)
+        {
+            return Err(RecordError::Options {
+                path: dir,
+                message: "chunk size, flush interval and split duration must be positive".into(),
+            });
         }
         match std::fs::read_dir(&dir) {
             Ok(mut entries) => {
@@ -235,11 +244,18 @@ impl BagWriter {
                 }
             }
             Err(e) if e.kind() == io::ErrorKind::NotFound => {
-                std::fs::create_dir_all(&dir).map_err(|source| RecordError::CreateDir { path: dir.clone(), source })?;
+                std::fs::create_dir_all(&dir).map_err(|source| RecordError::CreateDir {
+                    path: dir.clone(),
+                    source,
+                })?;
             }
             Err(source) => return Err(RecordError::CreateDir { path: dir, source }),
         }
-        let name = dir.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_else(|| "bag".to_string());
+        let name = dir
+            .canonicalize()
+            .ok()
+            .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| "bag".to_string());
         let mut w = BagWriter {
             dir,
             name,
@@ -268,12 +284,29 @@ impl BagWriter {
         if let Some(i) = self.topics.iter().position(|t| t.name == name) {
             let t = &self.topics[i];
             if t.type_name != type_name {
-                return Err(RecordError::TopicTypeConflict { topic: name.into(), existing: t.type_name.clone(), requested: type_name.into() });
+                return Err(RecordError::TopicTypeConflict {
+                    topic: name.into(),
+                    existing: t.type_name.clone(),
+                    requested: type_name.into(),
+                });
             }
             return Ok(ChannelId(i));
         }
-        let schema = crate::msgdef::schema_text(type_name).map_err(|source| RecordError::UnknownType { topic: name.into(), type_name: type_name.into(), source })?;
-        self.topics.push(Topic { name: name.into(), type_name: type_name.into(), qos, schema, count: 0, file_count: 0, pending: 0, sequence: 0 });
+        let schema = crate::msgdef::schema_text(type_name).map_err(|source| RecordError::UnknownType {
+            topic: name.into(),
+            type_name: type_name.into(),
+            source,
+        })?;
+        self.topics.push(Topic {
+            name: name.into(),
+            type_name: type_name.into(),
+            qos,
+            schema,
+            count: 0,
+            file_count: 0,
+            pending: 0,
+            sequence: 0,
+        });
         let i = self.topics.len() - 1;
         if let Some(f) = self.file.as_mut() {
             match add_channel(&mut f.mcap, &self.topics[i]) {
@@ -302,7 +335,12 @@ impl BagWriter {
         }
         let f = self.file.as_mut().expect("open file");
         let t = &mut self.topics[ch.0];
-        let header = MessageHeader { channel_id: f.channels[ch.0], sequence: t.sequence, log_time: time_ns, publish_time: time_ns };
+        let header = MessageHeader {
+            channel_id: f.channels[ch.0],
+            sequence: t.sequence,
+            log_time: time_ns,
+            publish_time: time_ns,
+        };
         if let Err(e) = f.mcap.write_to_known_channel(&header, payload) {
             return self.fail(e, 1);
         }
@@ -311,7 +349,9 @@ impl BagWriter {
         f.pending += 1;
         f.pending_bounds_ns = widen(f.pending_bounds_ns, time_ns);
         f.chunk_bytes += payload.len() as u64 + MESSAGE_OVERHEAD_BYTES;
-        if f.chunk_bytes >= self.opts.chunk_size_bytes || self.opts.flush_interval.is_some_and(|i| self.last_flush.elapsed() >= i) {
+        if f.chunk_bytes >= self.opts.chunk_size_bytes
+            || self.opts.flush_interval.is_some_and(|i| self.last_flush.elapsed() >= i)
+        {
             self.flush()?;
         }
         Ok(())
@@ -367,7 +407,8 @@ impl BagWriter {
         }
         let meta = self.metadata(None);
         let path = self.dir.join("metadata.yaml");
-        write_atomically(&path, meta.to_yaml().as_bytes()).map_err(|source| RecordError::WriteMetadata { path, source })?;
+        write_atomically(&path, meta.to_yaml().as_bytes())
+            .map_err(|source| RecordError::WriteMetadata { path, source })?;
         Ok(BagSummary {
             dir: self.dir.clone(),
             files: self.closed.iter().map(|f| self.dir.join(&f.path)).collect(),
@@ -384,7 +425,16 @@ impl BagWriter {
             custom_data.insert("gearbox_sim.write_failure".into(), f.clone());
         }
         BagMetadata {
-            topics: self.topics.iter().map(|t| TopicEntry { name: t.name.clone(), type_name: t.type_name.clone(), offered_qos_profiles: t.qos.profiles_yaml(), message_count: t.count }).collect(),
+            topics: self
+                .topics
+                .iter()
+                .map(|t| TopicEntry {
+                    name: t.name.clone(),
+                    type_name: t.type_name.clone(),
+                    offered_qos_profiles: t.qos.profiles_yaml(),
+                    message_count: t.count,
+                })
+                .collect(),
             files: self.closed.iter().cloned().chain(current).collect(),
             custom_data,
         }
@@ -393,8 +443,13 @@ impl BagWriter {
     fn split_due(&self, time_ns: u64) -> bool {
         let Some(f) = self.file.as_ref() else { return false };
         let start = f.bounds_ns.or(f.pending_bounds_ns).map(|b| b.0);
-        let by_time = matches!((self.opts.max_file_duration_ns, start), (Some(d), Some(s)) if time_ns >= s.saturating_add(d));
-        let by_size = self.opts.max_file_size_bytes.is_some_and(|m| f.size.load(Ordering::Relaxed) >= m) && f.count + f.pending > 0;
+        let by_time =
+            matches!((self.opts.max_file_duration_ns, start), (Some(d), Some(s)) if time_ns >= s.saturating_add(d));
+        let by_size = self
+            .opts
+            .max_file_size_bytes
+            .is_some_and(|m| f.size.load(Ordering::Relaxed) >= m)
+            && f.count + f.pending > 0;
         by_time || by_size
     }
 
@@ -419,11 +474,19 @@ impl BagWriter {
         self.flush()?;
         let Some(f) = self.file.as_ref() else { return Ok(()) };
         let (s, e) = f.bounds_ns.unwrap_or((0, 0));
-        let entry = FileEntry { path: f.rel.clone(), starting_time_ns: s, duration_ns: e - s, message_count: f.count };
+        let entry = FileEntry {
+            path: f.rel.clone(),
+            starting_time_ns: s,
+            duration_ns: e - s,
+            message_count: f.count,
+        };
         let serialized = self.metadata(Some(entry.clone())).yaml_body("");
         let mut f = self.file.take().expect("open file");
         let closed = (|| {
-            f.mcap.write_metadata(&mcap::records::Metadata { name: "rosbag2".into(), metadata: BTreeMap::from([("serialized_metadata".to_string(), serialized)]) })?;
+            f.mcap.write_metadata(&mcap::records::Metadata {
+                name: "rosbag2".into(),
+                metadata: BTreeMap::from([("serialized_metadata".to_string(), serialized)]),
+            })?;
             f.mcap.finish()?;
             let mut disk = f.mcap.into_inner();
             disk.sync = true; // the footer makes the file complete: always worth a sync
@@ -434,7 +497,11 @@ impl BagWriter {
             let lost = self.lost.get();
             self.failure = Some(format!("cannot finalize {}: {}", f.path.display(), chain(&source)));
             return match self.opts.on_write_error {
-                OnWriteError::Stop => Err(RecordError::Write { path: f.path, lost, source }),
+                OnWriteError::Stop => Err(RecordError::Write {
+                    path: f.path,
+                    lost,
+                    source,
+                }),
                 OnWriteError::Continue => Ok(()),
             };
         }
@@ -445,9 +512,21 @@ impl BagWriter {
         let rel = format!("{}_{}.mcap", self.name, self.next_index);
         let path = self.dir.join(&rel);
         self.next_index += 1;
-        let file = File::options().write(true).create_new(true).open(&path).map_err(|source| RecordError::CreateFile { path: path.clone(), source })?;
+        let file = File::options()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+            .map_err(|source| RecordError::CreateFile {
+                path: path.clone(),
+                source,
+            })?;
         let size = Arc::new(AtomicU64::new(0));
-        let disk = DiskFile { out: BufWriter::with_capacity(1 << 16, file), pos: 0, size: size.clone(), sync: self.opts.sync_on_flush };
+        let disk = DiskFile {
+            out: BufWriter::with_capacity(1 << 16, file),
+            pos: 0,
+            size: size.clone(),
+            sync: self.opts.sync_on_flush,
+        };
         let opts = mcap::WriteOptions::new()
             .profile("ros2")
             .library(format!("{} (mcap-rust {})", self.run.program_version, mcap::VERSION))
@@ -459,7 +538,11 @@ impl BagWriter {
             .chunk_size(None)
             // Buffered chunks: a chunk reaches the file whole, so a cut file ends at a chunk boundary or in the middle of one record.
             .disable_seeking(true);
-        let write_err = |path: &Path, source| RecordError::Write { path: path.to_path_buf(), lost: self.lost.get(), source };
+        let write_err = |path: &Path, source| RecordError::Write {
+            path: path.to_path_buf(),
+            lost: self.lost.get(),
+            source,
+        };
         let mut mcap = mcap::Writer::with_options(disk, opts).map_err(|e| write_err(&path, e))?;
         let start = (|| {
             mcap.attach(&mcap::Attachment {
@@ -469,7 +552,10 @@ impl BagWriter {
                 media_type: "application/json".into(),
                 data: Cow::Borrowed(self.run.config_json.as_bytes()),
             })?;
-            mcap.write_metadata(&mcap::records::Metadata { name: "gearbox_sim".into(), metadata: self.run.entries() })?;
+            mcap.write_metadata(&mcap::records::Metadata {
+                name: "gearbox_sim".into(),
+                metadata: self.run.entries(),
+            })?;
             let mut channels = Vec::with_capacity(self.topics.len());
             for t in &self.topics {
                 channels.push(add_channel(&mut mcap, t)?);
@@ -480,7 +566,18 @@ impl BagWriter {
         for t in &mut self.topics {
             t.file_count = 0;
         }
-        Ok(OpenFile { path, rel, mcap, size, channels, count: 0, bounds_ns: None, pending: 0, pending_bounds_ns: None, chunk_bytes: 0 })
+        Ok(OpenFile {
+            path,
+            rel,
+            mcap,
+            size,
+            channels,
+            count: 0,
+            bounds_ns: None,
+            pending: 0,
+            pending_bounds_ns: None,
+            chunk_bytes: 0,
+        })
     }
 
     /// Stops recording after `source`: messages of the open chunk (and
@@ -508,10 +605,19 @@ impl BagWriter {
         }
         self.lost.add(attempted.saturating_sub(count));
         let (s, e) = bounds.unwrap_or((0, 0));
-        self.closed.push(FileEntry { path: rel, starting_time_ns: s, duration_ns: e - s, message_count: count });
+        self.closed.push(FileEntry {
+            path: rel,
+            starting_time_ns: s,
+            duration_ns: e - s,
+            message_count: count,
+        });
         self.failure = Some(format!("cannot write {}: {}", path.display(), chain(&source)));
         match self.opts.on_write_error {
-            OnWriteError::Stop => Err(RecordError::Write { path, lost: self.lost.get(), source }),
+            OnWriteError::Stop => Err(RecordError::Write {
+                path,
+                lost: self.lost.get(),
+                source,
+            }),
             OnWriteError::Continue => Ok(()),
         }
     }
@@ -527,7 +633,10 @@ impl Drop for BagWriter {
 
 fn add_channel(mcap: &mut mcap::Writer<DiskFile>, t: &Topic) -> Result<u16, mcap::McapError> {
     let schema = mcap.add_schema(&t.type_name, "ros2msg", t.schema.as_bytes())?;
-    let meta = BTreeMap::from([("offered_qos_profiles".to_string(), t.qos.profiles_yaml()), ("topic_type_hash".to_string(), String::new())]);
+    let meta = BTreeMap::from([
+        ("offered_qos_profiles".to_string(), t.qos.profiles_yaml()),
+        ("topic_type_hash".to_string(), String::new()),
+    ]);
     mcap.add_channel(schema, &t.name, "cdr", &meta)
 }
 

@@ -131,28 +131,55 @@ impl ser::Serializer for Recorder {
     fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, v: &T) -> Result<Out, RecordError> {
         v.serialize(self)
     }
-    fn serialize_newtype_variant<T: ?Sized + Serialize>(self, n: &'static str, _: u32, _: &'static str, _: &T) -> Result<Out, RecordError> {
+    fn serialize_newtype_variant<T: ?Sized + Serialize>(
+        self,
+        n: &'static str,
+        _: u32,
+        _: &'static str,
+        _: &T,
+    ) -> Result<Out, RecordError> {
         Err(RecordError(format!("enum {n}")))
     }
     fn serialize_seq(self, _: Option<usize>) -> Result<SeqRec, RecordError> {
-        Ok(SeqRec { fixed: None, elem: None })
+        Ok(SeqRec {
+            fixed: None,
+            elem: None,
+        })
     }
     fn serialize_tuple(self, len: usize) -> Result<SeqRec, RecordError> {
-        Ok(SeqRec { fixed: Some(len), elem: None })
+        Ok(SeqRec {
+            fixed: Some(len),
+            elem: None,
+        })
     }
     fn serialize_tuple_struct(self, n: &'static str, _: usize) -> Result<Self::SerializeTupleStruct, RecordError> {
         Err(RecordError(format!("tuple struct {n}")))
     }
-    fn serialize_tuple_variant(self, n: &'static str, _: u32, _: &'static str, _: usize) -> Result<Self::SerializeTupleVariant, RecordError> {
+    fn serialize_tuple_variant(
+        self,
+        n: &'static str,
+        _: u32,
+        _: &'static str,
+        _: usize,
+    ) -> Result<Self::SerializeTupleVariant, RecordError> {
         Err(RecordError(format!("enum {n}")))
     }
     fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, RecordError> {
         Err(RecordError("map".into()))
     }
     fn serialize_struct(self, name: &'static str, _: usize) -> Result<StructRec, RecordError> {
-        Ok(StructRec { name, fields: Vec::new() })
+        Ok(StructRec {
+            name,
+            fields: Vec::new(),
+        })
     }
-    fn serialize_struct_variant(self, n: &'static str, _: u32, _: &'static str, _: usize) -> Result<Self::SerializeStructVariant, RecordError> {
+    fn serialize_struct_variant(
+        self,
+        n: &'static str,
+        _: u32,
+        _: &'static str,
+        _: usize,
+    ) -> Result<Self::SerializeStructVariant, RecordError> {
         Err(RecordError(format!("enum {n}")))
     }
 }
@@ -162,7 +189,11 @@ impl ser::SerializeStruct for StructRec {
     type Error = RecordError;
     fn serialize_field<T: ?Sized + Serialize>(&mut self, key: &'static str, value: &T) -> Result<(), RecordError> {
         let (ty, array) = value.serialize(Recorder)?;
-        self.fields.push(RecordedField { name: key.to_string(), ty, array });
+        self.fields.push(RecordedField {
+            name: key.to_string(),
+            ty,
+            array,
+        });
         Ok(())
     }
     fn end(self) -> Result<Out, RecordError> {
@@ -182,7 +213,9 @@ impl SeqRec {
         Ok(())
     }
     fn finish(self) -> Result<Out, RecordError> {
-        let ty = self.elem.ok_or_else(|| RecordError("empty array in the example: its element type is unknown".into()))?;
+        let ty = self
+            .elem
+            .ok_or_else(|| RecordError("empty array in the example: its element type is unknown".into()))?;
         Ok((ty, self.fixed.map(ArrayKind::Fixed).unwrap_or(ArrayKind::Unbounded)))
     }
 }
@@ -226,12 +259,19 @@ fn compare_into(full_name: &str, fields: &[RecordedField], problems: &mut Vec<St
         }
     };
     if def.fields.len() != fields.len() {
-        problems.push(format!("{full_name}: {} fields in the definition, {} in the Rust type", def.fields.len(), fields.len()));
+        problems.push(format!(
+            "{full_name}: {} fields in the definition, {} in the Rust type",
+            def.fields.len(),
+            fields.len()
+        ));
     }
     for (i, (d, r)) in def.fields.iter().zip(fields).enumerate() {
         let at = format!("{full_name} field {i}");
         if d.name != r.name {
-            problems.push(format!("{at}: named `{}` in the definition, `{}` in the Rust type", d.name, r.name));
+            problems.push(format!(
+                "{at}: named `{}` in the definition, `{}` in the Rust type",
+                d.name, r.name
+            ));
         }
         if d.array != r.array {
             problems.push(format!("{at} `{}`: array {:?} vs {:?}", d.name, d.array, r.array));
@@ -296,7 +336,15 @@ mod tests {
     #[test]
     fn mesh_state_constants_match_the_definition() {
         let def = msgdef::lookup("gearbox_msgs/MeshStates").unwrap();
-        let get = |n: &str| def.constants.iter().find(|c| c.name == n).unwrap().value.parse::<u8>().unwrap();
+        let get = |n: &str| {
+            def.constants
+                .iter()
+                .find(|c| c.name == n)
+                .unwrap()
+                .value
+                .parse::<u8>()
+                .unwrap()
+        };
         assert_eq!(get("SEPARATED"), MeshStates::SEPARATED);
         assert_eq!(get("DRIVE"), MeshStates::DRIVE);
         assert_eq!(get("BACK"), MeshStates::BACK);
@@ -306,11 +354,23 @@ mod tests {
     #[test]
     fn cdr_layout_of_a_header_is_ros2s() {
         // stamp {sec: int32, nanosec: uint32}, frame_id: uint32 length incl. NUL, bytes, NUL.
-        let bytes = to_cdr(&Header { stamp: Time { sec: 2, nanosec: 7 }, frame_id: "ab".into() }).unwrap();
+        let bytes = to_cdr(&Header {
+            stamp: Time { sec: 2, nanosec: 7 },
+            frame_id: "ab".into(),
+        })
+        .unwrap();
         assert_eq!(bytes, [0, 1, 0, 0, 2, 0, 0, 0, 7, 0, 0, 0, 3, 0, 0, 0, b'a', b'b', 0]);
         // A float64 array after a 1-byte-aligned string is padded to 8 (CDR
         // alignment relative to the end of the encapsulation header).
-        let t = to_cdr(&ToothForces { header: Header { stamp: Time::default(), frame_id: "a".into() }, sun_drive_force_n: vec![1.0], ..Default::default() }).unwrap();
+        let t = to_cdr(&ToothForces {
+            header: Header {
+                stamp: Time::default(),
+                frame_id: "a".into(),
+            },
+            sun_drive_force_n: vec![1.0],
+            ..Default::default()
+        })
+        .unwrap();
         // header: 8 + 4 + 2 = 14 bytes; array length at 16, element at 24.
         assert_eq!(&t[4 + 16..4 + 20], &[1, 0, 0, 0]);
         assert_eq!(&t[4 + 24..4 + 32], &1.0f64.to_le_bytes());
@@ -318,7 +378,13 @@ mod tests {
 
     #[test]
     fn time_from_secs_rounds_to_the_nanosecond() {
-        assert_eq!(Time::from_secs(1.5), Time { sec: 1, nanosec: 500_000_000 });
+        assert_eq!(
+            Time::from_secs(1.5),
+            Time {
+                sec: 1,
+                nanosec: 500_000_000
+            }
+        );
         assert_eq!(Time::from_secs(0.001).as_nanos(), 1_000_000);
     }
 }

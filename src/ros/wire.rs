@@ -33,7 +33,10 @@ impl Time {
     /// Simulation time in seconds to ROS time, rounded to the nanosecond.
     pub fn from_secs(t: f64) -> Self {
         let ns = (t * 1e9).round() as i64;
-        Time { sec: ns.div_euclid(1_000_000_000) as i32, nanosec: ns.rem_euclid(1_000_000_000) as u32 }
+        Time {
+            sec: ns.div_euclid(1_000_000_000) as i32,
+            nanosec: ns.rem_euclid(1_000_000_000) as u32,
+        }
     }
     pub fn as_nanos(&self) -> i64 {
         self.sec as i64 * 1_000_000_000 + self.nanosec as i64
@@ -54,7 +57,10 @@ pub struct Header {
 
 impl Header {
     pub fn at(t_secs: f64, frame_id: &str) -> Self {
-        Header { stamp: Time::from_secs(t_secs), frame_id: frame_id.to_string() }
+        Header {
+            stamp: Time::from_secs(t_secs),
+            frame_id: frame_id.to_string(),
+        }
     }
 }
 
@@ -180,45 +186,65 @@ fn h() -> Header {
     Header::at(1.5, "carrier")
 }
 
-message!(ToothForces, "gearbox_msgs/msg/ToothForces", ToothForces {
-    header: h(),
-    sun_drive_force_n: vec![1.0],
-    sun_back_force_n: vec![2.0],
-    ring_drive_force_n: vec![3.0],
-    ring_back_force_n: vec![4.0],
-});
-message!(BearingLoads, "gearbox_msgs/msg/BearingLoads", BearingLoads {
-    header: h(),
-    planet_radial_n: vec![1.0],
-    planet_tangential_n: vec![1.0],
-    planet_magnitude_n: vec![1.0],
-    planet_contact_angle_rad: vec![1.0],
-    ..Default::default()
-});
-message!(MeshStates, "gearbox_msgs/msg/MeshStates", MeshStates {
-    header: h(),
-    sun_state: vec![1],
-    ring_state: vec![3],
-    sun_radial_gap_closed: vec![false],
-    ring_radial_gap_closed: vec![true],
-    sun_radial_closure_m: vec![1e-4],
-    ring_radial_closure_m: vec![1e-4],
-    load_sharing: vec![1.0],
-    ..Default::default()
-});
-message!(GearboxState, "gearbox_msgs/msg/GearboxState", GearboxState {
-    header: h(),
-    names: vec!["carrier.x".into()],
-    position_m: vec![0.0],
-    velocity_m_per_s: vec![0.0],
-    carrier_angle_rad: 0.0,
-});
-message!(Vibration, "gearbox_msgs/msg/Vibration", Vibration {
-    header: h(),
-    sample_rate_hz: 10e3,
-    accel_x_m_per_s2: vec![0.0],
-    accel_y_m_per_s2: vec![0.0],
-});
+message!(
+    ToothForces,
+    "gearbox_msgs/msg/ToothForces",
+    ToothForces {
+        header: h(),
+        sun_drive_force_n: vec![1.0],
+        sun_back_force_n: vec![2.0],
+        ring_drive_force_n: vec![3.0],
+        ring_back_force_n: vec![4.0],
+    }
+);
+message!(
+    BearingLoads,
+    "gearbox_msgs/msg/BearingLoads",
+    BearingLoads {
+        header: h(),
+        planet_radial_n: vec![1.0],
+        planet_tangential_n: vec![1.0],
+        planet_magnitude_n: vec![1.0],
+        planet_contact_angle_rad: vec![1.0],
+        ..Default::default()
+    }
+);
+message!(
+    MeshStates,
+    "gearbox_msgs/msg/MeshStates",
+    MeshStates {
+        header: h(),
+        sun_state: vec![1],
+        ring_state: vec![3],
+        sun_radial_gap_closed: vec![false],
+        ring_radial_gap_closed: vec![true],
+        sun_radial_closure_m: vec![1e-4],
+        ring_radial_closure_m: vec![1e-4],
+        load_sharing: vec![1.0],
+        ..Default::default()
+    }
+);
+message!(
+    GearboxState,
+    "gearbox_msgs/msg/GearboxState",
+    GearboxState {
+        header: h(),
+        names: vec!["carrier.x".into()],
+        position_m: vec![0.0],
+        velocity_m_per_s: vec![0.0],
+        carrier_angle_rad: 0.0,
+    }
+);
+message!(
+    Vibration,
+    "gearbox_msgs/msg/Vibration",
+    Vibration {
+        header: h(),
+        sample_rate_hz: 10e3,
+        accel_x_m_per_s2: vec![0.0],
+        accel_y_m_per_s2: vec![0.0],
+    }
+);
 message!(Float64, "std_msgs/msg/Float64", Float64 { data: 1.0 });
 message!(Wrench, "geometry_msgs/msg/Wrench", Wrench::default());
 message!(Clock, "rosgraph_msgs/msg/Clock", Clock::default());
@@ -261,18 +287,34 @@ impl TickMessages {
         refill(&mut b.planet_radial_n, s.bearings[..p].iter().map(|f| f.first_n));
         refill(&mut b.planet_tangential_n, s.bearings[..p].iter().map(|f| f.second_n));
         refill(&mut b.planet_magnitude_n, s.bearings[..p].iter().map(|f| f.magnitude_n));
-        refill(&mut b.planet_contact_angle_rad, s.bearings[..p].iter().map(|f| f.contact_angle_rad));
+        refill(
+            &mut b.planet_contact_angle_rad,
+            s.bearings[..p].iter().map(|f| f.contact_angle_rad),
+        );
         let (cr, sr) = (&s.bearings[p], &s.bearings[p + 1]);
-        (b.carrier_ring_x_n, b.carrier_ring_y_n, b.carrier_ring_magnitude_n) = (cr.first_n, cr.second_n, cr.magnitude_n);
+        (b.carrier_ring_x_n, b.carrier_ring_y_n, b.carrier_ring_magnitude_n) =
+            (cr.first_n, cr.second_n, cr.magnitude_n);
         (b.sun_ring_x_n, b.sun_ring_y_n, b.sun_ring_magnitude_n) = (sr.first_n, sr.second_n, sr.magnitude_n);
         let m = &mut self.mesh_states;
         header(&mut m.header);
         refill(&mut m.sun_state, (0..p).map(|j| s.meshes[2 * j].state as u8));
         refill(&mut m.ring_state, (0..p).map(|j| s.meshes[2 * j + 1].state as u8));
-        refill(&mut m.sun_radial_gap_closed, (0..p).map(|j| s.meshes[2 * j].radial_gap_closed));
-        refill(&mut m.ring_radial_gap_closed, (0..p).map(|j| s.meshes[2 * j + 1].radial_gap_closed));
-        refill(&mut m.sun_radial_closure_m, (0..p).map(|j| s.meshes[2 * j].radial_closure_m));
-        refill(&mut m.ring_radial_closure_m, (0..p).map(|j| s.meshes[2 * j + 1].radial_closure_m));
+        refill(
+            &mut m.sun_radial_gap_closed,
+            (0..p).map(|j| s.meshes[2 * j].radial_gap_closed),
+        );
+        refill(
+            &mut m.ring_radial_gap_closed,
+            (0..p).map(|j| s.meshes[2 * j + 1].radial_gap_closed),
+        );
+        refill(
+            &mut m.sun_radial_closure_m,
+            (0..p).map(|j| s.meshes[2 * j].radial_closure_m),
+        );
+        refill(
+            &mut m.ring_radial_closure_m,
+            (0..p).map(|j| s.meshes[2 * j + 1].radial_closure_m),
+        );
         m.sun_radial_gap_m = s.meshes[0].radial_gap_m;
         m.ring_radial_gap_m = s.meshes[1].radial_gap_m;
         refill(&mut m.load_sharing, s.load_sharing.iter().copied());
@@ -320,10 +362,23 @@ pub struct DiagnosticArray {
     pub status: Vec<DiagnosticStatus>,
 }
 
-message!(DiagnosticArray, "diagnostic_msgs/msg/DiagnosticArray", DiagnosticArray {
-    header: h(),
-    status: vec![DiagnosticStatus { level: 0, name: "n".into(), message: "m".into(), hardware_id: "h".into(), values: vec![KeyValue { key: "k".into(), value: "v".into() }] }],
-});
+message!(
+    DiagnosticArray,
+    "diagnostic_msgs/msg/DiagnosticArray",
+    DiagnosticArray {
+        header: h(),
+        status: vec![DiagnosticStatus {
+            level: 0,
+            name: "n".into(),
+            message: "m".into(),
+            hardware_id: "h".into(),
+            values: vec![KeyValue {
+                key: "k".into(),
+                value: "v".into()
+            }]
+        }],
+    }
+);
 
 /// `std_srvs/srv/Trigger` request (empty in the .srv; IDL gives empty
 /// structures this one placeholder member).
@@ -344,4 +399,21 @@ macro_rules! ros2_message {
         $(impl ros2_client::Message for $t {})*
     };
 }
-ros2_message!(Time, Header, ToothForces, BearingLoads, MeshStates, GearboxState, Vibration, Float64, Vector3, Wrench, Clock, KeyValue, DiagnosticStatus, DiagnosticArray, TriggerRequest, TriggerResponse);
+ros2_message!(
+    Time,
+    Header,
+    ToothForces,
+    BearingLoads,
+    MeshStates,
+    GearboxState,
+    Vibration,
+    Float64,
+    Vector3,
+    Wrench,
+    Clock,
+    KeyValue,
+    DiagnosticStatus,
+    DiagnosticArray,
+    TriggerRequest,
+    TriggerResponse
+);

@@ -6,7 +6,10 @@ pub mod summary;
 pub mod vibration;
 
 use crate::config::{Config, IntegratorSettings};
-use crate::integrate::{AnyStepper, Dopri5, Dopri5Options, IntegrateError, PiecewiseExact, PiecewiseOptions, Rk4, Statistics, StopReason, Stepper};
+use crate::integrate::{
+    AnyStepper, Dopri5, Dopri5Options, IntegrateError, PiecewiseExact, PiecewiseOptions, Rk4, Statistics, Stepper,
+    StopReason,
+};
 use crate::model::statics::{self, StaticOptions};
 use crate::model::{GearboxModel, Loads, ModelError};
 use crate::telemetry::Sample;
@@ -105,20 +108,49 @@ fn dopri5_for(model: &GearboxModel, rel_tol: f64, abs_tol_m: f64, max_step_secs:
     let n = model.dofs();
     // Velocity tolerance: a displacement tolerance at the highest natural frequency.
     let w = model.max_omega_rad_per_s().max(1.0);
-    let abs_tol = (0..2 * n).map(|i| if i < n { abs_tol_m } else { abs_tol_m * w }).collect();
-    Dopri5::new(Dopri5Options { rel_tol, abs_tol, initial_step_secs: 1e-5, max_step_secs, min_step_secs: 1e-13 }, t0, y0)
+    let abs_tol = (0..2 * n)
+        .map(|i| if i < n { abs_tol_m } else { abs_tol_m * w })
+        .collect();
+    Dopri5::new(
+        Dopri5Options {
+            rel_tol,
+            abs_tol,
+            initial_step_secs: 1e-5,
+            max_step_secs,
+            min_step_secs: 1e-13,
+        },
+        t0,
+        y0,
+    )
 }
 
 /// Builds the engine for `model` from the settings, starting at `(t0, y0)`.
 pub fn build_engine(settings: &IntegratorSettings, model: &GearboxModel, t0: f64, y0: &[f64]) -> Engine {
     match *settings {
         IntegratorSettings::Rk4 { step_secs } => Engine::Generic(AnyStepper::Rk4(Rk4::new(step_secs, t0, y0))),
-        IntegratorSettings::Dopri5 { rel_tol, abs_tol_m, max_step_secs } => {
-            Engine::Generic(AnyStepper::Dopri5(dopri5_for(model, rel_tol, abs_tol_m, max_step_secs, t0, y0)))
-        }
-        IntegratorSettings::Exact { substep_secs, rel_tol, abs_tol_m, max_step_secs } => {
+        IntegratorSettings::Dopri5 {
+            rel_tol,
+            abs_tol_m,
+            max_step_secs,
+        } => Engine::Generic(AnyStepper::Dopri5(dopri5_for(
+            model,
+            rel_tol,
+            abs_tol_m,
+            max_step_secs,
+            t0,
+            y0,
+        ))),
+        IntegratorSettings::Exact {
+            substep_secs,
+            rel_tol,
+            abs_tol_m,
+            max_step_secs,
+        } => {
             let fallback = dopri5_for(model, rel_tol, abs_tol_m, max_step_secs.min(substep_secs), t0, y0);
-            let opts = PiecewiseOptions { substep_secs, ..Default::default() };
+            let opts = PiecewiseOptions {
+                substep_secs,
+                ..Default::default()
+            };
             Engine::Exact(Box::new(PiecewiseExact::new(model, opts, fallback, t0, y0)))
         }
     }
@@ -146,7 +178,12 @@ impl Simulation {
         let model = GearboxModel::new(config.model.clone());
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
         let engine = build_engine(&config.integrator, &model, 0.0, &y0);
-        Ok(Simulation { model, engine, tick_secs: 1.0 / config.simulation.tick_rate_hz, tick: 0 })
+        Ok(Simulation {
+            model,
+            engine,
+            tick_secs: 1.0 / config.simulation.tick_rate_hz,
+            tick: 0,
+        })
     }
 
     pub fn model(&self) -> &GearboxModel {
@@ -183,7 +220,13 @@ impl Simulation {
         let t_next = (self.tick + 1) as f64 * self.tick_secs;
         loop {
             let t_prev = self.engine.t();
-            let reason = self.engine.step(&mut self.model, t_next).map_err(|source| SimError::Integrate { tick: self.tick, source })?;
+            let reason = self
+                .engine
+                .step(&mut self.model, t_next)
+                .map_err(|source| SimError::Integrate {
+                    tick: self.tick,
+                    source,
+                })?;
             handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
             if reason == StopReason::StopTimeReached {
                 break;

@@ -69,7 +69,13 @@ impl SummaryAccumulator {
         names.push("sun_ring".into());
         let bearings = names
             .into_iter()
-            .map(|name| BearingSummary { name, max_force_n: 0.0, mean_force_n: 0.0, max_radial_n: 0.0, max_tangential_n: 0.0 })
+            .map(|name| BearingSummary {
+                name,
+                max_force_n: 0.0,
+                mean_force_n: 0.0,
+                max_radial_n: 0.0,
+                max_tangential_n: 0.0,
+            })
             .collect();
         SummaryAccumulator {
             duration: 0.0,
@@ -95,7 +101,11 @@ impl SummaryAccumulator {
         for b in &mut self.bearings {
             b.mean_force_n /= d;
         }
-        RunSummary { duration_secs: self.duration, meshes: self.meshes, bearings: self.bearings }
+        RunSummary {
+            duration_secs: self.duration,
+            meshes: self.meshes,
+            bearings: self.bearings,
+        }
     }
 }
 

@@ -9,7 +9,10 @@ use super::geometry::Geometry;
 use super::{paths, VizError};
 use crate::ros::wire::{BearingLoads, GearboxState, MeshStates, TickMessages, ToothForces, Vibration};
 use crate::telemetry::Sample;
-use rerun::{AnnotationContext, Arrows2D, LineStrips2D, Points2D, RecordingStream, Rgba32, Scalars, SeriesLines, StateChange, StateConfiguration, TextDocument, TextLog, TimeColumn, Transform3D};
+use rerun::{
+    AnnotationContext, Arrows2D, LineStrips2D, Points2D, RecordingStream, Rgba32, Scalars, SeriesLines, StateChange,
+    StateConfiguration, TextDocument, TextLog, TimeColumn, Transform3D,
+};
 
 /// Simulation time from the message stamps (duration timeline).
 pub const SIM_TIME: &str = "sim_time";
@@ -21,7 +24,12 @@ pub const CARRIER_MILLIREV: &str = "carrier_millirev";
 pub const STATE_NAMES: [&str; 4] = ["SEPARATED", "DRIVE", "BACK", "WEDGED"];
 /// Planet bearings: their outline and their load arrow.
 const BEARING_COLOR: Rgba32 = Rgba32::from_rgb(160, 110, 200);
-const STATE_COLORS: [Rgba32; 4] = [Rgba32::from_rgb(150, 150, 150), Rgba32::from_rgb(60, 180, 75), Rgba32::from_rgb(70, 130, 230), Rgba32::from_rgb(230, 40, 40)];
+const STATE_COLORS: [Rgba32; 4] = [
+    Rgba32::from_rgb(150, 150, 150),
+    Rgba32::from_rgb(60, 180, 75),
+    Rgba32::from_rgb(70, 130, 230),
+    Rgba32::from_rgb(230, 40, 40),
+];
 
 #[derive(Debug, Clone)]
 pub struct LoggerOptions {
@@ -35,7 +43,11 @@ pub struct LoggerOptions {
 
 impl Default for LoggerOptions {
     fn default() -> Self {
-        LoggerOptions { exaggeration: 100.0, schematic_rate_hz: 200.0, batch_rows: 4096 }
+        LoggerOptions {
+            exaggeration: 100.0,
+            schematic_rate_hz: 200.0,
+            batch_rows: 4096,
+        }
     }
 }
 
@@ -50,10 +62,20 @@ pub struct TickParts<'a> {
 
 impl<'a> TickParts<'a> {
     pub fn all(m: &'a TickMessages) -> Self {
-        TickParts { tooth_forces: Some(&m.tooth_forces), bearing_loads: Some(&m.bearing_loads), mesh_states: Some(&m.mesh_states), state: Some(&m.state) }
+        TickParts {
+            tooth_forces: Some(&m.tooth_forces),
+            bearing_loads: Some(&m.bearing_loads),
+            mesh_states: Some(&m.mesh_states),
+            state: Some(&m.state),
+        }
     }
     fn stamp_ns(&self) -> Option<i64> {
-        let h = [self.tooth_forces.map(|m| &m.header), self.bearing_loads.map(|m| &m.header), self.mesh_states.map(|m| &m.header), self.state.map(|m| &m.header)];
+        let h = [
+            self.tooth_forces.map(|m| &m.header),
+            self.bearing_loads.map(|m| &m.header),
+            self.mesh_states.map(|m| &m.header),
+            self.state.map(|m| &m.header),
+        ];
         h.into_iter().flatten().next().map(|h| h.stamp.as_nanos())
     }
 }
@@ -67,7 +89,11 @@ struct Group {
 
 impl Group {
     fn new(paths: Vec<String>) -> Self {
-        Group { times: vec![], revs: vec![], series: paths.into_iter().map(|p| (p, vec![])).collect() }
+        Group {
+            times: vec![],
+            revs: vec![],
+            series: paths.into_iter().map(|p| (p, vec![])).collect(),
+        }
     }
     fn push(&mut self, t_ns: i64, rev: i64, values: impl IntoIterator<Item = f64>) {
         self.times.push(t_ns);
@@ -84,7 +110,11 @@ impl Group {
         for (path, v) in &mut self.series {
             // A series shorter than the index (arrays of another size) is skipped.
             if v.len() == idx.0.num_rows() {
-                rec.send_columns(path.as_str(), [idx.0.clone(), idx.1.clone()], Scalars::new(v.drain(..)).columns_of_unit_batches()?)?;
+                rec.send_columns(
+                    path.as_str(),
+                    [idx.0.clone(), idx.1.clone()],
+                    Scalars::new(v.drain(..)).columns_of_unit_batches()?,
+                )?;
             }
             v.clear();
         }
@@ -93,7 +123,10 @@ impl Group {
 }
 
 fn time_columns(times: &mut Vec<i64>, revs: &mut Vec<i64>) -> (TimeColumn, TimeColumn) {
-    (TimeColumn::new_duration_nanos(SIM_TIME, times.drain(..)), TimeColumn::new_sequence(CARRIER_MILLIREV, revs.drain(..)))
+    (
+        TimeColumn::new_duration_nanos(SIM_TIME, times.drain(..)),
+        TimeColumn::new_sequence(CARRIER_MILLIREV, revs.drain(..)),
+    )
 }
 
 /// Time-varying schematic data, flattened per frame.
@@ -187,12 +220,19 @@ impl DofIndex {
     fn from_names(names: &[String], planets: usize) -> Self {
         let layout = crate::model::Layout::new(planets);
         let find = |name: &str, fallback: usize| names.iter().position(|n| n == name).unwrap_or(fallback);
-        let pair = |body: &str, a: &str, b: &str, base: usize| [find(&format!("{body}.{a}"), base), find(&format!("{body}.{b}"), base + 1)];
+        let pair = |body: &str, a: &str, b: &str, base: usize| {
+            [
+                find(&format!("{body}.{a}"), base),
+                find(&format!("{body}.{b}"), base + 1),
+            ]
+        };
         DofIndex {
             carrier: pair("carrier", "x", "y", layout.carrier()),
             ring: pair("ring", "x", "y", layout.ring()),
             sun: pair("sun", "x", "y", layout.sun()),
-            planets: (0..planets).map(|j| pair(&format!("planet_{}", j + 1), "zeta", "eta", layout.planet(j))).collect(),
+            planets: (0..planets)
+                .map(|j| pair(&format!("planet_{}", j + 1), "zeta", "eta", layout.planet(j)))
+                .collect(),
         }
     }
 }
@@ -235,8 +275,16 @@ impl TelemetryLogger {
             carrier: Group::new(vec![paths::CARRIER_ANGLE.into()]),
             vibration: Group::new(vec![paths::VIBRATION_X.into(), paths::VIBRATION_Y.into()]),
             torque: Group::new(vec![paths::CMD_TORQUE.into()]),
-            aero: Group::new(vec![paths::CMD_AERO_FX.into(), paths::CMD_AERO_FY.into(), paths::CMD_AERO_TZ.into()]),
-            schematic: Schematic { translations: vec![vec![]; planets + 3], bearing_vectors: vec![vec![]; planets], ..Default::default() },
+            aero: Group::new(vec![
+                paths::CMD_AERO_FX.into(),
+                paths::CMD_AERO_FY.into(),
+                paths::CMD_AERO_TZ.into(),
+            ]),
+            schematic: Schematic {
+                translations: vec![vec![]; planets + 3],
+                bearing_vectors: vec![vec![]; planets],
+                ..Default::default()
+            },
             next_frame_ns: i64::MIN,
             states: (0..2 * planets).map(|_| Sparse::default()).collect(),
             events: Sparse::default(),
@@ -250,7 +298,8 @@ impl TelemetryLogger {
             planets,
         };
         me.log_static()?;
-        super::blueprint::blueprint(planets, &me.geo, &me.opts).send(&me.rec, rerun::blueprint::BlueprintActivation::default())?;
+        super::blueprint::blueprint(planets, &me.geo, &me.opts)
+            .send(&me.rec, rerun::blueprint::BlueprintActivation::default())?;
         Ok(me)
     }
 
@@ -273,37 +322,109 @@ impl TelemetryLogger {
         let rec = &self.rec;
         let g = &self.geo;
         let mm = 1e3;
-        rec.log_static(paths::SCHEMATIC, &AnnotationContext::new((0..4).map(|i| (i as u16, STATE_NAMES[i], STATE_COLORS[i]))))?;
+        rec.log_static(
+            paths::SCHEMATIC,
+            &AnnotationContext::new((0..4).map(|i| (i as u16, STATE_NAMES[i], STATE_COLORS[i]))),
+        )?;
         let outline = |r_m: f64| LineStrips2D::new([circle(r_m * mm)]);
         let h = (1.25 * g.ring_pitch_radius_m * mm) as f32;
-        rec.log_static(paths::FRAME, &LineStrips2D::new([vec![[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]]).with_colors([Rgba32::from_unmultiplied_rgba(0, 0, 0, 0)]))?;
+        rec.log_static(
+            paths::FRAME,
+            &LineStrips2D::new([vec![[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]])
+                .with_colors([Rgba32::from_unmultiplied_rgba(0, 0, 0, 0)]),
+        )?;
         // No label on the ring: it would sit at the centre, on the sun's.
-        rec.log_static(paths::RING, &outline(g.ring_pitch_radius_m).with_colors([Rgba32::from_rgb(120, 120, 140)]).with_radii([2.0]))?;
-        rec.log_static(paths::SUN, &outline(g.sun_pitch_radius_m).with_colors([Rgba32::from_rgb(220, 170, 40)]).with_radii([2.0]).with_labels(["sun"]))?;
+        rec.log_static(
+            paths::RING,
+            &outline(g.ring_pitch_radius_m)
+                .with_colors([Rgba32::from_rgb(120, 120, 140)])
+                .with_radii([2.0]),
+        )?;
+        rec.log_static(
+            paths::SUN,
+            &outline(g.sun_pitch_radius_m)
+                .with_colors([Rgba32::from_rgb(220, 170, 40)])
+                .with_radii([2.0])
+                .with_labels(["sun"]),
+        )?;
         // The carrier: arms from its centre to each planet pin.
-        let arms: Vec<Vec<[f32; 2]>> = g.planet_angles_rad.iter().map(|psi| vec![[0.0, 0.0], [(g.centre_distance_m * mm * psi.cos()) as f32, (g.centre_distance_m * mm * psi.sin()) as f32]]).collect();
-        rec.log_static(paths::CARRIER, &LineStrips2D::new(arms).with_colors([Rgba32::from_unmultiplied_rgba(200, 200, 200, 90)]).with_radii([6.0]))?;
+        let arms: Vec<Vec<[f32; 2]>> = g
+            .planet_angles_rad
+            .iter()
+            .map(|psi| {
+                vec![
+                    [0.0, 0.0],
+                    [
+                        (g.centre_distance_m * mm * psi.cos()) as f32,
+                        (g.centre_distance_m * mm * psi.sin()) as f32,
+                    ],
+                ]
+            })
+            .collect();
+        rec.log_static(
+            paths::CARRIER,
+            &LineStrips2D::new(arms)
+                .with_colors([Rgba32::from_unmultiplied_rgba(200, 200, 200, 90)])
+                .with_radii([6.0]),
+        )?;
         for j in 1..=self.planets {
-            rec.log_static(paths::planet(j), &outline(g.planet_pitch_radius_m).with_colors([planet_color(j)]).with_radii([2.5]).with_labels([format!("planet {j}")]))?;
-            rec.log_static(paths::planet_bearing_outline(j), &outline(0.3 * g.planet_pitch_radius_m).with_colors([BEARING_COLOR]).with_radii([1.5]))?;
+            rec.log_static(
+                paths::planet(j),
+                &outline(g.planet_pitch_radius_m)
+                    .with_colors([planet_color(j)])
+                    .with_radii([2.5])
+                    .with_labels([format!("planet {j}")]),
+            )?;
+            rec.log_static(
+                paths::planet_bearing_outline(j),
+                &outline(0.3 * g.planet_pitch_radius_m)
+                    .with_colors([BEARING_COLOR])
+                    .with_radii([1.5]),
+            )?;
             // The load arrow's style is static; its vector changes per frame.
-            rec.log_static(paths::planet_bearing_load(j), &Arrows2D::update_fields().with_colors([BEARING_COLOR]).with_radii([2.0]))?;
+            rec.log_static(
+                paths::planet_bearing_load(j),
+                &Arrows2D::update_fields().with_colors([BEARING_COLOR]).with_radii([2.0]),
+            )?;
         }
         // Arrow labels are off: the state label sits once per mesh on its
         // contact point instead.
-        rec.log_static(paths::MESH_FORCES, &Arrows2D::update_fields().with_show_labels(false).with_radii([1.5]))?;
-        rec.log_static(paths::GRAVITY, &Arrows2D::update_fields().with_colors([Rgba32::from_rgb(235, 235, 235)]).with_labels(["gravity"]).with_radii([2.5]))?;
+        rec.log_static(
+            paths::MESH_FORCES,
+            &Arrows2D::update_fields().with_show_labels(false).with_radii([1.5]),
+        )?;
+        rec.log_static(
+            paths::GRAVITY,
+            &Arrows2D::update_fields()
+                .with_colors([Rgba32::from_rgb(235, 235, 235)])
+                .with_labels(["gravity"])
+                .with_radii([2.5]),
+        )?;
         for k in 0..2 * self.planets {
             rec.log_static(
                 paths::contact_state(k / 2 + 1, if k % 2 == 0 { "sun" } else { "ring" }),
-                &StateConfiguration::new().with_values(STATE_NAMES).with_labels(STATE_NAMES).with_colors(STATE_COLORS),
+                &StateConfiguration::new()
+                    .with_values(STATE_NAMES)
+                    .with_labels(STATE_NAMES)
+                    .with_colors(STATE_COLORS),
             )?;
         }
         // Series names carry the units too: the legend is what a reader sees.
         let name = |p: &str| p.replace('/', " ");
-        for group in [&self.tooth, &self.bearing, &self.mesh, &self.carrier, &self.vibration, &self.torque, &self.aero] {
+        for group in [
+            &self.tooth,
+            &self.bearing,
+            &self.mesh,
+            &self.carrier,
+            &self.vibration,
+            &self.torque,
+            &self.aero,
+        ] {
             for (p, _) in &group.series {
-                rec.log_static(p.as_str(), &SeriesLines::new().with_names([name(p)]).with_colors([series_color(p)]))?;
+                rec.log_static(
+                    p.as_str(),
+                    &SeriesLines::new().with_names([name(p)]).with_colors([series_color(p)]),
+                )?;
             }
         }
         let source = match g.source {
@@ -352,28 +473,62 @@ impl TelemetryLogger {
         let n = self.planets;
         self.counts.ticks += 1;
         if let Some(m) = p.tooth_forces {
-            let vals = (0..n).flat_map(|j| [m.sun_drive_force_n.get(j), m.sun_back_force_n.get(j), m.ring_drive_force_n.get(j), m.ring_back_force_n.get(j)]);
+            let vals = (0..n).flat_map(|j| {
+                [
+                    m.sun_drive_force_n.get(j),
+                    m.sun_back_force_n.get(j),
+                    m.ring_drive_force_n.get(j),
+                    m.ring_back_force_n.get(j),
+                ]
+            });
             self.tooth.push(t, rev, vals.map(|v| v.copied().unwrap_or(f64::NAN)));
         }
         if let Some(b) = p.bearing_loads {
-            let vals = (0..n).flat_map(|j| [b.planet_radial_n.get(j), b.planet_tangential_n.get(j), b.planet_magnitude_n.get(j)]).map(|v| v.copied().unwrap_or(f64::NAN));
-            self.bearing.push(t, rev, vals.chain([b.carrier_ring_magnitude_n, b.sun_ring_magnitude_n]));
+            let vals = (0..n)
+                .flat_map(|j| {
+                    [
+                        b.planet_radial_n.get(j),
+                        b.planet_tangential_n.get(j),
+                        b.planet_magnitude_n.get(j),
+                    ]
+                })
+                .map(|v| v.copied().unwrap_or(f64::NAN));
+            self.bearing
+                .push(t, rev, vals.chain([b.carrier_ring_magnitude_n, b.sun_ring_magnitude_n]));
         }
         if let Some(m) = p.mesh_states {
             let ls = (0..n).map(|j| m.load_sharing.get(j).copied().unwrap_or(f64::NAN));
-            let closure = (0..n).flat_map(|j| [m.sun_radial_closure_m.get(j), m.ring_radial_closure_m.get(j)]).map(|v| v.map_or(f64::NAN, |x| x * 1e3));
+            let closure = (0..n)
+                .flat_map(|j| [m.sun_radial_closure_m.get(j), m.ring_radial_closure_m.get(j)])
+                .map(|v| v.map_or(f64::NAN, |x| x * 1e3));
             self.mesh.push(t, rev, ls.chain(closure));
             self.track_states(t, rev, m);
         }
         if let Some(s) = p.state {
-            self.carrier.push(t, rev, [s.carrier_angle_rad.to_degrees().rem_euclid(360.0)]);
+            self.carrier
+                .push(t, rev, [s.carrier_angle_rad.to_degrees().rem_euclid(360.0)]);
         }
-        let every_ns = if self.opts.schematic_rate_hz > 0.0 { (1e9 / self.opts.schematic_rate_hz) as i64 } else { 0 };
+        let every_ns = if self.opts.schematic_rate_hz > 0.0 {
+            (1e9 / self.opts.schematic_rate_hz) as i64
+        } else {
+            0
+        };
         if t >= self.next_frame_ns {
             self.schematic_frame(t, rev, &p);
-            self.next_frame_ns = if every_ns > 0 { t - t.rem_euclid(every_ns) + every_ns } else { t + 1 };
+            self.next_frame_ns = if every_ns > 0 {
+                t - t.rem_euclid(every_ns) + every_ns
+            } else {
+                t + 1
+            };
         }
-        if self.tooth.times.len().max(self.mesh.times.len()).max(self.bearing.times.len()) >= self.opts.batch_rows {
+        if self
+            .tooth
+            .times
+            .len()
+            .max(self.mesh.times.len())
+            .max(self.bearing.times.len())
+            >= self.opts.batch_rows
+        {
             self.flush()?;
         }
         Ok(())
@@ -383,7 +538,9 @@ impl TelemetryLogger {
         let n = self.planets;
         for k in 0..2 * n {
             let (j, ring) = (k / 2, k % 2 == 1);
-            let Some(&s) = (if ring { m.ring_state.get(j) } else { m.sun_state.get(j) }) else { continue };
+            let Some(&s) = (if ring { m.ring_state.get(j) } else { m.sun_state.get(j) }) else {
+                continue;
+            };
             let tr = &mut self.tracks[k];
             if tr.last == Some(s) {
                 continue;
@@ -394,11 +551,36 @@ impl TelemetryLogger {
             if s == MeshStates::WEDGED {
                 tr.wedged_since_ns = Some(t);
                 self.counts.wedging_onsets += 1;
-                let closure = if ring { m.ring_radial_closure_m.get(j) } else { m.sun_radial_closure_m.get(j) }.copied().unwrap_or(f64::NAN);
+                let closure = if ring {
+                    m.ring_radial_closure_m.get(j)
+                } else {
+                    m.sun_radial_closure_m.get(j)
+                }
+                .copied()
+                .unwrap_or(f64::NAN);
                 let gap = if ring { m.ring_radial_gap_m } else { m.sun_radial_gap_m };
-                self.events.push(t, rev, format!("{}: wedging onset (radial closure {:.1} um, gap {:.1} um)", mesh_name(k), closure * 1e6, gap * 1e6), TextLogLevel::WARN);
+                self.events.push(
+                    t,
+                    rev,
+                    format!(
+                        "{}: wedging onset (radial closure {:.1} um, gap {:.1} um)",
+                        mesh_name(k),
+                        closure * 1e6,
+                        gap * 1e6
+                    ),
+                    TextLogLevel::WARN,
+                );
             } else if let Some(since) = tr.wedged_since_ns.take() {
-                self.events.push(t, rev, format!("{}: wedging end after {:.1} ms, now {label}", mesh_name(k), (t - since) as f64 * 1e-6), TextLogLevel::INFO);
+                self.events.push(
+                    t,
+                    rev,
+                    format!(
+                        "{}: wedging end after {:.1} ms, now {label}",
+                        mesh_name(k),
+                        (t - since) as f64 * 1e-6
+                    ),
+                    TextLogLevel::INFO,
+                );
             }
         }
     }
@@ -414,10 +596,18 @@ impl TelemetryLogger {
         self.counts.schematic_frames += 1;
         let pos = p.state.map(|st| st.position_m.as_slice()).unwrap_or(&[]);
         if self.dof_index.is_none() || self.dof_index.as_ref().is_some_and(|d| d.planets.len() != n) {
-            self.dof_index = Some(DofIndex::from_names(p.state.map(|s| s.names.as_slice()).unwrap_or(&[]), n));
+            self.dof_index = Some(DofIndex::from_names(
+                p.state.map(|s| s.names.as_slice()).unwrap_or(&[]),
+                n,
+            ));
         }
         let d = self.dof_index.as_ref().expect("set above");
-        let disp = |ix: [usize; 2]| -> [f64; 2] { [pos.get(ix[0]).copied().unwrap_or(0.0) * x * mm, pos.get(ix[1]).copied().unwrap_or(0.0) * x * mm] };
+        let disp = |ix: [usize; 2]| -> [f64; 2] {
+            [
+                pos.get(ix[0]).copied().unwrap_or(0.0) * x * mm,
+                pos.get(ix[1]).copied().unwrap_or(0.0) * x * mm,
+            ]
+        };
         for (k, ix) in [d.ring, d.sun, d.carrier].into_iter().enumerate() {
             let [dx, dy] = disp(ix);
             s.translations[k].push([dx as f32, dy as f32, 0.0]);
@@ -431,7 +621,10 @@ impl TelemetryLogger {
             let (er, et) = ([cp, sp], [-sp, cp]);
             let [zeta, eta] = disp(d.planets[j]);
             let rc = g.centre_distance_m * mm;
-            let c = [rc * cp + zeta * er[0] + eta * et[0], rc * sp + zeta * er[1] + eta * et[1]];
+            let c = [
+                rc * cp + zeta * er[0] + eta * et[0],
+                rc * sp + zeta * er[1] + eta * et[1],
+            ];
             s.translations[3 + j].push([c[0] as f32, c[1] as f32, 0.0]);
             let rp = g.planet_pitch_radius_m * mm;
             let sun_pt = [c[0] - rp * er[0], c[1] - rp * er[1]];
@@ -447,9 +640,16 @@ impl TelemetryLogger {
                 (ring_pt, [-ra, -rca], get(tf.map(|m| &m.ring_back_force_n), j)),
             ];
             let states = p.mesh_states;
-            let class = |ring: bool| -> u16 { states.and_then(|m| if ring { m.ring_state.get(j) } else { m.sun_state.get(j) }).map_or(0, |&v| v.min(3) as u16) };
+            let class = |ring: bool| -> u16 {
+                states
+                    .and_then(|m| if ring { m.ring_state.get(j) } else { m.sun_state.get(j) })
+                    .map_or(0, |&v| v.min(3) as u16)
+            };
             for (i, (o, dir, f)) in dirs.into_iter().enumerate() {
-                let v = [f * scale * (dir[0] * er[0] + dir[1] * et[0]), f * scale * (dir[0] * er[1] + dir[1] * et[1])];
+                let v = [
+                    f * scale * (dir[0] * er[0] + dir[1] * et[0]),
+                    f * scale * (dir[0] * er[1] + dir[1] * et[1]),
+                ];
                 s.arrow_origins.push([o[0] as f32, o[1] as f32]);
                 s.arrow_vectors.push([v[0] as f32, v[1] as f32]);
                 s.arrow_classes.push(class(i >= 2));
@@ -459,12 +659,21 @@ impl TelemetryLogger {
             s.contact_classes.push(class(false));
             s.contact_classes.push(class(true));
             let b = p.bearing_loads;
-            let (fr, ft) = (get(b.map(|b| &b.planet_radial_n), j), get(b.map(|b| &b.planet_tangential_n), j));
+            let (fr, ft) = (
+                get(b.map(|b| &b.planet_radial_n), j),
+                get(b.map(|b| &b.planet_tangential_n), j),
+            );
             // In the planet's own (translated, not rotated) frame.
-            s.bearing_vectors[j].push([((fr * er[0] + ft * et[0]) * scale) as f32, ((fr * er[1] + ft * et[1]) * scale) as f32]);
+            s.bearing_vectors[j].push([
+                ((fr * er[0] + ft * et[0]) * scale) as f32,
+                ((fr * er[1] + ft * et[1]) * scale) as f32,
+            ]);
         }
         // Gravity in the carrier frame: -(sin phi, cos phi) (model::build_forcing).
-        let phi = p.state.map_or_else(|| g.carrier_speed_rad_per_s * t as f64 * 1e-9 + g.initial_carrier_angle_rad, |s| s.carrier_angle_rad);
+        let phi = p.state.map_or_else(
+            || g.carrier_speed_rad_per_s * t as f64 * 1e-9 + g.initial_carrier_angle_rad,
+            |s| s.carrier_angle_rad,
+        );
         let len = 0.5 * g.sun_pitch_radius_m * mm;
         s.gravity.push([(-phi.sin() * len) as f32, (-phi.cos() * len) as f32]);
     }
@@ -472,7 +681,11 @@ impl TelemetryLogger {
     /// Logs one vibration batch (samples at `header.stamp + i / sample_rate_hz`).
     pub fn log_vibration(&mut self, v: &Vibration) -> Result<(), VizError> {
         let t0 = v.header.stamp.as_nanos();
-        let dt = if v.sample_rate_hz > 0.0 { 1e9 / v.sample_rate_hz } else { 0.0 };
+        let dt = if v.sample_rate_hz > 0.0 {
+            1e9 / v.sample_rate_hz
+        } else {
+            0.0
+        };
         for (i, (ax, ay)) in v.accel_x_m_per_s2.iter().zip(&v.accel_y_m_per_s2).enumerate() {
             let t = t0 + (i as f64 * dt).round() as i64;
             let rev = self.rev(t);
@@ -504,7 +717,15 @@ impl TelemetryLogger {
     /// Sends everything buffered.
     pub fn flush(&mut self) -> Result<(), VizError> {
         let rec = &self.rec;
-        for g in [&mut self.tooth, &mut self.bearing, &mut self.mesh, &mut self.carrier, &mut self.vibration, &mut self.torque, &mut self.aero] {
+        for g in [
+            &mut self.tooth,
+            &mut self.bearing,
+            &mut self.mesh,
+            &mut self.carrier,
+            &mut self.vibration,
+            &mut self.torque,
+            &mut self.aero,
+        ] {
             g.flush(rec)?;
         }
         let n = self.planets;
@@ -513,18 +734,51 @@ impl TelemetryLogger {
         if rows > 0 {
             let idx = time_columns(&mut s.times, &mut s.revs);
             let cols = || [idx.0.clone(), idx.1.clone()];
-            let bodies = [paths::RING.to_string(), paths::SUN.into(), paths::CARRIER.into()].into_iter().chain((1..=n).map(paths::planet));
+            let bodies = [paths::RING.to_string(), paths::SUN.into(), paths::CARRIER.into()]
+                .into_iter()
+                .chain((1..=n).map(paths::planet));
             for (path, tr) in bodies.zip(&mut s.translations) {
-                rec.send_columns(path, cols(), Transform3D::update_fields().with_many_translation(tr.drain(..)).columns_of_unit_batches()?)?;
+                rec.send_columns(
+                    path,
+                    cols(),
+                    Transform3D::update_fields()
+                        .with_many_translation(tr.drain(..))
+                        .columns_of_unit_batches()?,
+                )?;
             }
-            let arrows = Arrows2D::update_fields().with_origins(s.arrow_origins.drain(..)).with_vectors(s.arrow_vectors.drain(..)).with_class_ids(s.arrow_classes.drain(..));
-            rec.send_columns(paths::MESH_FORCES, cols(), arrows.columns(std::iter::repeat_n(4 * n, rows))?)?;
-            let pts = Points2D::update_fields().with_positions(s.contact_points.drain(..)).with_class_ids(s.contact_classes.drain(..));
-            rec.send_columns(paths::MESH_CONTACTS, cols(), pts.columns(std::iter::repeat_n(2 * n, rows))?)?;
+            let arrows = Arrows2D::update_fields()
+                .with_origins(s.arrow_origins.drain(..))
+                .with_vectors(s.arrow_vectors.drain(..))
+                .with_class_ids(s.arrow_classes.drain(..));
+            rec.send_columns(
+                paths::MESH_FORCES,
+                cols(),
+                arrows.columns(std::iter::repeat_n(4 * n, rows))?,
+            )?;
+            let pts = Points2D::update_fields()
+                .with_positions(s.contact_points.drain(..))
+                .with_class_ids(s.contact_classes.drain(..));
+            rec.send_columns(
+                paths::MESH_CONTACTS,
+                cols(),
+                pts.columns(std::iter::repeat_n(2 * n, rows))?,
+            )?;
             for (j, b) in s.bearing_vectors.iter_mut().enumerate() {
-                rec.send_columns(paths::planet_bearing_load(j + 1), cols(), Arrows2D::update_fields().with_vectors(b.drain(..)).columns_of_unit_batches()?)?;
+                rec.send_columns(
+                    paths::planet_bearing_load(j + 1),
+                    cols(),
+                    Arrows2D::update_fields()
+                        .with_vectors(b.drain(..))
+                        .columns_of_unit_batches()?,
+                )?;
             }
-            rec.send_columns(paths::GRAVITY, cols(), Arrows2D::update_fields().with_vectors(s.gravity.drain(..)).columns_of_unit_batches()?)?;
+            rec.send_columns(
+                paths::GRAVITY,
+                cols(),
+                Arrows2D::update_fields()
+                    .with_vectors(s.gravity.drain(..))
+                    .columns_of_unit_batches()?,
+            )?;
         }
         for (k, st) in self.states.iter_mut().enumerate() {
             if st.times.is_empty() {
@@ -533,12 +787,20 @@ impl TelemetryLogger {
             let idx = time_columns(&mut st.times, &mut st.revs);
             st.level.clear();
             let path = paths::contact_state(k / 2 + 1, if k % 2 == 0 { "sun" } else { "ring" });
-            rec.send_columns(path, [idx.0, idx.1], StateChange::update_fields().with_state(st.text.drain(..)).columns_of_unit_batches()?)?;
+            rec.send_columns(
+                path,
+                [idx.0, idx.1],
+                StateChange::update_fields()
+                    .with_state(st.text.drain(..))
+                    .columns_of_unit_batches()?,
+            )?;
         }
         let e = &mut self.events;
         if !e.times.is_empty() {
             let idx = time_columns(&mut e.times, &mut e.revs);
-            let log = TextLog::update_fields().with_many_text(e.text.drain(..)).with_many_level(e.level.drain(..));
+            let log = TextLog::update_fields()
+                .with_many_text(e.text.drain(..))
+                .with_many_level(e.level.drain(..));
             rec.send_columns(paths::EVENTS, [idx.0, idx.1], log.columns_of_unit_batches()?)?;
         }
         Ok(())
@@ -558,7 +820,16 @@ use rerun::TextLogLevel;
 /// series, so a curve can be traced back to its planet. None is red, green,
 /// blue or grey: those are the contact states.
 pub fn planet_color(j: usize) -> Rgba32 {
-    const PALETTE: [[u8; 3]; 8] = [[255, 140, 20], [0, 200, 210], [230, 110, 200], [200, 200, 40], [160, 110, 230], [170, 110, 70], [255, 200, 150], [120, 230, 190]];
+    const PALETTE: [[u8; 3]; 8] = [
+        [255, 140, 20],
+        [0, 200, 210],
+        [230, 110, 200],
+        [200, 200, 40],
+        [160, 110, 230],
+        [170, 110, 70],
+        [255, 200, 150],
+        [120, 230, 190],
+    ];
     let [r, g, b] = PALETTE[(j.max(1) - 1) % PALETTE.len()];
     Rgba32::from_rgb(r, g, b)
 }
@@ -566,7 +837,13 @@ pub fn planet_color(j: usize) -> Rgba32 {
 /// `c` moved towards white (`f` > 0) or black (`f` < 0) by |f|.
 fn shade(c: Rgba32, f: f32) -> Rgba32 {
     let [r, g, b, _] = c.to_array();
-    let m = |v: u8| if f >= 0.0 { v as f32 + (255.0 - v as f32) * f } else { v as f32 * (1.0 + f) };
+    let m = |v: u8| {
+        if f >= 0.0 {
+            v as f32 + (255.0 - v as f32) * f
+        } else {
+            v as f32 * (1.0 + f)
+        }
+    };
     Rgba32::from_rgb(m(r) as u8, m(g) as u8, m(b) as u8)
 }
 
@@ -574,7 +851,10 @@ fn shade(c: Rgba32, f: f32) -> Rgba32 {
 /// the ring mesh, radial and y components, darker for back flanks and
 /// tangential components; the shared bodies and commands get fixed colours.
 fn series_color(path: &str) -> Rgba32 {
-    let planet = path.split('/').find_map(|part| part.strip_prefix("planet_")).and_then(|j| j.parse::<usize>().ok());
+    let planet = path
+        .split('/')
+        .find_map(|part| part.strip_prefix("planet_"))
+        .and_then(|j| j.parse::<usize>().ok());
     match planet {
         Some(j) => {
             let mut f = 0.0;

@@ -17,7 +17,9 @@ pub use geometry::{Geometry, GeometrySource};
 pub use logger::{LoggedCounts, LoggerOptions, TelemetryLogger, TickParts, CARRIER_MILLIREV, SIM_TIME};
 
 use crate::record::RecordError;
-use crate::ros::wire::{BearingLoads, Clock, DiagnosticArray, Float64, GearboxState, Message, MeshStates, ToothForces, Vibration, Wrench};
+use crate::ros::wire::{
+    BearingLoads, Clock, DiagnosticArray, Float64, GearboxState, MeshStates, Message, ToothForces, Vibration, Wrench,
+};
 use mcap::records::Record;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -39,7 +41,13 @@ pub enum VizError {
     #[error(transparent)]
     Bag(#[from] RecordError),
     #[error("{path}: message {index} on {topic} does not decode as {type_name}")]
-    Decode { path: PathBuf, topic: String, type_name: String, index: u64, source: cdr_encoding::Error },
+    Decode {
+        path: PathBuf,
+        topic: String,
+        type_name: String,
+        index: u64,
+        source: cdr_encoding::Error,
+    },
     #[error("{path}: nothing to replay: no topic has a type replay knows (found: {found})")]
     NothingToReplay { path: PathBuf, found: String },
     #[error("cannot start the Rerun viewer (is `rerun` on PATH? `pip install rerun-sdk=={VIEWER_VERSION}`)")]
@@ -97,12 +105,24 @@ impl std::fmt::Display for ReplayReport {
             "replayed {shown} of {} messages from {} file(s): {} ticks, {} schematic frames, {} wedging onsets, {} vibration samples, {} commands",
             self.messages, self.files, self.counts.ticks, self.counts.schematic_frames, self.counts.wedging_onsets, self.counts.vibration_samples, self.counts.commands
         )?;
-        writeln!(f, "geometry: {}", if self.geometry_from_bag { "from the bag's configuration" } else { "embedded default (the bag has no gearbox_sim/config.json)" })?;
+        writeln!(
+            f,
+            "geometry: {}",
+            if self.geometry_from_bag {
+                "from the bag's configuration"
+            } else {
+                "embedded default (the bag has no gearbox_sim/config.json)"
+            }
+        )?;
         for (t, ty) in &self.skipped {
             writeln!(f, "not shown: {t} ({ty})")?;
         }
         for (p, why) in &self.cut_files {
-            writeln!(f, "warning: {} is incomplete ({why}): replayed up to its last complete chunk", p.display())?;
+            writeln!(
+                f,
+                "warning: {} is incomplete ({why}): replayed up to its last complete chunk",
+                p.display()
+            )?;
         }
         Ok(())
     }
@@ -148,7 +168,12 @@ struct Pending {
 
 impl Pending {
     fn parts(&self) -> TickParts<'_> {
-        TickParts { tooth_forces: self.tooth.as_ref(), bearing_loads: self.bearing.as_ref(), mesh_states: self.mesh.as_ref(), state: self.state.as_ref() }
+        TickParts {
+            tooth_forces: self.tooth.as_ref(),
+            bearing_loads: self.bearing.as_ref(),
+            mesh_states: self.mesh.as_ref(),
+            state: self.state.as_ref(),
+        }
     }
     fn is_empty(&self) -> bool {
         self.stamp.is_none()
@@ -186,11 +211,15 @@ impl Replayer<'_> {
             return Ok(());
         }
         let p = std::mem::take(&mut self.pending);
-        let planets = [p.tooth.as_ref().map(|m| m.sun_drive_force_n.len()), p.bearing.as_ref().map(|m| m.planet_radial_n.len()), p.mesh.as_ref().map(|m| m.sun_state.len())]
-            .into_iter()
-            .flatten()
-            .next()
-            .unwrap_or_else(|| self.geometry().planets());
+        let planets = [
+            p.tooth.as_ref().map(|m| m.sun_drive_force_n.len()),
+            p.bearing.as_ref().map(|m| m.planet_radial_n.len()),
+            p.mesh.as_ref().map(|m| m.sun_state.len()),
+        ]
+        .into_iter()
+        .flatten()
+        .next()
+        .unwrap_or_else(|| self.geometry().planets());
         self.logger(planets)?.log_tick(p.parts())?;
         Ok(())
     }
@@ -213,9 +242,19 @@ impl Replayer<'_> {
         }
         let lg = self.logger.as_mut().expect("checked");
         match kind {
-            Kind::Vibration => lg.log_vibration(&crate::record::decode_cdr::<Vibration>(data).map_err(|e| de(e, "vibration"))?),
-            Kind::Torque => lg.log_torque_command(log_time, crate::record::decode_cdr::<Float64>(data).map_err(|e| de(e, "carrier_torque"))?.data),
-            Kind::Aero => lg.log_aero_command(log_time, &crate::record::decode_cdr::<Wrench>(data).map_err(|e| de(e, "aero_load"))?),
+            Kind::Vibration => {
+                lg.log_vibration(&crate::record::decode_cdr::<Vibration>(data).map_err(|e| de(e, "vibration"))?)
+            }
+            Kind::Torque => lg.log_torque_command(
+                log_time,
+                crate::record::decode_cdr::<Float64>(data)
+                    .map_err(|e| de(e, "carrier_torque"))?
+                    .data,
+            ),
+            Kind::Aero => lg.log_aero_command(
+                log_time,
+                &crate::record::decode_cdr::<Wrench>(data).map_err(|e| de(e, "aero_load"))?,
+            ),
             _ => Ok(()),
         }
     }
@@ -223,7 +262,13 @@ impl Replayer<'_> {
 
 /// Placeholder decode error, filled in with path/topic/index by the caller.
 fn de(source: cdr_encoding::Error, topic: &str) -> VizError {
-    VizError::Decode { path: PathBuf::new(), topic: topic.into(), type_name: String::new(), index: 0, source }
+    VizError::Decode {
+        path: PathBuf::new(),
+        topic: topic.into(),
+        type_name: String::new(),
+        index: 0,
+        source,
+    }
 }
 
 /// The `.mcap` files of a bag directory, or the one file given.
@@ -240,7 +285,18 @@ pub fn replay_files(bag: &Path) -> Result<Vec<PathBuf>, VizError> {
 /// Replays the bag (directory, or one .mcap file) at `bag` into `rec`.
 pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> Result<ReplayReport, VizError> {
     let files = replay_files(bag)?;
-    let mut r = Replayer { rec, opts, geometry: None, logger: None, pending: Pending::default(), early: vec![], report: ReplayReport { files: files.len(), ..Default::default() } };
+    let mut r = Replayer {
+        rec,
+        opts,
+        geometry: None,
+        logger: None,
+        pending: Pending::default(),
+        early: vec![],
+        report: ReplayReport {
+            files: files.len(),
+            ..Default::default()
+        },
+    };
     let mut found: BTreeSet<String> = BTreeSet::new();
     for path in &files {
         let buf = crate::record::read::read(path)?;
@@ -260,29 +316,48 @@ pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> 
                 Record::Channel(c) => {
                     let ty = schemas.get(&c.schema_id).cloned().unwrap_or_default();
                     let kind = kind_of(&c.topic, &ty);
-                    found.insert(format!("{} ({})", c.topic, if ty.is_empty() { "no schema" } else { &ty }));
+                    found.insert(format!(
+                        "{} ({})",
+                        c.topic,
+                        if ty.is_empty() { "no schema" } else { &ty }
+                    ));
                     if kind.is_none() {
                         r.report.skipped.insert(c.topic.clone(), ty.clone());
                     }
                     chans.insert(c.id, (c.topic, ty, kind, 0));
                 }
-                Record::Attachment { header, data, .. } if header.name == "gearbox_sim/config.json" && r.geometry.is_none() => match Geometry::from_config_json(&data) {
-                    Ok(g) => {
-                        r.report.geometry_from_bag = true;
-                        r.geometry = Some(g);
+                Record::Attachment { header, data, .. }
+                    if header.name == "gearbox_sim/config.json" && r.geometry.is_none() =>
+                {
+                    match Geometry::from_config_json(&data) {
+                        Ok(g) => {
+                            r.report.geometry_from_bag = true;
+                            r.geometry = Some(g);
+                        }
+                        Err(e) => eprintln!(
+                            "warning: {}: gearbox_sim/config.json unreadable ({e}); using the default geometry",
+                            path.display()
+                        ),
                     }
-                    Err(e) => eprintln!("warning: {}: gearbox_sim/config.json unreadable ({e}); using the default geometry", path.display()),
-                },
+                }
                 Record::Message { header, data } => {
                     r.report.messages += 1;
-                    let Some((topic, ty, kind, count)) = chans.get_mut(&header.channel_id) else { return Ok(()) };
+                    let Some((topic, ty, kind, count)) = chans.get_mut(&header.channel_id) else {
+                        return Ok(());
+                    };
                     *count += 1;
                     let Some(kind) = *kind else { return Ok(()) };
                     if kind == Kind::Ignored {
                         return Ok(());
                     }
                     let index = *count - 1;
-                    let err = |source| VizError::Decode { path: path.clone(), topic: topic.clone(), type_name: ty.clone(), index, source };
+                    let err = |source| VizError::Decode {
+                        path: path.clone(),
+                        topic: topic.clone(),
+                        type_name: ty.clone(),
+                        index,
+                        source,
+                    };
                     let res = (|| -> Result<(), VizError> {
                         use crate::record::decode_cdr;
                         match kind {
@@ -318,7 +393,10 @@ pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> 
                     })();
                     if let Err(e) = res {
                         failure = Some(e);
-                        return Err(RecordError::NotABag { path: path.clone(), reason: "replay failed".into() });
+                        return Err(RecordError::NotABag {
+                            path: path.clone(),
+                            reason: "replay failed".into(),
+                        });
                     }
                     *r.report.replayed.entry(topic.clone()).or_default() += 1;
                 }
@@ -342,12 +420,25 @@ pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> 
     }
     for (kind, t, data) in std::mem::take(&mut r.early) {
         r.other(kind, t, &data).map_err(|e| match e {
-            VizError::Decode { source, .. } => VizError::Decode { path: bag.into(), topic: format!("{kind:?}"), type_name: String::new(), index: 0, source },
+            VizError::Decode { source, .. } => VizError::Decode {
+                path: bag.into(),
+                topic: format!("{kind:?}"),
+                type_name: String::new(),
+                index: 0,
+                source,
+            },
             e => e,
         })?;
     }
     let Some(logger) = r.logger.take() else {
-        return Err(VizError::NothingToReplay { path: bag.into(), found: if found.is_empty() { "no topics".into() } else { found.into_iter().collect::<Vec<_>>().join(", ") } });
+        return Err(VizError::NothingToReplay {
+            path: bag.into(),
+            found: if found.is_empty() {
+                "no topics".into()
+            } else {
+                found.into_iter().collect::<Vec<_>>().join(", ")
+            },
+        });
     };
     r.report.counts = logger.finish()?;
     Ok(r.report)
