@@ -2,8 +2,8 @@
 //! (2 s), and the symmetry of the dynamic equations.
 
 mod common;
-use gearbox_sim::app::simulate_with;
 use gearbox_sim::config::Config;
+use gearbox_sim::sim::batch::simulate_with;
 use gearbox_sim::sim::summary::RunSummary;
 
 fn one_cycle(cfg: &Config) -> RunSummary {
@@ -11,8 +11,8 @@ fn one_cycle(cfg: &Config) -> RunSummary {
         cfg,
         cfg.model.carrier_period_secs(),
         &mut gearbox_sim::sim::NoHandler,
-        |_, _| Ok(()),
-        false,
+        |_, _| Ok::<_, gearbox_sim::sim::SimError>(()),
+        |_, _| {},
     )
     .expect("simulate")
     .summary

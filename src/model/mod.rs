@@ -28,6 +28,12 @@ pub enum ModelError {
         "the stiffness matrix is singular at the static solve (the gear set is not held: check supports and torque)"
     )]
     SingularStiffness,
+    #[error("static equilibrium at {fraction:.3} of the carrier cycle")]
+    SweepPoint {
+        fraction: f64,
+        #[source]
+        source: Box<ModelError>,
+    },
 }
 
 /// Loads that may change from one tick to the next (commands).

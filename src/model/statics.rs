@@ -2,8 +2,9 @@
 //! backtracking line search on the residual norm, as in the paper.
 
 use super::elements::Law;
-use super::{GearboxModel, ModelError, StiffnessMode};
+use super::{ContactState, GearboxModel, MeshForce, ModelError, StiffnessMode};
 use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
 
 /// Options of the static solve.
 #[derive(Debug, Clone)]
@@ -63,6 +64,84 @@ pub fn solve(
         }
         Err(e) => Err(e),
     }
+}
+
+/// One mesh over a quasi-static carrier-cycle sweep ([`sweep`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepMesh {
+    /// 1-based, as printed and in the JSON.
+    pub planet: usize,
+    pub gear: &'static str,
+    /// Wedged intervals as fractions of the carrier cycle.
+    pub wedged_intervals: Vec<[f64; 2]>,
+    pub max_drive_force_n: f64,
+    pub max_back_force_n: f64,
+}
+
+/// Equilibrium at `points` (at least 2) carrier angles over one cycle,
+/// time-varying stiffness, each point warm-started from the one before.
+pub fn sweep(model: &GearboxModel, points: usize) -> Result<Vec<SweepMesh>, ModelError> {
+    let n_mesh = model.elements().meshes.len();
+    let period = model.params().carrier_period_secs();
+    let opts = StaticOptions {
+        stiffness: StiffnessMode::TimeVarying,
+        ..Default::default()
+    };
+    let mut x: Option<Vec<f64>> = None;
+    let mut f = vec![MeshForce::default(); n_mesh];
+    let mut wedged = vec![vec![false; points]; n_mesh];
+    let mut rows: Vec<SweepMesh> = model
+        .elements()
+        .meshes
+        .iter()
+        .map(|m| SweepMesh {
+            planet: m.planet + 1,
+            gear: m.gear.as_str(),
+            wedged_intervals: vec![],
+            max_drive_force_n: 0.0,
+            max_back_force_n: 0.0,
+        })
+        .collect();
+    for k in 0..points {
+        let fraction = k as f64 / points as f64;
+        let t = period * fraction;
+        let sol = solve(model, t, &opts, x.as_deref()).map_err(|source| ModelError::SweepPoint {
+            fraction,
+            source: Box::new(source),
+        })?;
+        model.mesh_forces(t, &sol.x, &mut f);
+        for (e, mf) in f.iter().enumerate() {
+            wedged[e][k] = mf.state == ContactState::Wedged;
+            rows[e].max_drive_force_n = rows[e].max_drive_force_n.max(mf.drive_n);
+            rows[e].max_back_force_n = rows[e].max_back_force_n.max(mf.back_n);
+        }
+        x = Some(sol.x);
+    }
+    for (e, w) in wedged.iter().enumerate() {
+        rows[e].wedged_intervals = intervals(w);
+    }
+    Ok(rows)
+}
+
+/// Runs of `true` in `flags` as `[start, end]` fractions of the whole.
+pub fn intervals(flags: &[bool]) -> Vec<[f64; 2]> {
+    let n = flags.len() as f64;
+    let mut out = Vec::new();
+    let mut start = None;
+    for (i, &f) in flags.iter().enumerate() {
+        match (f, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                out.push([s as f64 / n, i as f64 / n]);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push([s as f64 / n, 1.0]);
+    }
+    out
 }
 
 fn newton(

@@ -5,8 +5,7 @@
 //! Both read one file at a time into memory; split long recordings
 //! (`max_file_size_bytes`) to bound that.
 
-use super::metadata::{BagMetadata, FileEntry, TopicEntry};
-use super::writer::write_atomically;
+use super::metadata::{write_atomically, BagMetadata, FileEntry, TopicEntry};
 use super::RecordError;
 use crate::ros::wire::{MeshStates, Message};
 use mcap::records::Record;

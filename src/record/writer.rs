@@ -1,7 +1,7 @@
 //! The bag writer: topics, splitting, wall-clock chunk flushing, the
 //! write-failure policy and `metadata.yaml`.
 
-use super::metadata::{BagMetadata, FileEntry, Qos, TopicEntry};
+use super::metadata::{write_atomically, BagMetadata, FileEntry, Qos, TopicEntry};
 use super::RecordError;
 use mcap::records::MessageHeader;
 use std::borrow::Cow;
@@ -638,17 +638,6 @@ fn add_channel(mcap: &mut mcap::Writer<DiskFile>, t: &Topic) -> Result<u16, mcap
         ("topic_type_hash".to_string(), String::new()),
     ]);
     mcap.add_channel(schema, &t.name, "cdr", &meta)
-}
-
-/// Writes `path` via a temporary file and a rename, so a crash leaves the old or the new content.
-pub(crate) fn write_atomically(path: &Path, data: &[u8]) -> io::Result<()> {
-    let tmp = path.with_extension("yaml.tmp");
-    {
-        let mut f = File::create(&tmp)?;
-        f.write_all(data)?;
-        f.sync_data()?;
-    }
-    std::fs::rename(&tmp, path)
 }
 
 /// `e` and its sources, `: `-separated (the failure is kept as text).

@@ -2,6 +2,7 @@
 //! moves the state to the next tick time exactly, reporting every
 //! integrator step to a [`StepHandler`] (for peaks that fall between ticks).
 
+pub mod batch;
 pub mod summary;
 pub mod vibration;
 

@@ -2,19 +2,18 @@
 //! left; contact states, tooth forces and bearing loads stacked on the
 //! right so a wedging interval lines up with the force and bearing peaks.
 
-use super::geometry::Geometry;
-use super::logger::{LoggerOptions, SIM_TIME};
-use super::paths;
+use super::paths::{self, SIM_TIME};
 use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
     Blueprint, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel, Spatial2DView, StateTimelineView, Tabs,
     TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 
-pub fn blueprint(planets: usize, _geo: &Geometry, opts: &LoggerOptions) -> Blueprint {
+/// `exaggeration`: the schematic's displacement scale, named in its title.
+pub fn blueprint(planets: usize, exaggeration: f64) -> Blueprint {
     let schematic = Spatial2DView::new(format!(
         "Schematic: carrier frame, mm, displacements x{:.0}",
-        opts.exaggeration
+        exaggeration
     ))
     .with_origin(paths::SCHEMATIC);
     let left = Vertical::new([

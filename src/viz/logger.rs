@@ -6,19 +6,14 @@
 //! the replay must run well above real time.
 
 use super::geometry::Geometry;
-use super::{paths, VizError};
+use super::paths::{self, CARRIER_MILLIREV, SIM_TIME};
+use super::VizError;
 use crate::ros::wire::{BearingLoads, GearboxState, MeshStates, TickMessages, ToothForces, Vibration};
 use crate::telemetry::Sample;
 use rerun::{
     AnnotationContext, Arrows2D, LineStrips2D, Points2D, RecordingStream, Rgba32, Scalars, SeriesLines, StateChange,
     StateConfiguration, TextDocument, TextLog, TimeColumn, Transform3D,
 };
-
-/// Simulation time from the message stamps (duration timeline).
-pub const SIM_TIME: &str = "sim_time";
-/// Carrier revolutions since t = 0, in thousandths (Rerun timelines are
-/// integers): 1000 = one revolution.
-pub const CARRIER_MILLIREV: &str = "carrier_millirev";
 
 /// Contact states, as recorded (`MeshStates` constants) and shown.
 pub const STATE_NAMES: [&str; 4] = ["SEPARATED", "DRIVE", "BACK", "WEDGED"];
@@ -298,7 +293,7 @@ impl TelemetryLogger {
             planets,
         };
         me.log_static()?;
-        super::blueprint::blueprint(planets, &me.geo, &me.opts)
+        super::blueprint::blueprint(planets, me.opts.exaggeration)
             .send(&me.rec, rerun::blueprint::BlueprintActivation::default())?;
         Ok(me)
     }

@@ -14,7 +14,8 @@ pub mod logger;
 pub mod paths;
 
 pub use geometry::{Geometry, GeometrySource};
-pub use logger::{LoggedCounts, LoggerOptions, TelemetryLogger, TickParts, CARRIER_MILLIREV, SIM_TIME};
+pub use logger::{LoggedCounts, LoggerOptions, TelemetryLogger, TickParts};
+pub use paths::{CARRIER_MILLIREV, SIM_TIME};
 
 use crate::record::RecordError;
 use crate::ros::wire::{

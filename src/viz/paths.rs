@@ -1,5 +1,11 @@
-//! Entity paths of the Rerun recording; units are in the leaf names
-//! (`_N`, `_N_m`, `_mm`, `_deg`, `_m_per_s2`).
+//! Entity paths and timelines of the Rerun recording; units are in the
+//! leaf names (`_N`, `_N_m`, `_mm`, `_deg`, `_m_per_s2`).
+
+/// Simulation time from the message stamps (duration timeline).
+pub const SIM_TIME: &str = "sim_time";
+/// Carrier revolutions since t = 0, in thousandths (Rerun timelines are
+/// integers): 1000 = one revolution.
+pub const CARRIER_MILLIREV: &str = "carrier_millirev";
 
 pub const SCHEMATIC: &str = "schematic";
 pub const RING: &str = "schematic/ring";

@@ -1,0 +1,109 @@
+//! The subcommands, one module each, over the library modules. Errors go
+//! up as `anyhow` with context; only `main` turns them into an exit code.
+
+mod config;
+mod info;
+mod modes;
+mod repair;
+mod replay;
+mod run;
+mod simulate;
+mod statics;
+
+use crate::cli::{Cli, Command, ConfigArgs, RecordArgs, RosArgs};
+use crate::config::Config;
+use crate::model::GearboxModel;
+use crate::record::{RunInfo, TelemetryRecorder};
+use anyhow::Result;
+use std::path::Path;
+
+pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
+    match cli.command {
+        Command::Modes { config, json } => modes::modes(&load(&config, &ros)?, json),
+        Command::Static { config, json, sweep } => statics::static_cmd(&load(&config, &ros)?, json, sweep),
+        Command::Config { config, json } => config::config(&load(&config, &ros)?, json),
+        Command::Run {
+            config,
+            duration,
+            quiet,
+            paused,
+            report_json,
+            record,
+            no_record,
+            recording,
+            rerun,
+            rerun_url,
+            rerun_out,
+        } => {
+            let bag = if no_record {
+                None
+            } else {
+                Some(record.unwrap_or_else(run::default_bag_dir))
+            };
+            let live = rerun.map(|m| match m {
+                crate::cli::RerunMode::Spawn => crate::viz::Sink::Spawn,
+                crate::cli::RerunMode::Connect => crate::viz::Sink::Connect(rerun_url),
+                crate::cli::RerunMode::Save => crate::viz::Sink::Save(rerun_out),
+            });
+            run::run_node(
+                &config,
+                &ros,
+                duration,
+                quiet,
+                paused,
+                report_json.as_deref(),
+                bag.as_deref(),
+                &recording,
+                live,
+            )
+        }
+        Command::Simulate {
+            config,
+            duration,
+            summary_json,
+            csv,
+            output,
+            record,
+        } => {
+            anyhow::ensure!(
+                duration.is_finite() && duration > 0.0,
+                "--duration must be a positive number of seconds, got {duration}"
+            );
+            simulate::simulate(
+                &load(&config, &ros)?,
+                duration,
+                summary_json.as_deref(),
+                csv.as_deref(),
+                output.as_deref().map(|o| (o, &record)),
+            )
+        }
+        Command::Info { bag, json } => info::bag_info(&bag, json),
+        Command::Repair { bag } => repair::repair(&bag),
+        Command::Replay {
+            bag,
+            save,
+            spawn,
+            connect,
+            exaggeration,
+            schematic_rate_hz,
+        } => replay::replay(&bag, save, spawn, connect, exaggeration, schematic_rate_hz),
+    }
+}
+
+fn load(args: &ConfigArgs, ros: &RosArgs) -> Result<Config> {
+    Ok(args.source(ros).load()?)
+}
+
+/// A telemetry recorder into bag directory `dir` (`run` and `simulate --output`).
+fn start_recording(cfg: &Config, dir: &Path, args: &RecordArgs) -> Result<TelemetryRecorder> {
+    let (sink, rec) = args.options(cfg.simulation.tick_rate_hz).map_err(anyhow::Error::msg)?;
+    let model = GearboxModel::new(cfg.model.clone());
+    let run = RunInfo::for_config(cfg, args.seed);
+    Ok(TelemetryRecorder::create(
+        dir,
+        crate::record::dof_names(&model),
+        run,
+        sink,
+        rec,
+    )?)
+}

@@ -1,0 +1,214 @@
+//! `gearbox-sim simulate`: as fast as possible, with a summary, and
+//! optionally every tick as CSV and a recorded bag.
+
+use super::start_recording;
+use crate::cli::RecordArgs;
+use crate::config::Config;
+use crate::model::GearboxModel;
+use crate::sim::batch::{simulate_with, SimulateReport};
+use crate::sim::vibration::VibrationSampler;
+use crate::telemetry::Sample;
+use anyhow::{Context, Result};
+use std::io::Write;
+use std::path::Path;
+
+pub(super) fn simulate(
+    cfg: &Config,
+    duration: f64,
+    summary_json: Option<&Path>,
+    csv: Option<&Path>,
+    record: Option<(&Path, &RecordArgs)>,
+) -> Result<()> {
+    let mut recorder = match record {
+        Some((dir, args)) => Some(start_recording(cfg, dir, args)?),
+        None => None,
+    };
+    let mut record_error = None;
+    let mut writer = match csv {
+        Some(p) => {
+            let mut w = std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?,
+            );
+            csv_header(&mut w, cfg.model.planet_count())?;
+            Some(w)
+        }
+        None => None,
+    };
+    // The housing accelerometer, recorded in batches with each recorded tick.
+    let every = recorder.as_ref().map_or(1, |r| r.options().every_ticks);
+    let rate_hz = cfg.simulation.vibration_sample_rate_hz;
+    let mut vib = recorder.as_ref().map(|_| {
+        VibrationSampler::new(
+            &GearboxModel::new(cfg.model.clone()),
+            rate_hz,
+            VibrationSampler::capacity_for(1.0 / cfg.simulation.tick_rate_hz, rate_hz, every),
+        )
+    });
+    let vib_ch = match recorder.as_mut() {
+        Some(r) => r.add_topic::<crate::ros::wire::Vibration>("vibration", crate::record::Qos::DEFAULT)?,
+        None => None,
+    };
+    let mut vib_msg = crate::ros::wire::Vibration::default();
+    let on_tick = |s: &Sample, vib: &mut Option<VibrationSampler>| -> Result<()> {
+        if let Some(w) = writer.as_mut() {
+            csv_row(w, s)?;
+        }
+        if let (Some(r), Some(v)) = (recorder.as_mut(), vib.as_mut()) {
+            let recorded = match r.record(s) {
+                Ok(recorded) => recorded,
+                Err(e) => {
+                    record_error = Some(e);
+                    anyhow::bail!("recording failed");
+                }
+            };
+            if recorded {
+                let (x, y) = v.batch();
+                if !x.is_empty() {
+                    vib_msg.set_batch(v.batch_start_secs(), rate_hz, x, y);
+                    if let Err(e) = r.write_message(vib_ch, (v.batch_start_secs() * 1e9).round() as u64, &vib_msg) {
+                        record_error = Some(e);
+                        anyhow::bail!("recording failed");
+                    }
+                }
+                v.clear();
+            }
+        }
+        Ok(())
+    };
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let mut bar = None;
+    let progress = |done: u64, ticks: u64| {
+        if !terminal || ticks <= 10_000 {
+            return;
+        }
+        let b = bar.get_or_insert_with(|| progress_bar(ticks));
+        if done < ticks {
+            b.set_position(done);
+        } else {
+            b.finish_and_clear();
+        }
+    };
+    let report = simulate_with(cfg, duration, &mut vib, on_tick, progress);
+    // Finalize the bag whatever happened, then report.
+    if let Some(r) = recorder {
+        let bag = r.finish()?;
+        eprintln!(
+            "recorded {} messages to {} ({} lost)",
+            bag.message_count,
+            bag.dir.display(),
+            bag.lost_messages
+        );
+        if let Some(f) = &bag.failure {
+            eprintln!("warning: recording stopped: {f}");
+        }
+    }
+    if let Some(e) = record_error {
+        return Err(e.into());
+    }
+    let report = report?;
+    if let Some(mut w) = writer {
+        w.flush()?;
+    }
+    print_summary(&report);
+    if let Some(p) = summary_json {
+        std::fs::write(p, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn progress_bar(ticks: u64) -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(ticks);
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ticks, {elapsed} elapsed, {eta} left").unwrap(),
+    );
+    b
+}
+
+fn print_summary(r: &SimulateReport) {
+    println!(
+        "simulated {:.3} s in {:.3} s wall ({:.1}x real time), {} ticks",
+        r.summary.duration_secs, r.wall_secs, r.real_time_factor, r.ticks
+    );
+    println!("meshes (forces in kN; fractions of the run):");
+    println!(
+        "  {:<14} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
+        "mesh", "max_drv", "mean_drv", "max_back", "mean_bk", "wedged", "separ", "back", "events"
+    );
+    for m in &r.summary.meshes {
+        println!(
+            "  {:<14} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.4} {:>8.4} {:>8.4} {:>7}",
+            format!("planet_{}.{}", m.planet, m.gear),
+            m.max_drive_force_n / 1e3,
+            m.mean_drive_force_n / 1e3,
+            m.max_back_force_n / 1e3,
+            m.mean_back_force_n / 1e3,
+            m.wedged_fraction,
+            m.separated_fraction,
+            m.back_contact_fraction,
+            m.wedging_events
+        );
+    }
+    println!("bearings (kN):");
+    for b in &r.summary.bearings {
+        println!(
+            "  {:<14} max {:>9.2}  mean {:>9.2}  max radial {:>9.2}  max tangential {:>9.2}",
+            b.name,
+            b.max_force_n / 1e3,
+            b.mean_force_n / 1e3,
+            b.max_radial_n / 1e3,
+            b.max_tangential_n / 1e3
+        );
+    }
+    let s = &r.integrator;
+    println!(
+        "integrator: {} steps ({} rejected), {} rhs evaluations, {} breakpoint landings, step {:.3e}..{:.3e} s",
+        s.accepted_steps, s.rejected_steps, s.rhs_evaluations, s.breakpoint_landings, s.min_step_secs, s.max_step_secs
+    );
+    if let Some(e) = &r.exact_stepper {
+        println!(
+            "exact stepper: {} regimes built, {} events located, {} fallback (DOPRI5) steps, {} matrix-vector products",
+            e.regimes_built, e.events_located, e.fallback_steps, e.matvecs
+        );
+    }
+}
+
+fn csv_header(w: &mut impl Write, planets: usize) -> Result<()> {
+    write!(w, "t_secs,carrier_angle_rad")?;
+    for j in 1..=planets {
+        for g in ["sun", "ring"] {
+            write!(w, ",planet_{j}.{g}.drive_n,planet_{j}.{g}.back_n,planet_{j}.{g}.state")?;
+        }
+    }
+    for j in 1..=planets {
+        write!(w, ",planet_{j}.bearing_radial_n,planet_{j}.bearing_tangential_n")?;
+    }
+    write!(w, ",carrier_ring.bearing_n,sun_ring.bearing_n")?;
+    for j in 1..=planets {
+        write!(w, ",planet_{j}.load_sharing")?;
+    }
+    writeln!(w)?;
+    Ok(())
+}
+
+fn csv_row(w: &mut impl Write, s: &Sample) -> Result<()> {
+    write!(w, "{:.6},{:.6}", s.t_secs, s.carrier_angle_rad)?;
+    for m in &s.meshes {
+        write!(w, ",{:.3},{:.3},{}", m.drive_n, m.back_n, m.state.as_str())?;
+    }
+    let p = s.load_sharing.len();
+    for b in &s.bearings[..p] {
+        write!(w, ",{:.3},{:.3}", b.first_n, b.second_n)?;
+    }
+    write!(
+        w,
+        ",{:.3},{:.3}",
+        s.bearings[p].magnitude_n,
+        s.bearings[p + 1].magnitude_n
+    )?;
+    for l in &s.load_sharing {
+        write!(w, ",{l:.6}")?;
+    }
+    writeln!(w)?;
+    Ok(())
+}
