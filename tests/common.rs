@@ -1,4 +1,4 @@
-#![allow(dead_code)]
+#![allow(dead_code, reason = "each test binary uses only some of the helpers")]
 //! Shared helpers for the integration tests.
 
 use gearbox_sim::config::{Config, ConfigSource};

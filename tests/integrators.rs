@@ -159,7 +159,7 @@ fn steppers_land_on_every_mesh_stiffness_switch() {
     }
     // 6 meshes, 2 switches per mesh cycle, 34 Hz, 0.1 s (phases coincide in pairs or more).
     assert!(
-        switches >= 2 * 34 / 10 && switches <= 6 * 2 * 34 / 10 + 6,
+        (2 * 34 / 10..=6 * 2 * 34 / 10 + 6).contains(&switches),
         "{switches} switches"
     );
     assert!(s.stats().breakpoint_landings > 0);

@@ -399,7 +399,10 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             };
             c.fail(
                 field,
-                if r.planets.angles_deg.is_some() { format!("{:?}", r.planets.angles_deg.as_ref().unwrap()) } else { n.to_string() },
+                match &r.planets.angles_deg {
+                    Some(angles) => format!("{angles:?}"),
+                    None => n.to_string(),
+                },
                 &format!(
                     "planets overlap: closest centres {chord_mm:.1} mm apart, must exceed the planet tip diameter {tip_diameter_mm:.1} mm (pitch diameter + 2 modules)"
                 ),

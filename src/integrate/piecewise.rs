@@ -432,10 +432,10 @@ impl PiecewiseExact {
         let c = &self.cache[&key].c;
         let rows = self.rows;
         let mut changed = false;
-        for i in 0..self.n {
-            let u = self.forcing.constant[i] + c[i];
-            changed |= self.z[rows + i] != u;
-            self.z[rows + i] = u;
+        let u_new = self.forcing.constant.iter().zip(c).map(|(k, c)| k + c);
+        for (z, u) in self.z[rows..rows + self.n].iter_mut().zip(u_new) {
+            changed |= *z != u;
+            *z = u;
         }
         // Cached forced responses stay valid while `u` is unchanged.
         if changed {
@@ -522,7 +522,8 @@ impl PiecewiseExact {
         if grid - self.t < 1e-3 * h {
             grid += h;
         }
-        if !(self.next_bp > self.t) {
+        // Not ahead of `t`, or NaN (not known yet): find the next one.
+        if self.next_bp.partial_cmp(&self.t) != Some(std::cmp::Ordering::Greater) {
             self.next_bp = sys.next_breakpoint(self.t);
         }
         let (end, on_bp) = clip_step(self.t, grid - self.t, t_stop, self.next_bp);

@@ -89,7 +89,7 @@ pub fn sweep(model: &GearboxModel, points: usize) -> Result<Vec<SweepMesh>, Mode
     };
     let mut x: Option<Vec<f64>> = None;
     let mut f = vec![MeshForce::default(); n_mesh];
-    let mut wedged = vec![vec![false; points]; n_mesh];
+    let mut wedged = vec![Vec::with_capacity(points); n_mesh];
     let mut rows: Vec<SweepMesh> = model
         .elements()
         .meshes
@@ -111,7 +111,7 @@ pub fn sweep(model: &GearboxModel, points: usize) -> Result<Vec<SweepMesh>, Mode
         })?;
         model.mesh_forces(t, &sol.x, &mut f);
         for (e, mf) in f.iter().enumerate() {
-            wedged[e][k] = mf.state == ContactState::Wedged;
+            wedged[e].push(mf.state == ContactState::Wedged);
             rows[e].max_drive_force_n = rows[e].max_drive_force_n.max(mf.drive_n);
             rows[e].max_back_force_n = rows[e].max_back_force_n.max(mf.back_n);
         }

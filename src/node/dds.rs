@@ -162,7 +162,7 @@ fn dds_err(e: impl std::fmt::Debug) -> NodeError {
     NodeError::Dds(format!("{e:?}"))
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "a thread's channel ends, counters, flags")]
 pub(super) fn run(
     config: &Config,
     parameters: Vec<(String, serde_yaml_ng::Value)>,
@@ -669,7 +669,7 @@ fn forward(out: TickOut, recorder: Option<&Sender<RecordItem>>, pool: &Sender<Ti
     let _ = pool.try_send(out);
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per part of the message")]
 fn diagnostics(
     counters: &Counters,
     integrator: &crate::integrate::Statistics,

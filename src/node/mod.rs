@@ -243,7 +243,7 @@ pub fn run(
         std::thread::Builder::new()
             .name("physics".into())
             .spawn(move || {
-                let r = physics::run(
+                physics::run(
                     &config,
                     opts,
                     control_rx,
@@ -252,8 +252,7 @@ pub fn run(
                     pool_tx,
                     counters,
                     shutdown.clone(),
-                );
-                r
+                )
             })
             .expect("spawn physics thread")
     };

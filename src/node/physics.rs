@@ -32,7 +32,7 @@ pub struct PhysicsOptions {
 /// Runs until the duration is reached, shutdown is requested, or a fault
 /// (recorded in `counters.fault` while the sample channel is still open, so
 /// the I/O side can report it).
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "a thread's channel ends, counters, flags")]
 pub fn run(
     config: &Config,
     opts: PhysicsOptions,
@@ -53,7 +53,7 @@ pub fn run(
     r
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "`run`'s arguments, borrowed")]
 fn run_inner(
     config: &Config,
     opts: PhysicsOptions,

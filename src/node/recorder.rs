@@ -11,6 +11,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// What the recording thread is given.
+#[allow(clippy::large_enum_variant, reason = "boxing would allocate per tick")]
 pub enum RecordItem {
     /// A published tick (its buffer goes back to the pool afterwards).
     Tick(TickOut),

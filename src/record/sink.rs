@@ -136,7 +136,7 @@ impl TelemetryRecorder {
 
     /// Records `s` if its tick is one to record; returns whether it did.
     pub fn record(&mut self, s: &Sample) -> Result<bool, RecordError> {
-        if s.tick % self.opts.every_ticks != 0 {
+        if !s.tick.is_multiple_of(self.opts.every_ticks) {
             return Ok(false);
         }
         self.msgs.fill(s, &self.opts.frame_id);

@@ -60,6 +60,7 @@ impl StepHandler for NoHandler {
 
 /// What advances the model: a generic ODE stepper, or the exact
 /// piecewise-linear stepper (which knows the model's structure).
+#[allow(clippy::large_enum_variant, reason = "one per simulation, never moved per step")]
 pub enum Engine {
     Generic(AnyStepper),
     Exact(Box<PiecewiseExact>),

@@ -233,7 +233,8 @@ impl DofIndex {
 }
 
 fn mesh_name(k: usize) -> String {
-    format!("planet_{}.{}", k / 2 + 1, if k % 2 == 0 { "sun" } else { "ring" })
+    let gear = if k.is_multiple_of(2) { "sun" } else { "ring" };
+    format!("planet_{}.{gear}", k / 2 + 1)
 }
 
 impl TelemetryLogger {
