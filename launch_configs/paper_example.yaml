@@ -86,10 +86,12 @@ gearbox_sim:
       modal_damping_ratio: 0.02
     integrator:
       method: exact             # exact (piecewise-linear, exact between events) | dopri5 (adaptive) | rk4 (fixed step)
-      exact_substep_s: 1.0e-4   # exact: longest step; contact events are looked for at the end of each
-      rk4_step_s: 5.0e-5
+      # Defaults that hold 0.5% RMS of the nominal mesh load on the matrix of
+      # `cargo bench --bench speed` (docs/MODEL.md, Integrators).
+      exact_substep_s: 2.0e-4   # exact: longest step; guards watch every contact inside it
+      rk4_step_s: 1.0e-5
       rel_tol: 1.0e-6           # dopri5, and exact where it falls back to dopri5
-      abs_tol_m: 1.0e-9
+      abs_tol_m: 1.0e-12        # deflections are a few um: 1e-9 m was 3% off
       max_step_s: 1.0e-3
     simulation:
       tick_rate_hz: 1000.0

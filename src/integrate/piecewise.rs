@@ -61,6 +61,17 @@ impl HarmonicForcing {
     }
 }
 
+/// A function of the regime probe's deflections `d` that is positive
+/// while a regime holds; the exact stepper watches it between the ends of
+/// a substep (see `integrate::piecewise`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Guard {
+    /// `sign (d[row] - offset_m)`.
+    Linear { row: usize, sign: f64, offset_m: f64 },
+    /// `radius_m^2 - d[p]^2 - d[q]^2`: a clearance bearing stays open.
+    Radial { p: usize, q: usize, radius_m: f64 },
+}
+
 /// A second-order system that is linear within regimes.
 pub trait PiecewiseLinear: OdeSystem {
     /// Degrees of freedom `n`; the ODE state is `[x; v]`.
@@ -74,6 +85,19 @@ pub trait PiecewiseLinear: OdeSystem {
     /// `M^-1 C`, row-major, or empty when undamped.
     fn damping_over_mass(&self) -> &[f64];
     fn forcing(&self) -> &HarmonicForcing;
+    /// The probe `P`: the regime-deciding deflections are `d = P x`.
+    /// Column-major, `probe_rows()` rows, `dofs()` columns.
+    fn probe(&self) -> &[f64];
+    fn probe_rows(&self) -> usize;
+    /// The regime at deflections `d = P x` (as `regime(x)`).
+    fn regime_from_probe(&self, d: &[f64]) -> Option<u128>;
+    /// Appends to `out` the guards of regime `key` at deflections `d`:
+    /// functions of `d` that are positive at `d` and stay positive for as
+    /// long as the regime holds (at most `probe_rows()` of them).
+    fn guards(&self, key: u128, d: &[f64], out: &mut Vec<Guard>);
+    /// An upper bound on the natural frequency of every regime (rad/s): the
+    /// fastest content a guard can have between events.
+    fn frequency_bound_rad_per_s(&self) -> f64;
 }
 
 /// Settings of the exact stepper.
@@ -87,8 +111,18 @@ pub struct PiecewiseOptions {
     /// Bisection depth of event location: events are placed to
     /// `substep / 2^event_bisections`.
     pub event_bisections: usize,
-    /// At most this many events located per step (chatter guard).
+    /// At most this many events located per step; past it (chatter) the
+    /// rest of the step goes to the DOPRI5 fallback.
     pub max_events_per_step: usize,
+    /// Events are placed to within this much after the crossing (s).
+    pub event_tolerance_secs: f64,
+    /// Watch the guards between the ends of every substep (see
+    /// [`first_dip`]). Off, a contact that opens and closes within one
+    /// substep goes unseen; kept as a switch for tests and benchmarks.
+    pub watch_guards: bool,
+    /// Safety factor on the estimated interpolation error of the guard
+    /// check (see [`first_dip`]).
+    pub guard_safety: f64,
     /// Most regimes kept; the cache is cleared when full.
     pub max_cached_regimes: usize,
 }
@@ -99,7 +133,10 @@ impl Default for PiecewiseOptions {
             substep_secs: 1e-4,
             levels: 4,
             event_bisections: 8,
-            max_events_per_step: 32,
+            max_events_per_step: 256,
+            event_tolerance_secs: 1e-10,
+            watch_guards: true,
+            guard_safety: 4.0,
             max_cached_regimes: 4096,
         }
     }
@@ -112,6 +149,15 @@ pub struct PiecewiseStatistics {
     pub events_located: u64,
     pub fallback_steps: u64,
     pub matvecs: u64,
+    /// Windows shortened because a guard could dip to zero inside.
+    pub window_splits: u64,
+    /// Events found inside a substep whose ends share the regime (a contact
+    /// that opens and closes within it): each one a miss before the guards.
+    pub hidden_events: u64,
+    /// Windows accepted at the finest length with a guard still flagged.
+    pub unresolved_dips: u64,
+    /// Steps handed to DOPRI5 after `max_events_per_step` events.
+    pub event_cap_fallbacks: u64,
 }
 
 /// Propagators of one regime: `exp(A h / 2^k)` for `k = 0..=L`, the rows
@@ -125,6 +171,12 @@ struct Regime {
     /// times `u`), valid while `forced_gen[k]` equals the stepper's `u_gen`.
     forced: Vec<Vec<f64>>,
     forced_gen: Vec<u64>,
+    /// `P A_v`: the guards' second derivatives are `(P A_v) z`, column-major
+    /// with the probe's padded stride; the `u` columns times `u` are cached
+    /// in `accel_forced` while `accel_gen` equals the stepper's `u_gen`.
+    probe_accel: Vec<f64>,
+    accel_forced: Vec<f64>,
+    accel_gen: u64,
 }
 
 /// Multiplicative hash for the `u128` regime keys (SipHash is needlessly
@@ -184,6 +236,28 @@ pub struct PiecewiseExact {
     segment_ready: bool,
     /// Next breakpoint after `t`, cached (NaN: unknown).
     next_bp: f64,
+    /// Probe rows `m` and their padded stride.
+    m: usize,
+    m_stride: usize,
+    /// The probe `P`, column-major with stride `m_stride`.
+    probe: Vec<f64>,
+    /// Deflections, their rates and accelerations at a window's start (0)
+    /// and end (1); `start_valid` says the start is current.
+    d0: Vec<f64>,
+    dv0: Vec<f64>,
+    da0: Vec<f64>,
+    d1: Vec<f64>,
+    dv1: Vec<f64>,
+    da1: Vec<f64>,
+    start_valid: bool,
+    guards: Vec<Guard>,
+    /// `(g, g', g'')` of every guard at the window's start and end.
+    jets0: Vec<[f64; 3]>,
+    jets1: Vec<[f64; 3]>,
+    /// Every guard was still positive at the end of the last window (so
+    /// the selection holds for the next one).
+    guards_hold: bool,
+    omega_bound: f64,
 }
 
 /// The first `rows` rows of `m`, column-major with column stride `stride`
@@ -272,6 +346,12 @@ impl PiecewiseExact {
         let rows = 2 * n + 2 * h;
         let na = rows + n;
         let stride = rows.next_multiple_of(8);
+        let m = sys.probe_rows();
+        let m_stride = m.next_multiple_of(8).max(8);
+        let mut probe = vec![0.0; m_stride * n];
+        for (j, col) in sys.probe().chunks_exact(m.max(1)).enumerate().take(n) {
+            probe[j * m_stride..j * m_stride + m].copy_from_slice(&col[..m]);
+        }
         PiecewiseExact {
             opts,
             n,
@@ -298,6 +378,21 @@ impl PiecewiseExact {
             key: None,
             segment_ready: false,
             next_bp: f64::NAN,
+            m,
+            m_stride,
+            probe,
+            d0: vec![0.0; m_stride],
+            dv0: vec![0.0; m_stride],
+            da0: vec![0.0; m_stride],
+            d1: vec![0.0; m_stride],
+            dv1: vec![0.0; m_stride],
+            da1: vec![0.0; m_stride],
+            start_valid: false,
+            guards: Vec::with_capacity(m),
+            jets0: Vec::with_capacity(m),
+            jets1: Vec::with_capacity(m),
+            guards_hold: false,
+            omega_bound: sys.frequency_bound_rad_per_s().max(1.0),
         }
     }
 
@@ -395,12 +490,28 @@ impl PiecewiseExact {
         let a_cm = column_major_padded(&a, rows, stride);
         self.pstats.regimes_built += 1;
         let forced = vec![vec![0.0; stride]; l + 1];
+        // P A_v: the probe applied to the acceleration rows of A.
+        let (m, ms) = (self.m, self.m_stride);
+        let mut probe_accel = vec![0.0; ms * na];
+        for j in 0..na {
+            for k in 0..n {
+                let akj = a[(n + k, j)];
+                if akj != 0.0 {
+                    for i in 0..m {
+                        probe_accel[j * ms + i] += self.probe[k * ms + i] * akj;
+                    }
+                }
+            }
+        }
         Regime {
             levels,
             a: a_cm,
             c: self.c_scratch.clone(),
             forced,
             forced_gen: vec![0; l + 1],
+            probe_accel,
+            accel_forced: vec![0.0; ms],
+            accel_gen: 0,
         }
     }
 
@@ -504,6 +615,104 @@ impl PiecewiseExact {
         }
     }
 
+    /// Deflections, rates and accelerations at the window start (`z`), and
+    /// the guards of `key` there.
+    fn measure_start<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) {
+        let (n, k) = (self.n, self.kernel);
+        k(&self.probe, &self.z[..n], &mut self.d0);
+        k(&self.probe, &self.z[n..2 * n], &mut self.dv0);
+        self.accelerations(key, true);
+        self.select_guards(sys, key);
+        self.start_valid = true;
+    }
+
+    /// The deflections' accelerations at `z` (start) or `z_end` into `da0`
+    /// or `da1`: `(P A_v) z`, the constant-force part cached per regime.
+    fn accelerations(&mut self, key: u128, start: bool) {
+        let (rows, ms, u_gen, k) = (self.rows, self.m_stride, self.u_gen, self.kernel);
+        let regime = self.cache.get_mut(&key).expect("regime built before use");
+        let (z, out) = if start {
+            (&self.z, &mut self.da0)
+        } else {
+            (&self.z_end, &mut self.da1)
+        };
+        if regime.accel_gen != u_gen {
+            k(&regime.probe_accel[ms * rows..], &z[rows..], &mut regime.accel_forced);
+            regime.accel_gen = u_gen;
+        }
+        k(&regime.probe_accel[..ms * rows], &z[..rows], out);
+        for (o, f) in out.iter_mut().zip(&regime.accel_forced) {
+            *o += f;
+        }
+    }
+
+    fn select_guards<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) {
+        self.guards.clear();
+        sys.guards(key, &self.d0[..self.m], &mut self.guards);
+        self.jets0.clear();
+        for g in &self.guards {
+            self.jets0.push(guard_jet(g, &self.d0, &self.dv0, &self.da0));
+        }
+    }
+
+    /// The regime at `z_end`, its deflections left in `d1`.
+    fn regime_at_end<S: PiecewiseLinear>(&mut self, sys: &S) -> Option<u128> {
+        (self.kernel)(&self.probe, &self.z_end[..self.n], &mut self.d1);
+        sys.regime_from_probe(&self.d1[..self.m])
+    }
+
+    /// Rates and accelerations at `z_end` (after `regime_at_end`).
+    fn measure_end(&mut self, key: u128) {
+        let (n, k) = (self.n, self.kernel);
+        k(&self.probe, &self.z_end[n..2 * n], &mut self.dv1);
+        self.accelerations(key, false);
+    }
+
+    /// Computes the guards' jets at the window's end and returns, in
+    /// seconds after its start, the earliest point where a guard positive
+    /// at both ends could dip to zero (see [`first_dip`]), and the earliest
+    /// root of a guard that is not positive at the end (its quintic
+    /// interpolant's first root).
+    fn scan_guards(&mut self, span: f64) -> (Option<f64>, Option<f64>) {
+        let w = DipWindow::new(span, self.omega_bound, self.opts.guard_safety);
+        let (mut dip, mut cross) = (f64::INFINITY, f64::INFINITY);
+        self.jets1.clear();
+        self.guards_hold = true;
+        for (g, &a) in self.guards.iter().zip(&self.jets0) {
+            let b = guard_jet(g, &self.d1, &self.dv1, &self.da1);
+            self.jets1.push(b);
+            if b[0] > 0.0 {
+                if let Some(f) = w.first_dip(a, b) {
+                    dip = dip.min(f * span);
+                }
+            } else {
+                self.guards_hold = false;
+                cross = cross.min(quintic_first_root(a, b, span) * span);
+            }
+        }
+        let some = |v: f64| v.is_finite().then_some(v);
+        (some(dip), some(cross))
+    }
+
+    /// Bisection on the exact solution for the first regime change in
+    /// `(0, span]` after `z`; leaves `z_end` just past it (to
+    /// `span / 2^event_bisections`) and returns its offset.
+    fn bisect_event<S: PiecewiseLinear>(&mut self, sys: &S, key: u128, span: f64) -> f64 {
+        self.z_lo.copy_from_slice(&self.z);
+        let mut lo = 0.0;
+        let mut half = span;
+        for _ in 0..self.opts.event_bisections {
+            half *= 0.5;
+            self.propagate(key, half, false);
+            if self.regime_at_end(sys) == Some(key) {
+                lo += half;
+                std::mem::swap(&mut self.z_lo, &mut self.z_end);
+            }
+        }
+        self.propagate(key, half, false);
+        lo + half
+    }
+
     /// One step towards `t_stop`, never past it nor past a breakpoint.
     pub fn step<S: PiecewiseLinear>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
         if t_stop < self.t {
@@ -540,39 +749,93 @@ impl PiecewiseExact {
                     self.ensure_regime(sys, k);
                     self.load_z(self.t, k);
                     self.key = Some(k);
+                    self.start_valid = false;
                     k
                 }
                 None => return self.fallback_to(sys, end, on_bp, t_stop),
             },
         };
+        // The shortest window the guard check refines to.
+        let min_window = self.opts.substep_secs / (1u64 << self.opts.event_bisections) as f64;
+        let tol_t = self.opts.event_tolerance_secs;
         let mut t = self.t;
         let mut events = 0;
         while end - t > 0.0 {
-            let remaining = end - t;
-            self.propagate(key, remaining, true);
-            let key_end = sys.regime(&self.z_end[..n]);
-            if key_end == Some(key) || events >= self.opts.max_events_per_step {
-                std::mem::swap(&mut self.z, &mut self.z_end);
-                break;
+            if !self.start_valid && self.opts.watch_guards {
+                self.measure_start(sys, key);
             }
-            // Locate the first regime change by bisection on the exact solution.
-            self.z_lo.copy_from_slice(&self.z);
-            let mut lo = 0.0;
-            let mut span = remaining;
-            for _ in 0..self.opts.event_bisections {
-                span *= 0.5;
-                self.propagate(key, span, false);
-                if sys.regime(&self.z_end[..n]) == Some(key) {
-                    lo += span;
-                    std::mem::swap(&mut self.z_lo, &mut self.z_end);
+            // Propagate over a window and shorten it until it is clean (no
+            // guard can reach zero inside) or ends just past a regime change.
+            let mut span = end - t;
+            let mut split = false;
+            let mut tries = 0;
+            let changed = loop {
+                tries += 1;
+                self.propagate(key, span, true);
+                let changed = self.regime_at_end(sys) != Some(key);
+                if !self.opts.watch_guards {
+                    if changed {
+                        span = self.bisect_event(sys, key, span);
+                    }
+                    break changed;
                 }
+                self.measure_end(key);
+                let (dip, cross) = self.scan_guards(span);
+                // A possible dip before any crossing: look closer there.
+                if let Some(d) = dip.filter(|&d| d < cross.unwrap_or(f64::INFINITY)) {
+                    if span > min_window && tries < 64 {
+                        self.pstats.window_splits += 1;
+                        split = true;
+                        span = d.max(min_window);
+                        continue;
+                    }
+                    self.pstats.unresolved_dips += 1;
+                }
+                match cross {
+                    // Aim just past the first crossing until the window ends
+                    // within `tol_t` of it.
+                    Some(r) if span - r > tol_t && tries < 64 => span = (r + 0.5 * tol_t).min(span),
+                    // The window ends just past a crossing: an event, or a
+                    // guard change that left the regime as it was.
+                    Some(_) => break changed,
+                    None if changed => {
+                        // A change no guard saw (guards cover the regime, so
+                        // this is a safety net): bisection.
+                        span = self.bisect_event(sys, key, span);
+                        break true;
+                    }
+                    None => break false,
+                }
+            };
+            if !changed {
+                // A clean window: its end is the next window's start.
+                std::mem::swap(&mut self.z, &mut self.z_end);
+                std::mem::swap(&mut self.d0, &mut self.d1);
+                std::mem::swap(&mut self.dv0, &mut self.dv1);
+                std::mem::swap(&mut self.da0, &mut self.da1);
+                std::mem::swap(&mut self.jets0, &mut self.jets1);
+                if self.opts.watch_guards && !self.guards_hold {
+                    self.select_guards(sys, key);
+                }
+                t += span;
+                continue;
             }
-            // Just past the change.
-            self.propagate(key, span, false);
+            if events >= self.opts.max_events_per_step {
+                // Chatter: the rest of the step goes to DOPRI5.
+                self.pstats.event_cap_fallbacks += 1;
+                self.y.copy_from_slice(&self.z[..2 * n]);
+                self.t = t;
+                return self.fallback_to(sys, end, on_bp, t_stop);
+            }
+            if split {
+                self.pstats.hidden_events += 1;
+            }
+            // `z_end` is just past the change, `span` after `t`.
             std::mem::swap(&mut self.z, &mut self.z_end);
-            t += lo + span;
+            t += span;
             events += 1;
             self.pstats.events_located += 1;
+            self.start_valid = false;
             match sys.regime(&self.z[..n]) {
                 Some(k) => {
                     key = k;
@@ -599,6 +862,7 @@ impl PiecewiseExact {
             self.segment_ready = false;
             // The stiffness pattern changes here: the regime is read afresh.
             self.z_valid = false;
+            self.start_valid = false;
             self.next_bp = sys.next_breakpoint(end);
         }
         Ok(if end >= t_stop {
@@ -617,6 +881,7 @@ impl PiecewiseExact {
     ) -> Result<StopReason, IntegrateError> {
         // DOPRI5 freezes the system's parts itself, step by step.
         self.z_valid = false;
+        self.start_valid = false;
         self.segment_ready = false;
         self.fallback.reset(self.t, &self.y);
         while self.fallback.t() < end {
@@ -639,4 +904,162 @@ impl PiecewiseExact {
             StopReason::InternalStep
         })
     }
+}
+
+/// `(g, g', g'')` of a guard from the deflections, rates and accelerations.
+#[inline]
+fn guard_jet(g: &Guard, d: &[f64], dv: &[f64], da: &[f64]) -> [f64; 3] {
+    match *g {
+        Guard::Linear { row, sign, offset_m } => [sign * (d[row] - offset_m), sign * dv[row], sign * da[row]],
+        Guard::Radial { p, q, radius_m } => [
+            radius_m * radius_m - d[p] * d[p] - d[q] * d[q],
+            -2.0 * (d[p] * dv[p] + d[q] * dv[q]),
+            -2.0 * (dv[p] * dv[p] + d[p] * da[p] + dv[q] * dv[q] + d[q] * da[q]),
+        ],
+    }
+}
+
+/// Could a function with jets `a = (g, g', g'')` at 0 and `b` at `s`, both
+/// values positive, reach zero inside `[0, s]`? Returns the earliest
+/// fraction of `s` where that cannot be ruled out.
+///
+/// The quintic Hermite interpolant `p` of the two jets differs from the
+/// function by at most `max|g^(6)| t^3 (s - t)^3 / 720`. Between events the
+/// function is a sum of damped modes no faster than `omega`, so
+/// `|g^(6)| <= omega^6 A` with `A` the fastest mode's amplitude, taken as
+/// `max(|g'| / omega + |g''| / omega^2)` over the ends, times `safety`. The
+/// function is then provably positive where `p - err` is: that difference
+/// is a degree-6 polynomial whose Bernstein coefficients bound it, and de
+/// Casteljau subdivision finds where it may go negative.
+pub fn first_dip(a: [f64; 3], b: [f64; 3], s: f64, omega: f64, safety: f64) -> Option<f64> {
+    DipWindow::new(s, omega, safety).first_dip(a, b)
+}
+
+/// The per-window constants of [`first_dip`].
+struct DipWindow {
+    s: f64,
+    inv_omega: f64,
+    inv_omega_sq: f64,
+    /// `safety omega^6 s^6 / 14400`: the error term's Bernstein coefficient
+    /// per unit amplitude.
+    err_per_amplitude: f64,
+}
+
+impl DipWindow {
+    fn new(s: f64, omega: f64, safety: f64) -> Self {
+        DipWindow {
+            s,
+            inv_omega: 1.0 / omega,
+            inv_omega_sq: 1.0 / (omega * omega),
+            err_per_amplitude: safety * (omega * s).powi(6) / 14400.0,
+        }
+    }
+
+    #[inline]
+    fn first_dip(&self, a: [f64; 3], b: [f64; 3]) -> Option<f64> {
+        let s = self.s;
+        let amp = |j: [f64; 3]| j[1].abs() * self.inv_omega + j[2].abs() * self.inv_omega_sq;
+        let err = self.err_per_amplitude * amp(a).max(amp(b));
+        // Quintic Hermite in Bernstein form, degree 5.
+        let q = [
+            a[0],
+            a[0] + s * a[1] / 5.0,
+            a[0] + 2.0 * s * a[1] / 5.0 + s * s * a[2] / 20.0,
+            b[0] - 2.0 * s * b[1] / 5.0 + s * s * b[2] / 20.0,
+            b[0] - s * b[1] / 5.0,
+            b[0],
+        ];
+        // Raised to degree 6 each coefficient is a convex mix of two of
+        // these, and the error bound t^3 (s-t)^3 s^6 / 720 is s^6 / 14400
+        // times B_3^6: all positive and the middle one above the error
+        // means positive throughout (the common case, decided here).
+        if q.iter().all(|&v| v >= 0.0) && 0.5 * (q[2] + q[3]) >= err {
+            return None;
+        }
+        let mut c = [0.0; 7];
+        c[0] = q[0];
+        c[6] = q[5];
+        for k in 1..6 {
+            let w = k as f64 / 6.0;
+            c[k] = w * q[k - 1] + (1.0 - w) * q[k];
+        }
+        c[3] -= err;
+        first_negative(c, 0.0, 1.0, 7)
+    }
+}
+
+/// The first root in `(0, 1]` (as a fraction of `s`) of the quintic
+/// Hermite interpolant of jets `a` (value positive) and `b` (value not).
+fn quintic_first_root(a: [f64; 3], b: [f64; 3], s: f64) -> f64 {
+    let q = [
+        a[0],
+        a[0] + s * a[1] / 5.0,
+        a[0] + 2.0 * s * a[1] / 5.0 + s * s * a[2] / 20.0,
+        b[0] - 2.0 * s * b[1] / 5.0 + s * s * b[2] / 20.0,
+        b[0] - s * b[1] / 5.0,
+        b[0],
+    ];
+    let eval = |tau: f64| {
+        let mut w = q;
+        for level in 1..6 {
+            for i in 0..6 - level {
+                w[i] += tau * (w[i + 1] - w[i]);
+            }
+        }
+        w[0]
+    };
+    // Raised to degree 6 for the shared subdivision search: no root can lie
+    // before the first piece whose hull reaches zero.
+    let mut c = [0.0; 7];
+    c[0] = q[0];
+    c[6] = q[5];
+    for k in 1..6 {
+        let w = k as f64 / 6.0;
+        c[k] = w * q[k - 1] + (1.0 - w) * q[k];
+    }
+    let mut lo = first_negative(c, 0.0, 1.0, 7).unwrap_or(0.0);
+    let mut hi = 1.0;
+    if eval(lo) <= 0.0 {
+        return lo;
+    }
+    // Bisection on the polynomial (cheap: no propagation).
+    for _ in 0..48 {
+        let mid = 0.5 * (lo + hi);
+        if eval(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo < 1e-12 {
+            break;
+        }
+    }
+    hi
+}
+
+/// The earliest point of `[lo, hi]` where the Bernstein polynomial `c` may
+/// be negative (to within `(hi - lo) / 2^depth`), or `None`.
+fn first_negative(c: [f64; 7], lo: f64, hi: f64, depth: u32) -> Option<f64> {
+    if c.iter().all(|&v| v >= 0.0) {
+        return None;
+    }
+    if c[0] < 0.0 {
+        return Some(lo);
+    }
+    let mid = 0.5 * (lo + hi);
+    if depth == 0 {
+        return Some(mid);
+    }
+    // de Casteljau at 1/2: the left half's coefficients are the first
+    // entries of each level, the right half's the last.
+    let (mut left, mut right) = ([0.0; 7], [0.0; 7]);
+    let mut w = c;
+    for level in 0..7 {
+        left[level] = w[0];
+        right[6 - level] = w[6 - level];
+        for i in 0..6 - level {
+            w[i] = 0.5 * (w[i] + w[i + 1]);
+        }
+    }
+    first_negative(left, lo, mid, depth - 1).or_else(|| first_negative(right, mid, hi, depth - 1))
 }

@@ -5,6 +5,7 @@
 
 use super::layout::Layout;
 use super::params::{BearingParams, ContactLaw, GearboxParams, MeshParams};
+use crate::integrate::piecewise::Guard;
 use serde::Serialize;
 
 /// Which gear a planet meshes with.
@@ -344,6 +345,40 @@ impl ToothMesh {
             bits |= if wedged { 2 << 2 } else { 1 << 2 };
         }
         bits
+    }
+
+    /// The guards of this mesh in regime `bits` at deflections `(dd, db, dR)`
+    /// (probe rows `row0`, `row0 + 1`, `row0 + 2`): linear functions of the
+    /// deflections that stay positive while the bits hold. Pushes 1 to 3.
+    pub(crate) fn push_guards(&self, bits: u8, row0: usize, db: f64, dr: f64, out: &mut Vec<Guard>) {
+        let (b, t2, gap) = (self.backlash_m, self.wedged_threshold_m, self.radial_gap_m);
+        let lin = |row: usize, sign: f64, offset_m: f64| Guard::Linear { row, sign, offset_m };
+        // Drive flank: in contact iff dd > 0.
+        out.push(lin(row0, if bits & 2 != 0 { 1.0 } else { -1.0 }, 0.0));
+        match (bits >> 2) & 3 {
+            // Touching through the backlash: db > b and not wedged (dR <= Delta).
+            1 => {
+                out.push(lin(row0 + 1, 1.0, b));
+                out.push(lin(row0 + 2, -1.0, gap));
+            }
+            // Touching while wedged: db > 2 Delta sin a and dR > Delta.
+            2 => {
+                out.push(lin(row0 + 1, 1.0, t2));
+                out.push(lin(row0 + 2, 1.0, gap));
+            }
+            // Open. Below both thresholds it stays open whatever dR does;
+            // between them, only as long as dR keeps its side of Delta.
+            _ => {
+                let lower = b.min(t2);
+                if db <= lower {
+                    out.push(lin(row0 + 1, -1.0, lower));
+                } else {
+                    let wedged = dr > gap;
+                    out.push(lin(row0 + 1, -1.0, if wedged { t2 } else { b }));
+                    out.push(lin(row0 + 2, if wedged { 1.0 } else { -1.0 }, gap));
+                }
+            }
+        }
     }
 
     /// Adds the linear system of a regime: `K += k g g^T` for each touching

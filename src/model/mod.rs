@@ -14,7 +14,7 @@ pub use layout::Layout;
 pub use modal::{ModeKind, Modes};
 pub use params::*;
 
-use crate::integrate::piecewise::{Harmonic, HarmonicForcing, PiecewiseLinear};
+use crate::integrate::piecewise::{Guard, Harmonic, HarmonicForcing, PiecewiseLinear};
 use crate::integrate::OdeSystem;
 use elements::{Elements, Law};
 use thiserror::Error;
@@ -94,6 +94,8 @@ pub struct GearboxModel {
     /// Dense deflection gradients for regime detection; `None` where the
     /// model is never piecewise linear (smoothed law, too many meshes).
     regime_probe: Option<RegimeProbe>,
+    /// Upper bound on every regime's natural frequencies (rad/s).
+    frequency_bound_rad_per_s: f64,
 }
 
 /// Gradients of every regime-deciding deflection as one dense matrix
@@ -189,7 +191,9 @@ impl GearboxModel {
             damping_over_mass: Vec::new(),
             modes: Modes::default(),
             k_drive,
+            frequency_bound_rad_per_s: 0.0,
         };
+        model.frequency_bound_rad_per_s = modal::stiffest_omega_rad_per_s(&model);
         model.modes = modal::analyse(&model);
         model.damping_over_mass = model
             .modes
@@ -389,6 +393,15 @@ impl GearboxModel {
 
     /// Mesh forces with the stiffness frozen for the current interval (what
     /// the integrator used for the step that just ended).
+    /// Mesh forces at `x` with the stiffness that holds just after `t`: at
+    /// a stiffness switch, the level of the next interval (a force jump at
+    /// the switch is then seen on both sides).
+    pub fn mesh_forces_after(&self, t: f64, x: &[f64], out: &mut [MeshForce]) {
+        let next = self.next_breakpoint(t);
+        let tm = if next.is_finite() { 0.5 * (t + next) } else { t };
+        self.mesh_forces_with_mode(tm, x, StiffnessMode::TimeVarying, out);
+    }
+
     pub fn mesh_forces_frozen(&self, x: &[f64], out: &mut [MeshForce]) {
         self.mesh_forces_with(x, out, |e| self.k_drive[e]);
     }
@@ -507,6 +520,19 @@ impl PiecewiseLinear for GearboxModel {
                 *o += g * xj;
             }
         }
+        self.regime_from_probe(d)
+    }
+
+    fn probe(&self) -> &[f64] {
+        self.regime_probe.as_ref().map_or(&[], |p| &p.matrix)
+    }
+
+    fn probe_rows(&self) -> usize {
+        self.regime_probe.as_ref().map_or(0, |p| p.rows)
+    }
+
+    fn regime_from_probe(&self, d: &[f64]) -> Option<u128> {
+        let probe = self.regime_probe.as_ref()?;
         for (i, &(_, clearance)) in probe.bearings.iter().enumerate() {
             let (p, q) = (d[3 * probe.meshes + 2 * i], d[3 * probe.meshes + 2 * i + 1]);
             if p * p + q * q > clearance * clearance {
@@ -518,6 +544,29 @@ impl PiecewiseLinear for GearboxModel {
             key |= (m.regime_bits_from(self.k_drive[e], d[3 * e], d[3 * e + 1], d[3 * e + 2]) as u128) << (4 * e);
         }
         Some(key)
+    }
+
+    fn guards(&self, key: u128, d: &[f64], out: &mut Vec<Guard>) {
+        let Some(probe) = self.regime_probe.as_ref() else {
+            return;
+        };
+        for (e, m) in self.elements.meshes.iter().enumerate() {
+            let bits = ((key >> (4 * e)) & 0xf) as u8;
+            m.push_guards(bits, 3 * e, d[3 * e + 1], d[3 * e + 2], out);
+        }
+        // Linear regimes have every clearance bearing open.
+        for (i, &(_, clearance)) in probe.bearings.iter().enumerate() {
+            let p = 3 * probe.meshes + 2 * i;
+            out.push(Guard::Radial {
+                p,
+                q: p + 1,
+                radius_m: clearance,
+            });
+        }
+    }
+
+    fn frequency_bound_rad_per_s(&self) -> f64 {
+        self.frequency_bound_rad_per_s
     }
 
     fn regime_system(&self, key: u128, k: &mut [f64], c: &mut [f64]) {

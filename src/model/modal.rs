@@ -112,3 +112,30 @@ pub fn analyse(model: &GearboxModel) -> Modes {
         kinds,
     }
 }
+
+/// The largest natural frequency of the stiffest regime the model can be
+/// in: every drive flank at its higher stiffness level, every back flank
+/// and every clearance bearing in contact. Adding stiffness never lowers an
+/// eigenvalue of `K u = w^2 M u`, so this bounds the frequencies of every
+/// regime (damping is light and ignored).
+pub fn stiffest_omega_rad_per_s(model: &GearboxModel) -> f64 {
+    let n = model.dofs();
+    let mut k = model.linear_stiffness();
+    for mesh in &model.elements().meshes {
+        let kd = mesh.k_one_pair.max(mesh.k_two_pair).max(mesh.mean_stiffness_n_per_m);
+        let extra = kd - mesh.mean_stiffness_n_per_m;
+        for a in 0..6 {
+            for b in 0..6 {
+                k[mesh.dofs[a] * n + mesh.dofs[b]] += extra * mesh.grad_drive[a] * mesh.grad_drive[b]
+                    + mesh.mean_stiffness_n_per_m * mesh.grad_back[a] * mesh.grad_back[b];
+            }
+        }
+    }
+    let m = model.mass_diag();
+    let inv_sqrt: Vec<f64> = m.iter().map(|mi| 1.0 / mi.sqrt()).collect();
+    let a = DMatrix::from_fn(n, n, |i, j| {
+        0.5 * (k[i * n + j] + k[j * n + i]) * inv_sqrt[i] * inv_sqrt[j]
+    });
+    let top = SymmetricEigen::new(a).eigenvalues.iter().cloned().fold(0.0, f64::max);
+    top.sqrt()
+}

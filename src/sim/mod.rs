@@ -128,6 +128,18 @@ fn dopri5_for(model: &GearboxModel, rel_tol: f64, abs_tol_m: f64, max_step_secs:
 
 /// Builds the engine for `model` from the settings, starting at `(t0, y0)`.
 pub fn build_engine(settings: &IntegratorSettings, model: &GearboxModel, t0: f64, y0: &[f64]) -> Engine {
+    build_engine_with(settings, PiecewiseOptions::default(), model, t0, y0)
+}
+
+/// As `build_engine`, with the exact stepper's other options from `exact`
+/// (its substep still comes from the settings).
+pub fn build_engine_with(
+    settings: &IntegratorSettings,
+    exact: PiecewiseOptions,
+    model: &GearboxModel,
+    t0: f64,
+    y0: &[f64],
+) -> Engine {
     match *settings {
         IntegratorSettings::Rk4 { step_secs } => Engine::Generic(AnyStepper::Rk4(Rk4::new(step_secs, t0, y0))),
         IntegratorSettings::Dopri5 {
@@ -149,10 +161,7 @@ pub fn build_engine(settings: &IntegratorSettings, model: &GearboxModel, t0: f64
             max_step_secs,
         } => {
             let fallback = dopri5_for(model, rel_tol, abs_tol_m, max_step_secs.min(substep_secs), t0, y0);
-            let opts = PiecewiseOptions {
-                substep_secs,
-                ..Default::default()
-            };
+            let opts = PiecewiseOptions { substep_secs, ..exact };
             Engine::Exact(Box::new(PiecewiseExact::new(model, opts, fallback, t0, y0)))
         }
     }
@@ -177,9 +186,16 @@ pub struct Simulation {
 
 impl Simulation {
     pub fn new(config: &Config) -> Result<Self, SimError> {
+        Self::with_engine(config, |model, y0| build_engine(&config.integrator, model, 0.0, y0))
+    }
+
+    /// As `new`, with the engine built by `build` from the model and the
+    /// initial state (benchmarks and tests that set stepper options the
+    /// configuration does not expose).
+    pub fn with_engine(config: &Config, build: impl FnOnce(&GearboxModel, &[f64]) -> Engine) -> Result<Self, SimError> {
         let model = GearboxModel::new(config.model.clone());
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
-        let engine = build_engine(&config.integrator, &model, 0.0, &y0);
+        let engine = build(&model, &y0);
         Ok(Simulation {
             model,
             engine,

@@ -40,6 +40,7 @@ pub struct SummaryAccumulator {
     last_state: Vec<ContactState>,
     bearings: Vec<BearingSummary>,
     scratch_mesh: Vec<MeshForce>,
+    scratch_after: Vec<MeshForce>,
     scratch_bearing: Vec<BearingForce>,
 }
 
@@ -84,6 +85,7 @@ impl SummaryAccumulator {
             last_state: vec![ContactState::Drive; 2 * p],
             bearings,
             scratch_mesh: vec![MeshForce::default(); 2 * p],
+            scratch_after: vec![MeshForce::default(); 2 * p],
             scratch_bearing: vec![BearingForce::default(); p + 2],
         }
     }
@@ -113,14 +115,17 @@ impl StepHandler for SummaryAccumulator {
     fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]) {
         let dt = t - t_prev;
         let x = &y[..model.dofs()];
-        // The stiffness the step used (frozen over its interval).
+        // The stiffness the step used (frozen over its interval), and the
+        // one that holds just after `t`: steps end on stiffness switches, and
+        // the force jumps there (issue 9: the peak is the later level).
         model.mesh_forces_frozen(x, &mut self.scratch_mesh);
+        model.mesh_forces_after(t, x, &mut self.scratch_after);
         model.bearing_forces(x, &mut self.scratch_bearing);
         self.duration += dt;
-        for (i, f) in self.scratch_mesh.iter().enumerate() {
+        for (i, (f, a)) in self.scratch_mesh.iter().zip(&self.scratch_after).enumerate() {
             let s = &mut self.meshes[i];
-            s.max_drive_force_n = s.max_drive_force_n.max(f.drive_n);
-            s.max_back_force_n = s.max_back_force_n.max(f.back_n);
+            s.max_drive_force_n = s.max_drive_force_n.max(f.drive_n).max(a.drive_n);
+            s.max_back_force_n = s.max_back_force_n.max(f.back_n).max(a.back_n);
             s.mean_drive_force_n += f.drive_n * dt;
             s.mean_back_force_n += f.back_n * dt;
             self.mesh_time[i][f.state as usize] += dt;
