@@ -1,6 +1,11 @@
 //! Real-time behaviour of `gearbox-sim run`, measured from outside:
 //!
-//!     cargo bench --bench realtime [-- --duration SECS]     (root: runs in a private network namespace)
+//!     cargo bench --bench realtime [-- --duration SECS] [--load N]     (root: runs in a private network namespace)
+//!
+//! `--load N` runs N busy threads (normal priority) in this process for the
+//! whole run: a competing load, like a busy ROS 2 peer. The node's real-time
+//! placement follows its own settings, e.g. `GEARBOX_PHYSICS_CPU=off` or
+//! `GEARBOX_MEMORY_LOCK=off` in the environment for an A/B comparison.
 //!
 //! Starts the real binary at 1 kHz ticks, real-time factor 1, for 60 s by
 //! default, subscribes to its tooth forces from this (separate) process over
@@ -24,10 +29,16 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .and_then(|v| v.parse().ok())
         .unwrap_or(60.0);
+    let load: usize = args
+        .iter()
+        .position(|a| a == "--load")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
     if std::env::var_os("GEARBOX_IN_NETNS").is_none() {
         let status = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
             .arg(std::env::current_exe().unwrap())
-            .args(["--duration", &duration.to_string()])
+            .args(["--duration", &duration.to_string(), "--load", &load.to_string()])
             .env("GEARBOX_IN_NETNS", "1")
             .status()
             .expect("scripts/netns-run");
@@ -63,6 +74,22 @@ fn main() {
         ])
         .spawn()
         .expect("build first: cargo build --release");
+    let loadavg = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let cpu_before = cpu_times();
+    let stop_load = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let hogs: Vec<_> = (0..load)
+        .map(|_| {
+            let stop = stop_load.clone();
+            std::thread::spawn(move || {
+                let mut x = 1u64;
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    for _ in 0..10_000 {
+                        x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                    }
+                }
+            })
+        })
+        .collect();
     let mut latencies_us: Vec<f64> = Vec::new();
     let mut received = 0u64;
     let start = Instant::now();
@@ -82,6 +109,11 @@ fn main() {
         }
         std::thread::sleep(Duration::from_micros(500));
     }
+    stop_load.store(true, std::sync::atomic::Ordering::Relaxed);
+    for h in hogs {
+        let _ = h.join();
+    }
+    let cpu_after = cpu_times();
     let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).expect("run report")).unwrap();
     latencies_us.sort_by(f64::total_cmp);
     let pct = |q: f64| {
@@ -91,8 +123,33 @@ fn main() {
             .unwrap_or(f64::NAN)
     };
     println!(
-        "gearbox-sim run, {duration} s at 1 kHz, real-time factor 1 ({} ticks)",
+        "gearbox-sim run, {duration} s at 1 kHz, real-time factor 1 ({} ticks), competing load: {load} busy threads",
         r["ticks"]
+    );
+    println!(
+        "machine: load average {} at the start; per CPU over the run: {}",
+        loadavg.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
+        cpu_before
+            .iter()
+            .zip(&cpu_after)
+            .enumerate()
+            .map(|(i, (b, a))| format!(
+                "CPU{i} steal {} ms, irq+softirq {} ms, idle {} ms",
+                (a[2] - b[2]) * 10,
+                (a[1] - b[1]) * 10,
+                (a[0] - b[0]) * 10
+            ))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    let rt = &r["realtime"];
+    println!(
+        "placement: {}; memory: {}; physics thread: {} minor + {} major page faults, {} preemptions",
+        rt["placement"].as_str().unwrap_or("?"),
+        rt["memory"].as_str().unwrap_or("?"),
+        r["physics_minor_faults"],
+        r["physics_major_faults"],
+        r["physics_preemptions"]
     );
     println!(
         "tick lateness: p50 {} us, p99 {} us, max {:.0} us (target p99 < 200 us)",
@@ -107,4 +164,18 @@ fn main() {
     println!("overruns {}, dropped samples {}", r["overruns"], r["dropped_samples"]);
     println!("publish-to-receive latency over {} samples ({} received): p50 {:.0} us, p99 {:.0} us, max {:.0} us (target p99 < 2000 us)", latencies_us.len(), received, pct(0.5), pct(0.99), latencies_us.last().copied().unwrap_or(f64::NAN));
     let _ = std::fs::remove_file(report);
+}
+
+/// Per CPU from /proc/stat, in clock ticks (USER_HZ, 10 ms): idle, irq + softirq, steal.
+fn cpu_times() -> Vec<[u64; 3]> {
+    std::fs::read_to_string("/proc/stat")
+        .unwrap_or_default()
+        .lines()
+        .filter(|l| l.starts_with("cpu") && l.as_bytes().get(3).is_some_and(u8::is_ascii_digit))
+        .map(|l| {
+            let f: Vec<u64> = l.split_whitespace().skip(1).filter_map(|v| v.parse().ok()).collect();
+            let at = |i: usize| f.get(i).copied().unwrap_or(0);
+            [at(3), at(5) + at(6), at(7)]
+        })
+        .collect()
 }

@@ -38,6 +38,7 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
             rerun,
             rerun_url,
             rerun_out,
+            realtime,
         } => {
             let bag = if no_record {
                 None
@@ -59,6 +60,7 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
                 bag.as_deref(),
                 &recording,
                 live,
+                realtime.options(),
             )
         }
         Command::Simulate {
@@ -654,6 +656,7 @@ fn run_node(
     bag: Option<&std::path::Path>,
     record_args: &crate::cli::RecordArgs,
     live: Option<crate::viz::Sink>,
+    realtime: crate::node::rt::RealtimeOptions,
 ) -> Result<()> {
     if let Some(d) = duration {
         anyhow::ensure!(
@@ -704,6 +707,7 @@ fn run_node(
         // deflections are tens of micrometres, the ring sags about a millimetre).
         blowup_displacement_m: 0.01,
         start_paused: paused,
+        realtime,
     };
     // Open the bag before anything starts: a bad directory is an error up front.
     let recording = match bag {

@@ -84,6 +84,8 @@ pub enum Command {
         rerun_out: PathBuf,
         #[command(flatten)]
         recording: RecordArgs,
+        #[command(flatten)]
+        realtime: RealtimeArgs,
     },
     /// Simulate as fast as possible and summarise.
     Simulate {
@@ -185,6 +187,27 @@ pub struct RecordArgs {
     /// Do not fsync after each chunk flush.
     #[arg(long)]
     pub no_sync: bool,
+}
+
+/// Real-time placement of `run` (what was applied is in `/diagnostics`).
+#[derive(Debug, Args, Clone, Copy)]
+pub struct RealtimeArgs {
+    /// CPU of the physics thread: `auto` (the last one, every other thread of
+    /// the process kept off it, when two or more are available), `off`, or a number.
+    #[arg(long, value_name = "auto|off|N", env = "GEARBOX_PHYSICS_CPU", default_value = "auto")]
+    pub physics_cpu: crate::node::rt::PhysicsCpu,
+    /// Lock the process's memory against page faults: `auto` (when permitted) or `off`.
+    #[arg(long, value_name = "auto|off", env = "GEARBOX_MEMORY_LOCK", default_value = "auto")]
+    pub memory_lock: crate::node::rt::MemoryLock,
+}
+
+impl RealtimeArgs {
+    pub fn options(&self) -> crate::node::rt::RealtimeOptions {
+        crate::node::rt::RealtimeOptions {
+            physics_cpu: self.physics_cpu,
+            memory_lock: self.memory_lock,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]

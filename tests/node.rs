@@ -505,3 +505,94 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     assert!(count("/diagnostics") >= 1);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 9: the `/diagnostics` level reflects the last few seconds, not the
+/// whole run: WARN while the ticks overrun (asked for 1000x real time, far
+/// beyond any machine), OK again once a window has passed at real time,
+/// while the cumulative counts stay.
+#[test]
+fn diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window() {
+    if reexec_in_netns("diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window") {
+        return;
+    }
+    watchdog(90);
+    let mut c = Client::new();
+    let diag = c.sub::<DiagnosticArray>("/", "diagnostics", "diagnostic_msgs", "DiagnosticArray", &qos());
+    // Publishing at 10 Hz keeps the I/O side idle while physics runs flat out.
+    let mut node = start_node(&[
+        "--ros-args",
+        "-p",
+        "simulation.real_time_factor:=1000.0",
+        "-p",
+        "simulation.publish_rate_hz:=10.0",
+    ]);
+    let value = |s: &DiagnosticStatus, key: &str| -> u64 {
+        s.values
+            .iter()
+            .find(|kv| kv.key == key)
+            .and_then(|kv| kv.value.parse().ok())
+            .unwrap_or_else(|| panic!("no numeric {key} in {s:?}"))
+    };
+    let statuses = || drain(&diag).into_iter().flat_map(|d| d.status).collect::<Vec<_>>();
+
+    let start = Instant::now();
+    let warn = loop {
+        if let Some(s) = statuses().into_iter().find(|s| s.level == DiagnosticStatus::WARN) {
+            break s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "no WARN while every tick overruns");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(warn.message.contains("ticks overran in the last"), "{}", warn.message);
+    let window_overruns = value(&warn, "window_tick_overruns");
+    let limit = value(&warn, "window_tick_overrun_limit");
+    assert!(window_overruns > limit && window_overruns <= value(&warn, "window_ticks"), "{warn:?}");
+    let overruns_at_warn = value(&warn, "tick_overruns");
+
+    // Back to real time.
+    let r: SetParametersResponse = c.call(
+        "/gearbox/gearbox_sim",
+        "set_parameters",
+        "rcl_interfaces",
+        "SetParameters",
+        SetParametersRequest {
+            parameter: vec![Parameter {
+                name: "simulation.real_time_factor".into(),
+                value: ParameterValue::Double(1.0),
+            }
+            .into()],
+        },
+    );
+    assert!(r.results[0].successful, "{:?}", r.results[0]);
+    let set_at = Instant::now();
+    let mut last = warn;
+    let ok = loop {
+        for s in statuses() {
+            last = s;
+            if last.level == DiagnosticStatus::OK {
+                break;
+            }
+        }
+        if last.level == DiagnosticStatus::OK {
+            break last;
+        }
+        assert!(
+            set_at.elapsed() < Duration::from_secs(20),
+            "still not OK 20 s after real time was restored: {last:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let cleared_after = set_at.elapsed();
+    eprintln!("OK again {cleared_after:?} after real time was restored: {ok:?}");
+    // Not before the overruns have left the 5 s window, and not reset.
+    assert!(cleared_after > Duration::from_secs(3), "cleared after {cleared_after:?}");
+    assert_eq!(ok.message, "running");
+    assert!(value(&ok, "window_tick_overruns") <= value(&ok, "window_tick_overrun_limit"), "{ok:?}");
+    assert!(value(&ok, "tick_overruns") >= overruns_at_warn, "the cumulative count stays: {ok:?}");
+    assert!(value(&ok, "window_ticks") > 3000, "real time again: {ok:?}");
+
+    unsafe {
+        libc_kill(node.id() as i32, 15);
+    }
+    assert!(node.wait().unwrap().success());
+}

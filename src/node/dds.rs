@@ -3,6 +3,7 @@
 //! it reaches the physics thread and counts what it rejects.
 
 use super::env::DdsEnvironment;
+use super::health::{self, RecentWindow};
 use super::live_viz::LiveItem;
 use super::recorder::{RecordCounters, RecordItem};
 use super::{Control, Counters, Lateness, NodeError, TickOut};
@@ -180,7 +181,7 @@ pub(super) fn run(
     // Real-time priority below the physics thread's, set before the
     // participant exists so RustDDS's own event-loop thread inherits it:
     // publish-to-receive latency then holds on a busy machine too.
-    super::physics::raise_priority(10);
+    super::rt::raise_priority(10);
     let ctx = Context::from_domain_participant(env.participant()?).map_err(dds_err)?;
     let tick_rate = config.simulation.tick_rate_hz;
 
@@ -337,6 +338,7 @@ pub(super) fn run(
     let mut lateness = Lateness::default();
     let mut last_states: Vec<ContactState> = Vec::new();
     let mut last_diag = Instant::now();
+    let mut recent = RecentWindow::new(last_diag, health::Totals::default());
     let mut last_status = Instant::now();
     let mut last_status_sim = 0.0f64;
     let mut last_warn: Option<Instant> = None;
@@ -489,12 +491,14 @@ pub(super) fn run(
         }
         if last_diag.elapsed() >= Duration::from_secs(1) || (disconnected && !fault_sent) {
             last_diag = Instant::now();
+            let window = recent.update(last_diag, totals(&counters, &rec_counters));
             let d = diagnostics(
                 &counters,
                 &last_integrator,
                 &rec_counters,
                 recorder.is_some(),
                 &lateness,
+                &window,
                 paused,
                 disconnected,
                 fault,
@@ -669,6 +673,16 @@ fn forward(out: TickOut, recorder: Option<&Sender<RecordItem>>, pool: &Sender<Ti
     let _ = pool.try_send(out);
 }
 
+/// The cumulative counts the diagnostics level looks at over its window.
+fn totals(counters: &Counters, rec: &RecordCounters) -> health::Totals {
+    let c = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+    health::Totals {
+        ticks: c(&counters.ticks),
+        overruns: c(&counters.overruns),
+        dropped: c(&counters.dropped_samples) + c(&counters.dropped_vibration_samples) + c(&rec.dropped),
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn diagnostics(
     counters: &Counters,
@@ -676,6 +690,7 @@ fn diagnostics(
     rec: &RecordCounters,
     recording: bool,
     lateness: &Lateness,
+    recent: &health::Recent,
     paused: bool,
     stopped: bool,
     fault: bool,
@@ -728,6 +743,33 @@ fn diagnostics(
             value: counters.realtime_priority.load(Ordering::Relaxed).to_string(),
         },
     ];
+    // What the level is judged on (see `health`): the last few seconds.
+    let kv = |key: &str, value: String| KeyValue { key: key.into(), value };
+    values.extend([
+        kv("window_s", format!("{:.1}", recent.span_secs)),
+        kv("window_ticks", recent.ticks.to_string()),
+        kv("window_tick_overruns", recent.overruns.to_string()),
+        kv("window_tick_overrun_limit", recent.overrun_limit().to_string()),
+        kv("window_dropped", recent.dropped.to_string()),
+        kv("window_dropped_limit", health::DROP_LIMIT.to_string()),
+    ]);
+    if let Ok(setup) = counters.realtime.lock() {
+        values.extend([
+            kv(
+                "physics_cpu",
+                setup.physics_cpu.map_or("not pinned".into(), |c| c.to_string()),
+            ),
+            kv("cpu_placement", setup.placement.clone()),
+            kv("memory_locked", setup.memory_locked.to_string()),
+            kv("memory_lock", setup.memory.clone()),
+        ]);
+    }
+    let n = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed).to_string();
+    values.extend([
+        kv("physics_page_faults", n(&counters.physics_minor_faults)),
+        kv("physics_major_page_faults", n(&counters.physics_major_faults)),
+        kv("physics_preemptions", n(&counters.physics_preemptions)),
+    ]);
     let ticks = counters.ticks.load(Ordering::Relaxed).max(1);
     values.push(KeyValue {
         key: "compute_per_tick_us".into(),
@@ -773,11 +815,8 @@ fn diagnostics(
         (DiagnosticStatus::OK, "finished".to_string())
     } else if let Some(f) = rec_failure {
         (DiagnosticStatus::WARN, format!("running; recording failed: {f}"))
-    } else if counters.overruns.load(Ordering::Relaxed) > 0 || counters.dropped_samples.load(Ordering::Relaxed) > 0 {
-        (
-            DiagnosticStatus::WARN,
-            "running; ticks overran or samples were dropped".to_string(),
-        )
+    } else if let Some(why) = recent.degraded() {
+        (DiagnosticStatus::WARN, format!("running; {why}"))
     } else {
         (DiagnosticStatus::OK, "running".to_string())
     };

@@ -9,9 +9,11 @@
 
 mod dds;
 pub mod env;
+mod health;
 mod live_viz;
 mod physics;
 mod recorder;
+pub mod rt;
 
 pub use dds::NodeSettings;
 pub use physics::PhysicsOptions;
@@ -103,6 +105,13 @@ pub struct Counters {
     pub viz_dropped: AtomicU64,
     /// The physics thread runs with SCHED_FIFO priority.
     pub realtime_priority: AtomicBool,
+    /// Memory lock and CPU placement applied.
+    pub realtime: std::sync::Mutex<rt::RealtimeSetup>,
+    /// Page faults and preemptions of the physics thread since its first
+    /// tick (sampled about once a second).
+    pub physics_minor_faults: AtomicU64,
+    pub physics_major_faults: AtomicU64,
+    pub physics_preemptions: AtomicU64,
     /// Set by the physics thread before it hangs up on a fault.
     pub fault: std::sync::Mutex<Option<String>>,
 }
@@ -125,6 +134,13 @@ pub struct RunReport {
     /// Simulated time minus paced wall time (since the pacing origin, times
     /// the real-time factor) at the last tick (ms).
     pub final_drift_ms: f64,
+    /// Memory lock and CPU placement applied.
+    pub realtime: rt::RealtimeSetup,
+    /// Of the physics thread since its first tick: page faults (minor,
+    /// major) and involuntary context switches (another thread took its CPU).
+    pub physics_minor_faults: u64,
+    pub physics_major_faults: u64,
+    pub physics_preemptions: u64,
     pub fault: Option<String>,
     /// The bag, when recording.
     pub bag_dir: Option<std::path::PathBuf>,
@@ -161,7 +177,13 @@ pub fn run(
         ctrlc::set_handler(move || s.store(true, Ordering::Relaxed))
             .map_err(|e| NodeError::Environment(format!("signal handler: {e}")))?;
     }
-    let counters = Arc::new(Counters::default());
+    // Before any thread starts: they inherit the CPU mask and locked memory.
+    // The CPU claim is held until the run ends.
+    let (setup, _cpu_claim) = rt::prepare(opts.realtime).map_err(NodeError::Environment)?;
+    let counters = Arc::new(Counters {
+        realtime: std::sync::Mutex::new(setup),
+        ..Default::default()
+    });
     let (control_tx, control_rx) = crossbeam_channel::bounded::<Control>(256);
     let (out_tx, out_rx) = crossbeam_channel::bounded::<TickOut>(64);
     let (pool_tx, pool_rx) = crossbeam_channel::bounded::<TickOut>(128);
@@ -287,6 +309,10 @@ pub fn run(
         lateness_p99_us: lateness.percentile(0.99),
         lateness_max_us: lateness.max_us(),
         final_drift_ms: counters.drift_ns.load(Ordering::Relaxed) as f64 * 1e-6,
+        realtime: counters.realtime.lock().map(|s| s.clone()).unwrap_or_default(),
+        physics_minor_faults: counters.physics_minor_faults.load(Ordering::Relaxed),
+        physics_major_faults: counters.physics_major_faults.load(Ordering::Relaxed),
+        physics_preemptions: counters.physics_preemptions.load(Ordering::Relaxed),
         fault,
         bag_dir: None,
         bag_messages: 0,

@@ -3,7 +3,7 @@
 //! hands samples to the I/O thread through bounded channels. It never
 //! blocks on I/O: a sample that cannot be delivered is dropped and counted.
 
-use super::{Control, Counters, Fault, TickOut};
+use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
 use crate::sim::vibration::VibrationSampler;
 use crate::sim::{SimError, Simulation};
@@ -27,6 +27,8 @@ pub struct PhysicsOptions {
     pub blowup_displacement_m: f64,
     /// Wait for resume or step before the first tick.
     pub start_paused: bool,
+    /// Memory lock and CPU placement.
+    pub realtime: rt::RealtimeOptions,
 }
 
 /// Runs until the duration is reached, shutdown is requested, or a fault
@@ -64,7 +66,17 @@ fn run_inner(
     counters: &Counters,
     shutdown: Arc<AtomicBool>,
 ) -> Result<(), Fault> {
-    counters.realtime_priority.store(raise_priority(20), Ordering::Relaxed);
+    // The CPU `rt::prepare` chose and kept the other threads off.
+    let pin = counters.realtime.lock().ok().and_then(|s| s.physics_cpu);
+    if let Some(cpu) = pin {
+        if let Err(e) = rt::pin_current_thread(cpu) {
+            if let Ok(mut setup) = counters.realtime.lock() {
+                setup.physics_cpu = None;
+                setup.placement = format!("not pinned: {e}");
+            }
+        }
+    }
+    counters.realtime_priority.store(rt::raise_priority(20), Ordering::Relaxed);
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // One carrier cycle ahead and back: the first real-time cycle then
     // finds every regime propagator built.
@@ -84,6 +96,7 @@ fn run_inner(
     let mut origin_wall = Instant::now();
     let mut origin_sim = 0.0;
     let mut loads = sim.model().loads().clone();
+    let thread_counts = ThreadCountsSince::start(counters);
     loop {
         if shutdown.load(Ordering::Relaxed) {
             return Ok(());
@@ -178,6 +191,10 @@ fn run_inner(
             });
         }
         counters.ticks.fetch_add(1, Ordering::Relaxed);
+        if sim.tick() % 1024 == 0 {
+            // A syscall of about a microsecond, about once a second.
+            thread_counts.store();
+        }
         let overflow = vib.take_overflow();
         if overflow > 0 {
             counters
@@ -190,8 +207,7 @@ fn run_inner(
         let mut lateness_ns = 0u64;
         if rtf > 0.0 && !stepping {
             let due = origin_wall + Duration::from_secs_f64((t - origin_sim) / rtf);
-            let now = Instant::now();
-            if now < due {
+            if Instant::now() < due {
                 sleep_until(due);
             }
             lateness_ns = Instant::now().saturating_duration_since(due).as_nanos() as u64;
@@ -240,6 +256,41 @@ fn run_inner(
     }
 }
 
+/// Publishes the physics thread's page faults and preemptions since the
+/// pacing started (set-up and prewarm excluded), periodically and on exit.
+struct ThreadCountsSince<'a> {
+    counters: &'a Counters,
+    base: rt::ThreadCounts,
+}
+
+impl<'a> ThreadCountsSince<'a> {
+    fn start(counters: &'a Counters) -> Self {
+        ThreadCountsSince {
+            counters,
+            base: rt::thread_counts(),
+        }
+    }
+
+    fn store(&self) {
+        let (c, b) = (rt::thread_counts(), self.base);
+        let n = self.counters;
+        n.physics_minor_faults
+            .store(c.minor_faults.saturating_sub(b.minor_faults), Ordering::Relaxed);
+        n.physics_major_faults
+            .store(c.major_faults.saturating_sub(b.major_faults), Ordering::Relaxed);
+        n.physics_preemptions.store(
+            c.involuntary_switches.saturating_sub(b.involuntary_switches),
+            Ordering::Relaxed,
+        );
+    }
+}
+
+impl Drop for ThreadCountsSince<'_> {
+    fn drop(&mut self) {
+        self.store();
+    }
+}
+
 fn blowup(e: &SimError, t: f64) -> Fault {
     Fault::BlowUp {
         t_secs: t,
@@ -249,6 +300,12 @@ fn blowup(e: &SimError, t: f64) -> Fault {
 
 /// Sleeps to shortly before `due`, then spins: `thread::sleep` overshoots by
 /// tens of microseconds, more than the lateness budget allows.
+///
+/// The margin was measured on a loaded 2-CPU VM (SCHED_FIFO, 20 s runs):
+/// the wake-up overshoot of the sleep is 12-15 us at the median and 20-70 us
+/// at p99; what exceeds 150 us (0.04-0.7% of sleeps) is mostly beyond 300 us
+/// (the platform holding the CPU for milliseconds), which no margin short
+/// of spinning the whole tick would cover.
 fn sleep_until(due: Instant) {
     const SPIN: Duration = Duration::from_micros(150);
     let now = Instant::now();
@@ -257,26 +314,5 @@ fn sleep_until(due: Instant) {
     }
     while Instant::now() < due {
         std::hint::spin_loop();
-    }
-}
-
-/// Asks for real-time (SCHED_FIFO) scheduling of this thread, so that a busy
-/// machine, or a flood of commands on the DDS side, does not delay ticks.
-/// Needs root or CAP_SYS_NICE; without it the thread runs at normal priority
-/// (reported in /diagnostics as `realtime_priority`).
-pub(super) fn raise_priority(priority: i32) -> bool {
-    #[cfg(target_os = "linux")]
-    {
-        // Middle priorities: above normal threads, below kernel helpers.
-        let param = libc::sched_param {
-            sched_priority: priority,
-        };
-        // SAFETY: plain syscall on the calling thread with a valid param.
-        unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0 }
-    }
-    #[cfg(not(target_os = "linux"))]
-    {
-        let _ = priority;
-        false
     }
 }
