@@ -540,13 +540,19 @@ fn diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window() {
         if let Some(s) = statuses().into_iter().find(|s| s.level == DiagnosticStatus::WARN) {
             break s;
         }
-        assert!(start.elapsed() < Duration::from_secs(30), "no WARN while every tick overruns");
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no WARN while every tick overruns"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     assert!(warn.message.contains("ticks overran in the last"), "{}", warn.message);
     let window_overruns = value(&warn, "window_tick_overruns");
     let limit = value(&warn, "window_tick_overrun_limit");
-    assert!(window_overruns > limit && window_overruns <= value(&warn, "window_ticks"), "{warn:?}");
+    assert!(
+        window_overruns > limit && window_overruns <= value(&warn, "window_ticks"),
+        "{warn:?}"
+    );
     let overruns_at_warn = value(&warn, "tick_overruns");
 
     // Back to real time.
@@ -585,10 +591,19 @@ fn diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window() {
     let cleared_after = set_at.elapsed();
     eprintln!("OK again {cleared_after:?} after real time was restored: {ok:?}");
     // Not before the overruns have left the 5 s window, and not reset.
-    assert!(cleared_after > Duration::from_secs(3), "cleared after {cleared_after:?}");
+    assert!(
+        cleared_after > Duration::from_secs(3),
+        "cleared after {cleared_after:?}"
+    );
     assert_eq!(ok.message, "running");
-    assert!(value(&ok, "window_tick_overruns") <= value(&ok, "window_tick_overrun_limit"), "{ok:?}");
-    assert!(value(&ok, "tick_overruns") >= overruns_at_warn, "the cumulative count stays: {ok:?}");
+    assert!(
+        value(&ok, "window_tick_overruns") <= value(&ok, "window_tick_overrun_limit"),
+        "{ok:?}"
+    );
+    assert!(
+        value(&ok, "tick_overruns") >= overruns_at_warn,
+        "the cumulative count stays: {ok:?}"
+    );
     assert!(value(&ok, "window_ticks") > 3000, "real time again: {ok:?}");
 
     unsafe {

@@ -168,7 +168,10 @@ mod tests {
         let mut w = RecentWindow::new(t0, Totals::default());
         assert_eq!(w.update(s(1), totals(1000, 0, 0)).degraded(), None);
         let r = w.update(s(2), totals(2000, 0, 1));
-        assert_eq!(r.degraded().as_deref(), Some("data dropped in the last 2 s: 1 (limit 0)"));
+        assert_eq!(
+            r.degraded().as_deref(),
+            Some("data dropped in the last 2 s: 1 (limit 0)")
+        );
         for k in 3..=6 {
             assert!(w.update(s(k), totals(1000 * k, 0, 1)).degraded().is_some(), "{k}");
         }

@@ -76,7 +76,9 @@ fn run_inner(
             }
         }
     }
-    counters.realtime_priority.store(rt::raise_priority(20), Ordering::Relaxed);
+    counters
+        .realtime_priority
+        .store(rt::raise_priority(20), Ordering::Relaxed);
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // One carrier cycle ahead and back: the first real-time cycle then
     // finds every regime propagator built.

@@ -107,10 +107,7 @@ pub fn plan(choice: PhysicsCpu, allowed: &[usize], mut claim: impl FnMut(usize) 
                     let others = others_than(physics);
                     Ok(Placement {
                         physics: Some(physics),
-                        note: format!(
-                            "physics alone on CPU {physics}, other threads on {}",
-                            cpu_list(&others)
-                        ),
+                        note: format!("physics alone on CPU {physics}, other threads on {}", cpu_list(&others)),
                         others,
                     })
                 }
@@ -132,7 +129,10 @@ pub fn plan(choice: PhysicsCpu, allowed: &[usize], mut claim: impl FnMut(usize) 
                 note: if others.is_empty() {
                     format!("physics on CPU {c}, shared: the process may use no other{shared}")
                 } else {
-                    format!("physics alone on CPU {c}, other threads on {}{shared}", cpu_list(&others))
+                    format!(
+                        "physics alone on CPU {c}, other threads on {}{shared}",
+                        cpu_list(&others)
+                    )
                 },
                 others,
             })
@@ -283,7 +283,10 @@ fn restrict_process_threads(cpus: &[usize]) -> Result<(), String> {
         set_affinity(0, cpus).map_err(|e| format!("sched_setaffinity: {e}"))?;
         // Then those already running (the signal handler's, a viewer sink's).
         let tasks = std::fs::read_dir("/proc/self/task").map_err(|e| format!("/proc/self/task: {e}"))?;
-        for tid in tasks.flatten().filter_map(|t| t.file_name().to_str()?.parse::<libc::pid_t>().ok()) {
+        for tid in tasks
+            .flatten()
+            .filter_map(|t| t.file_name().to_str()?.parse::<libc::pid_t>().ok())
+        {
             match set_affinity(tid, cpus) {
                 // A thread that ended meanwhile is no concern.
                 Ok(()) => {}
@@ -324,8 +327,8 @@ fn lock_memory() -> Result<(), String> {
             rlim_max: 0,
         };
         // SAFETY: plain syscall filling a valid rlimit.
-        let unlimited = unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut lim) } == 0
-            && lim.rlim_cur == libc::RLIM_INFINITY;
+        let unlimited =
+            unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut lim) } == 0 && lim.rlim_cur == libc::RLIM_INFINITY;
         if !unlimited && !has_capability(CAP_IPC_LOCK) {
             return Err(format!(
                 "no CAP_IPC_LOCK and RLIMIT_MEMLOCK is {} KiB (run as root, or raise `ulimit -l` to unlimited)",
