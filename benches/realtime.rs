@@ -23,18 +23,9 @@ use std::time::{Duration, Instant};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let duration: f64 = args
-        .iter()
-        .position(|a| a == "--duration")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(60.0);
-    let load: usize = args
-        .iter()
-        .position(|a| a == "--load")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0);
+    let flag = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1));
+    let duration: f64 = flag("--duration").and_then(|v| v.parse().ok()).unwrap_or(60.0);
+    let load: usize = flag("--load").and_then(|v| v.parse().ok()).unwrap_or(0);
     if std::env::var_os("GEARBOX_IN_NETNS").is_none() {
         let status = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
             .arg(std::env::current_exe().unwrap())
