@@ -21,6 +21,7 @@ pub(super) fn run_node(
     bag: Option<&Path>,
     record_args: &crate::cli::RecordArgs,
     live: Option<crate::viz::Sink>,
+    realtime: crate::node::rt::RealtimeOptions,
 ) -> Result<()> {
     if let Some(d) = duration {
         anyhow::ensure!(
@@ -71,6 +72,7 @@ pub(super) fn run_node(
         // deflections are tens of micrometres, the ring sags about a millimetre).
         blowup_displacement_m: 0.01,
         start_paused: paused,
+        realtime,
     };
     // Open the bag before anything starts: a bad directory is an error up front.
     let recording = match bag {
