@@ -2,7 +2,7 @@
 //! types built from msg/) receives the telemetry and commands the node: a
 //! torque step changes the mean drive-side mesh force in proportion.
 //! Runs inside a private network namespace (re-executed under
-//! scripts/netns-run); `.ci/run` installs `cyclonedds`.
+//! scripts/netns-run); `scripts/test` installs `cyclonedds` into its venv.
 
 mod common;
 use std::process::Command;
@@ -32,12 +32,12 @@ fn cyclone_dds_peer_sees_a_torque_step_in_proportion() {
         .env("ROS_DOMAIN_ID", "7")
         .spawn()
         .unwrap();
-    let out = Command::new("python3")
+    let out = Command::new(common::test_python())
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/cyclone_peer.py"))
         .env("ROS_DOMAIN_ID", "7")
         .env("GEARBOX_NS", "/turbine_07")
         .output()
-        .expect("python3");
+        .expect("the test Python (GEARBOX_TEST_PYTHON, set by scripts/test)");
     let _ = node.kill();
     let _ = node.wait();
     let stdout = String::from_utf8_lossy(&out.stdout);

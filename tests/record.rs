@@ -23,14 +23,14 @@ fn tmp(name: &str) -> PathBuf {
 
 fn python(args: &[&str]) -> serde_json::Value {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/record_decode.py");
-    let out = Command::new("python3")
+    let out = Command::new(common::test_python())
         .arg(script)
         .args(args)
         .output()
-        .expect("python3 runs");
+        .expect("the test Python (GEARBOX_TEST_PYTHON, set by scripts/test) runs");
     assert!(
         out.status.success(),
-        "record_decode.py {args:?} failed (needs `pip install mcap mcap-ros2-support`, see .ci/run):\n{}{}",
+        "record_decode.py {args:?} failed (needs mcap and mcap-ros2-support: run scripts/test, which installs them into its venv):\n{}{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );

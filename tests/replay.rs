@@ -311,18 +311,18 @@ fn run_streams_live_to_an_rrd() {
 }
 
 /// The real Rerun viewer binary (pip `rerun-sdk` 0.36.3, installed by
-/// scripts/test), found through its Python package.
+/// scripts/test into its venv), found through its Python package.
 fn viewer_binary() -> PathBuf {
-    let out = std::process::Command::new("python3")
+    let out = std::process::Command::new(common::test_python())
         .args([
             "-c",
             "import rerun_cli, os; print(os.path.join(os.path.dirname(rerun_cli.__file__), 'rerun'))",
         ])
         .output()
-        .expect("python3 runs");
+        .expect("the test Python (GEARBOX_TEST_PYTHON, set by scripts/test) runs");
     assert!(
         out.status.success(),
-        "the Rerun viewer is missing: pip install rerun-sdk==0.36.3 (scripts/test does)"
+        "the Rerun viewer is missing: run scripts/test, which installs rerun-sdk==0.36.3 into its venv"
     );
     PathBuf::from(String::from_utf8(out.stdout).unwrap().trim())
 }
