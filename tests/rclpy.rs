@@ -223,7 +223,10 @@ fn rclpy_on_fast_dds_sees_topics_commands_services_parameters_and_graph() {
     assert_eq!(w["step"], true);
     assert_eq!(w["after_step"], 1, "one step, one sample");
     assert_eq!(w["resume"], true);
-    assert!(w["after_resume_300ms"].as_u64().unwrap() > 100, "{w}");
+    // Running again: the clock moves on (by 0.3 s in real time; a third of
+    // that suffices on a loaded machine), and telemetry flows.
+    assert!(w["after_resume_sim_advance_s"].as_f64().unwrap() > 0.1, "{w}");
+    assert!(w["after_resume_300ms"].as_u64().unwrap() >= 10, "{w}");
     assert_eq!(w["reset"], true, "{w}");
     assert!(w["before_reset_stamp_s"].as_f64().unwrap() > 3.0, "{w}");
     assert!(

@@ -273,11 +273,14 @@ class Peer:
         before = self.drain.take(tf)
         r["step"] = self.call(Trigger, f"{NS}/step", Trigger.Request()).success
         time.sleep(0.3)
-        r["after_step"] = len(before) + len(self.drain.take(tf))
+        stepped = before + self.drain.take(tf)
+        r["after_step"] = len(stepped)
         r["resume"] = self.call(Trigger, f"{NS}/resume", Trigger.Request()).success
         time.sleep(0.3)
         running = self.drain.take(tf)
         r["after_resume_300ms"] = len(running)
+        if running and stepped:
+            r["after_resume_sim_advance_s"] = (stamp_ns(running[-1]) - stamp_ns(stepped[-1])) * 1e-9
         r["before_reset_stamp_s"] = stamp_ns(running[-1]) * 1e-9 if running else None
         reset = self.call(Trigger, f"{NS}/reset", Trigger.Request())
         r["reset"] = reset.success
