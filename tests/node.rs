@@ -107,7 +107,7 @@ impl Client {
             .unwrap();
         futures::executor::block_on(client.wait_for_service(&self.node));
         let id = client.send_request(req).unwrap();
-        let deadline = Instant::now() + Duration::from_secs(10);
+        let deadline = Instant::now() + PATIENCE;
         while Instant::now() < deadline {
             if let Ok(Some((rid, resp))) = client.receive_response() {
                 if rid == id {
@@ -150,12 +150,116 @@ fn mean_sun_drive(msgs: &[ToothForces]) -> f64 {
     all.iter().sum::<f64>() / all.len().max(1) as f64
 }
 
+/// How long any wait for the node may take. Generous: the machine may be
+/// loaded; the waits end as soon as their condition holds.
+const PATIENCE: Duration = Duration::from_secs(60);
+
+/// Takes messages until one satisfies `ok` (each is passed to `seen`
+/// first); panics with `what` after `PATIENCE`.
+fn wait_for<T: 'static + serde::de::DeserializeOwned>(
+    s: &ros2_client::Subscription<T>,
+    what: &str,
+    mut ok: impl FnMut(&T, &ros2_client::MessageInfo) -> bool,
+) -> T {
+    let start = Instant::now();
+    loop {
+        while let Ok(Some((m, info))) = s.take() {
+            if ok(&m, &info) {
+                return m;
+            }
+        }
+        assert!(start.elapsed() < PATIENCE, "{what}: not within {PATIENCE:?}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// One /diagnostics message: the node's wall time of publication (its
+/// source timestamp, seconds since the epoch) and its key/value pairs.
+struct Diag {
+    wall_s: f64,
+    values: Vec<KeyValue>,
+}
+
+impl Diag {
+    fn num(&self, key: &str) -> f64 {
+        self.values
+            .iter()
+            .find(|kv| kv.key == key)
+            .and_then(|kv| kv.value.parse().ok())
+            .unwrap_or_else(|| panic!("no numeric {key} in the diagnostics"))
+    }
+
+    fn get(&self, key: &str) -> &str {
+        let kv = self.values.iter().find(|kv| kv.key == key);
+        kv.map_or("", |kv| kv.value.as_str())
+    }
+
+    /// The sim time of publication in ticks (1 ms).
+    fn tick(&self) -> i64 {
+        (self.num("sim_time_s") * 1e3).round() as i64
+    }
+}
+
+/// Waits for a /diagnostics message that satisfies `ok`.
+fn wait_diag(diag: &ros2_client::Subscription<DiagnosticArray>, what: &str, mut ok: impl FnMut(&Diag) -> bool) -> Diag {
+    let mut found = None;
+    wait_for(diag, what, |d, info| {
+        let Some(src) = info.source_timestamp() else {
+            return false;
+        };
+        let values: Vec<KeyValue> = d.status.iter().flat_map(|s| s.values.iter().cloned()).collect();
+        if !values.iter().any(|kv| kv.key == "sim_time_s") {
+            return false;
+        }
+        let d = Diag {
+            wall_s: src.to_nanos() as f64 * 1e-9,
+            values,
+        };
+        let hit = ok(&d);
+        if hit {
+            found = Some(d);
+        }
+        hit
+    });
+    found.unwrap()
+}
+
+/// Seconds since the epoch, the clock the node stamps its messages with.
+fn wall_now_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
+}
+
+/// The sim time of a telemetry sample in ticks (1 ms).
+fn tick_of(m: &ToothForces) -> i64 {
+    (m.header.stamp.as_nanos() as f64 * 1e-6).round() as i64
+}
+
+/// The next `n` tooth-force samples stamped after tick `after`, waiting as
+/// long as the node needs (samples are matched by stamp, not arrival time).
+fn tooth_after(tooth: &ros2_client::Subscription<ToothForces>, after: i64, n: usize) -> Vec<ToothForces> {
+    let mut v = Vec::new();
+    wait_for(
+        tooth,
+        &format!("{n} tooth_forces samples after tick {after}"),
+        |m, _| {
+            if tick_of(m) > after {
+                v.push(m.clone());
+            }
+            v.len() >= n
+        },
+    );
+    v
+}
+
 #[test]
 fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     if reexec_in_netns("node_publishes_takes_commands_serves_world_control_and_parameters") {
         return;
     }
-    watchdog(90);
+    watchdog(300);
     let mut c = Client::new();
     let ns = "/gearbox";
     let tooth = c.sub::<ToothForces>(ns, "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
@@ -172,7 +276,7 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     // Constant stiffness, no gravity: the mean mesh force is the nominal one.
     let mut node = start_node(&[
         "--duration",
-        "30",
+        "600",
         "--ros-args",
         "-p",
         "gravity_enabled:=false",
@@ -185,7 +289,7 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     let mut tf = Vec::new();
     while tf.len() < 200 {
         tf.extend(drain(&tooth));
-        assert!(start.elapsed() < Duration::from_secs(20), "no tooth_forces within 20 s");
+        assert!(start.elapsed() < PATIENCE, "no tooth_forces within {PATIENCE:?}");
         std::thread::sleep(Duration::from_millis(10));
     }
     let base = mean_sun_drive(&tf[tf.len() - 100..]);
@@ -201,80 +305,89 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     assert_eq!(tf[0].header.frame_id, "gearbox_carrier");
 
     // Every other topic arrives, with sane content.
-    std::thread::sleep(Duration::from_millis(300));
-    let b = drain(&bearings);
-    let m = drain(&states);
-    let s = drain(&state);
-    let v = drain(&vib);
-    let k = drain(&clock);
-    assert!(!b.is_empty() && b[0].planet_magnitude_n.len() == 3 && b[0].planet_magnitude_n[0] > 1e5);
-    assert!(!m.is_empty() && m[0].sun_state.iter().all(|s| *s == MeshStates::DRIVE));
-    assert!(!s.is_empty() && s[0].names.len() == 18 && s[0].position_m.len() == 18);
-    assert!(!v.is_empty() && v[0].sample_rate_hz == 10_000.0 && !v[0].accel_x_m_per_s2.is_empty());
-    assert_eq!(
-        v[0].header.frame_id, "gearbox_housing",
-        "vibration is in the fixed frame"
+    let b = wait_for(&bearings, "bearing_loads", |_, _| true);
+    let m = wait_for(&states, "mesh_states", |_, _| true);
+    let s = wait_for(&state, "state", |_, _| true);
+    let v = wait_for(&vib, "vibration", |_, _| true);
+    let k = wait_for(&clock, "a /clock later than the first telemetry", |k, _| {
+        k.clock.as_nanos() > t0
+    });
+    assert!(
+        b.planet_magnitude_n.len() == 3 && b.planet_magnitude_n[0] > 1e5,
+        "{b:?}"
     );
-    assert!(!k.is_empty() && k.last().unwrap().clock.as_nanos() > t0);
+    assert!(m.sun_state.iter().all(|s| *s == MeshStates::DRIVE), "{m:?}");
+    assert!(s.names.len() == 18 && s.position_m.len() == 18, "{s:?}");
+    assert!(v.sample_rate_hz == 10_000.0 && !v.accel_x_m_per_s2.is_empty());
+    assert_eq!(v.header.frame_id, "gearbox_housing", "vibration is in the fixed frame");
+    assert!(k.clock.as_nanos() > t0);
 
-    // A torque step: the mean drive force follows in proportion.
+    // A torque step: the mean drive force follows in proportion, once it
+    // has taken effect (the node counts it accepted) and settled (0.8 s of
+    // sim time later).
     torque.publish(Float64 { data: 270e3 }).unwrap();
-    std::thread::sleep(Duration::from_millis(800));
-    drain(&tooth);
-    std::thread::sleep(Duration::from_millis(300));
-    let after = mean_sun_drive(&drain(&tooth));
+    let d = wait_diag(&diag, "the torque step accepted", |d| d.num("accepted_commands") >= 1.0);
+    let after = mean_sun_drive(&tooth_after(&tooth, d.tick() + 800, 300));
     assert!(
         (after / base - 1.5).abs() < 0.02,
         "after a 1.5x torque step: {after} vs {base}"
     );
 
-    // A command flood far above the tick rate does not slow the physics:
-    // the node's own clock (in /diagnostics, at 1 Hz) keeps pace with the
-    // wall clock while 20 commands arrive per tick.
-    // (node wall time of publication, sim time) of the newest diagnostics.
-    let newest = |since: Instant| loop {
-        let mut last = None;
-        while let Ok(Some((d, info))) = diag.take() {
-            let t: Option<f64> = d
-                .status
-                .iter()
-                .flat_map(|s| s.values.iter())
-                .find(|kv| kv.key == "sim_time_s")
-                .and_then(|kv| kv.value.parse().ok());
-            if let (Some(t), Some(src)) = (t, info.source_timestamp()) {
-                last = Some((src.to_nanos() as f64 * 1e-9, t));
-            }
-        }
-        if let Some(l) = last {
-            break l;
-        }
-        assert!(since.elapsed() < Duration::from_secs(5), "no diagnostics");
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    drain(&diag);
-    let (p0, s0) = newest(Instant::now());
+    // A command flood far above the tick rate does not slow the physics and
+    // is coalesced: the node's own clock (in /diagnostics, at 1 Hz, stamped
+    // with the node's wall time) keeps pace with its wall clock while ~20
+    // commands arrive per tick, and it forwards at most one a loop turn.
+    // Count-based: the client sends FLOOD_N commands however long that
+    // takes; it catches up in bursts when it is descheduled.
+    const FLOOD_N: u64 = 20_000;
+    const PER_TICK: u64 = 20;
+    let now = wall_now_s();
+    let d0 = wait_diag(&diag, "diagnostics before the flood", |d| d.wall_s >= now);
     let w0 = Instant::now();
-    let mut sent = 0;
-    while w0.elapsed() < Duration::from_millis(1500) {
-        for _ in 0..20 {
-            let _ = torque.publish(Float64 { data: 270e3 });
-            sent += 1;
+    let (mut sent, mut failed) = (0u64, 0u64);
+    while sent < FLOOD_N {
+        let due = (w0.elapsed().as_secs_f64() * 1e3) as u64 * PER_TICK + PER_TICK;
+        while sent < due.min(FLOOD_N) {
+            match torque.publish(Float64 { data: 270e3 }) {
+                Ok(()) => sent += 1,
+                Err(_) => failed += 1,
+            }
+            assert!(failed < FLOOD_N, "publishing the flood fails: {failed} errors");
         }
         std::thread::sleep(Duration::from_micros(900));
     }
-    std::thread::sleep(Duration::from_millis(1100));
-    let (p1, s1) = newest(Instant::now());
-    let pace = (s1 - s0) / (p1 - p0);
+    let flood_secs = w0.elapsed().as_secs_f64();
+    let flood_end = wall_now_s();
+    let d1 = wait_diag(&diag, "diagnostics after the flood", |d| d.wall_s >= flood_end);
+    let client_rate = sent as f64 / flood_secs;
+    let pace = (d1.num("sim_time_s") - d0.num("sim_time_s")) / (d1.wall_s - d0.wall_s);
+    let accepted = d1.num("accepted_commands") - d0.num("accepted_commands");
+    let ticks = d1.num("ticks") - d0.num("ticks");
     eprintln!(
-        "flood: {sent} commands; the node simulated {:.3} s in {:.3} s of its wall time",
-        s1 - s0,
-        p1 - p0
+        "flood: {sent} commands in {flood_secs:.3} s ({client_rate:.0}/s, {failed} failed publishes); \
+         the node simulated {:.3} s in {:.3} s of its wall time, {ticks} ticks, forwarded {accepted}",
+        d1.num("sim_time_s") - d0.num("sim_time_s"),
+        d1.wall_s - d0.wall_s,
     );
-    assert!(sent > 10_000, "flood too slow to mean anything: {sent}");
+    let tick_rate_hz = 1000.0;
+    assert!(
+        client_rate > 5.0 * tick_rate_hz,
+        "the flood ({client_rate:.0} commands/s) must be far above the tick rate"
+    );
     // Diagnostics are stamped by the node's loop (1 ms granularity).
     assert!((pace - 1.0).abs() < 0.1, "physics pace {pace} under a command flood");
+    // Counted, and coalesced: at most about one forwarded per loop turn
+    // (the loop wakes with each tick or its 1 ms timeout), far fewer than sent.
+    assert!(accepted >= 1.0, "the flood was not counted: {accepted}");
+    assert!(
+        accepted <= 2.0 * ticks + 100.0 && accepted < sent as f64 / 2.0,
+        "not coalesced: {accepted} forwarded of {sent} in {ticks} ticks"
+    );
 
-    // Bad commands are rejected, logged and counted; the run goes on.
+    // Bad commands are rejected, logged and counted; the run goes on. They
+    // queue behind what is left of the flood, so wait for the node to count
+    // them (the rosout warning is rate-limited to one a second: expect one).
+    let rejected_before = d1.num("rejected_commands");
     torque.publish(Float64 { data: f64::NAN }).unwrap();
     aero.publish(Wrench {
         force: Vector3 {
@@ -286,41 +399,59 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     })
     .unwrap();
     torque.publish(Float64 { data: 1e12 }).unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
-    let logs = drain(&rosout);
-    assert!(
-        logs.iter().any(|l| l.level == 30 && l.msg.contains("rejected")),
-        "no rejection warning in /rosout: {:?}",
-        logs.iter().map(|l| &l.msg).collect::<Vec<_>>()
-    );
-    let d = drain(&diag);
-    let rejected: u64 = d
-        .iter()
-        .flat_map(|a| a.status.iter())
-        .flat_map(|s| s.values.iter())
-        .filter(|kv| kv.key == "rejected_commands")
-        .filter_map(|kv| kv.value.parse().ok())
-        .max()
-        .unwrap_or(0);
-    assert!(rejected >= 3, "diagnostics rejected_commands = {rejected}");
-    let still = mean_sun_drive(&drain(&tooth));
+    let d = wait_diag(&diag, "diagnostics counting the 3 bad commands", |d| {
+        d.num("rejected_commands") >= rejected_before + 3.0
+    });
+    let mut logs = Vec::new();
+    let start = Instant::now();
+    while !logs.iter().any(|l: &Log| l.level == 30 && l.msg.contains("rejected")) {
+        logs.extend(drain(&rosout));
+        assert!(
+            start.elapsed() < PATIENCE,
+            "no rejection warning in /rosout: {:?}",
+            logs.iter().map(|l| &l.msg).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // Samples simulated after the node counted the rejections.
+    let still = mean_sun_drive(&tooth_after(&tooth, d.tick(), 100));
     assert!((still / base - 1.5).abs() < 0.02, "last good command kept: {still}");
 
-    // World control: pause, single step (exactly one tick), resume.
+    // World control: pause, single step (exactly one tick), resume. Judged
+    // on sim time, not on arrival times: paused means two diagnostics a
+    // second apart report the same sim time and no sample is stamped later.
     let r: TriggerResponse = c.call(ns, "pause", "std_srvs", "Trigger", TriggerRequest::default());
     assert!(r.success, "{r:?}");
-    std::thread::sleep(Duration::from_millis(200));
-    drain(&tooth);
-    std::thread::sleep(Duration::from_millis(200));
-    assert!(drain(&tooth).is_empty(), "paused, yet publishing");
+    let mut prev = None;
+    let p = wait_diag(&diag, "the sim time standing still while paused", |d| {
+        let still = d.get("paused") == "true" && prev == Some(d.tick());
+        prev = (d.get("paused") == "true").then(|| d.tick());
+        still
+    });
+    let paused_at = p.tick();
+    let later: Vec<i64> = drain(&tooth).iter().map(tick_of).filter(|t| *t > paused_at).collect();
+    assert!(later.is_empty(), "paused at tick {paused_at}, yet published {later:?}");
     let r: TriggerResponse = c.call(ns, "step", "std_srvs", "Trigger", TriggerRequest::default());
     assert!(r.success, "{r:?}");
-    std::thread::sleep(Duration::from_millis(200));
-    assert_eq!(drain(&tooth).len(), 1, "one step, one sample");
+    let stepped = tooth_after(&tooth, paused_at, 1);
+    assert_eq!(tick_of(&stepped[0]), paused_at + 1, "one step, one tick");
+    let now = wall_now_s();
+    let d = wait_diag(&diag, "diagnostics after the step", |d| d.wall_s >= now + 1.0);
+    assert_eq!(d.tick(), paused_at + 1, "one step, one tick");
+    let later: Vec<i64> = drain(&tooth)
+        .iter()
+        .map(tick_of)
+        .filter(|t| *t > paused_at + 1)
+        .collect();
+    assert!(later.is_empty(), "one step, one sample; also {later:?}");
     let r: TriggerResponse = c.call(ns, "resume", "std_srvs", "Trigger", TriggerRequest::default());
     assert!(r.success);
-    std::thread::sleep(Duration::from_millis(200));
-    assert!(drain(&tooth).len() > 50, "running again");
+    let resumed = tooth_after(&tooth, paused_at + 1, 51);
+    assert_eq!(
+        tick_of(&resumed[0]),
+        paused_at + 2,
+        "running again, from where it stood"
+    );
 
     // Parameters: read one, set a run-time one, refuse a structural one.
     let node_ns = "/gearbox/gearbox_sim";
@@ -364,8 +495,9 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     );
 
     // Aero loads now on: the drive force varies with the 3rd carrier harmonic.
-    std::thread::sleep(Duration::from_millis(600));
-    let tf = drain(&tooth);
+    // 600 ticks from the newest sample on, once the change has arrived.
+    let newest = drain(&tooth).last().map_or(paused_at, tick_of);
+    let tf = tooth_after(&tooth, newest, 600);
     let (lo, hi) = tf
         .iter()
         .flat_map(|m| m.sun_drive_force_n.iter())
@@ -390,7 +522,7 @@ fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
     if reexec_in_netns("numerical_blowup_stops_cleanly_with_an_error_diagnostic") {
         return;
     }
-    watchdog(60);
+    watchdog(300);
     let mut c = Client::new();
     let tooth = c.sub::<ToothForces>("/gearbox", "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
     let diag = c.sub::<DiagnosticArray>("/", "diagnostics", "diagnostic_msgs", "DiagnosticArray", &qos());
@@ -399,7 +531,7 @@ fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
     let mut node = start_node(&[
         "--paused",
         "--duration",
-        "20",
+        "600",
         "--ros-args",
         "-p",
         "integrator.method:=rk4",
@@ -408,7 +540,7 @@ fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
     ]);
     let start = Instant::now();
     while drain(&diag).is_empty() {
-        assert!(start.elapsed() < Duration::from_secs(20), "no diagnostics while paused");
+        assert!(start.elapsed() < PATIENCE, "no diagnostics while paused");
         std::thread::sleep(Duration::from_millis(20));
     }
     let r: TriggerResponse = c.call("/gearbox", "resume", "std_srvs", "Trigger", TriggerRequest::default());
@@ -419,15 +551,18 @@ fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
         forces.extend(drain(&tooth));
         diags.extend(drain(&diag));
         if let Some(s) = node.try_wait().unwrap() {
-            std::thread::sleep(Duration::from_millis(300));
-            forces.extend(drain(&tooth));
-            diags.extend(drain(&diag));
             break s;
         }
-        assert!(start.elapsed() < Duration::from_secs(30), "node did not stop");
+        assert!(start.elapsed() < PATIENCE, "node did not stop");
         std::thread::sleep(Duration::from_millis(5));
     };
     assert!(!status.success(), "a blow-up must exit non-zero");
+    // What the node sent before it exited may still be on its way.
+    let is_error = |d: &DiagnosticArray| d.status.iter().any(|s| s.level == DiagnosticStatus::ERROR);
+    if !diags.iter().any(is_error) {
+        diags.push(wait_for(&diag, "an ERROR diagnostic", |d, _| is_error(d)));
+    }
+    forces.extend(drain(&tooth));
     for m in &forces {
         for v in m.sun_drive_force_n.iter().chain(&m.ring_drive_force_n) {
             assert!(v.is_finite() && v.abs() < 1e9, "garbage on the topic: {v}");
@@ -445,15 +580,16 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     if reexec_in_netns("run_records_everything_published_and_received_and_finalizes_on_sigint") {
         return;
     }
-    watchdog(60);
+    watchdog(300);
     let dir = std::env::temp_dir().join(format!("gearbox-run-bag-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut c = Client::new();
     let tooth = c.sub::<ToothForces>("/gearbox", "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
     let torque = c.publisher::<Float64>("/gearbox", "carrier_torque", "std_msgs", "Float64");
+    let diag = c.sub::<DiagnosticArray>("/", "diagnostics", "diagnostic_msgs", "DiagnosticArray", &qos());
     let mut node = start_node(&[
         "--duration",
-        "30",
+        "120",
         "--record",
         dir.to_str().unwrap(),
         "--flush-interval-ms",
@@ -461,14 +597,21 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     ]);
     let start = Instant::now();
     while drain(&tooth).is_empty() {
-        assert!(start.elapsed() < Duration::from_secs(20), "no telemetry");
+        assert!(start.elapsed() < PATIENCE, "no telemetry");
         std::thread::sleep(Duration::from_millis(10));
     }
-    for v in [200e3, f64::NAN, 190e3] {
+    // One at a time, each waited for until the node counts it, so all three
+    // have been received (and recorded) before the SIGINT.
+    for (v, key, n) in [
+        (200e3, "accepted_commands", 1.0),
+        (f64::NAN, "rejected_commands", 1.0),
+        (190e3, "accepted_commands", 2.0),
+    ] {
         torque.publish(Float64 { data: v }).unwrap();
-        std::thread::sleep(Duration::from_millis(100));
+        wait_diag(&diag, &format!("{key} reaching {n} after {v}"), |d| d.num(key) >= n);
     }
-    std::thread::sleep(Duration::from_millis(1200));
+    // More than a second of ticks recorded.
+    wait_diag(&diag, "1.5 s of sim time", |d| d.num("sim_time_s") > 1.5);
     unsafe {
         libc_kill(node.id() as i32, 2);
     }
@@ -515,7 +658,7 @@ fn diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window() {
     if reexec_in_netns("diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window") {
         return;
     }
-    watchdog(90);
+    watchdog(300);
     let mut c = Client::new();
     let diag = c.sub::<DiagnosticArray>("/", "diagnostics", "diagnostic_msgs", "DiagnosticArray", &qos());
     // Publishing at 10 Hz keeps the I/O side idle while physics runs flat out.
@@ -540,10 +683,7 @@ fn diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window() {
         if let Some(s) = statuses().into_iter().find(|s| s.level == DiagnosticStatus::WARN) {
             break s;
         }
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "no WARN while every tick overruns"
-        );
+        assert!(start.elapsed() < PATIENCE, "no WARN while every tick overruns");
         std::thread::sleep(Duration::from_millis(20));
     };
     assert!(warn.message.contains("ticks overran in the last"), "{}", warn.message);
@@ -583,8 +723,8 @@ fn diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window() {
             break last;
         }
         assert!(
-            set_at.elapsed() < Duration::from_secs(20),
-            "still not OK 20 s after real time was restored: {last:?}"
+            set_at.elapsed() < PATIENCE,
+            "still not OK {PATIENCE:?} after real time was restored: {last:?}"
         );
         std::thread::sleep(Duration::from_millis(20));
     };
