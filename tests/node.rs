@@ -120,7 +120,33 @@ impl Client {
     }
 }
 
-fn start_node(args: &[&str]) -> Child {
+/// The node under test; killed if the test ends early (a panic), so a failed
+/// test does not hold the harness until the node's `--duration` runs out.
+struct NodeProc(Child);
+
+impl std::ops::Deref for NodeProc {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for NodeProc {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for NodeProc {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+fn start_node(args: &[&str]) -> NodeProc {
     let record: &[&str] = if args.contains(&"--record") {
         &[]
     } else {
@@ -133,6 +159,7 @@ fn start_node(args: &[&str]) -> Child {
         .stdout(Stdio::inherit())
         .stderr(Stdio::inherit())
         .spawn()
+        .map(NodeProc)
         .unwrap()
 }
 
@@ -276,7 +303,7 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
     // Constant stiffness, no gravity: the mean mesh force is the nominal one.
     let mut node = start_node(&[
         "--duration",
-        "600",
+        "300",
         "--ros-args",
         "-p",
         "gravity_enabled:=false",
@@ -370,8 +397,10 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
         d1.wall_s - d0.wall_s,
     );
     let tick_rate_hz = 1000.0;
+    // Aimed at 20 a tick; a client starved of CPU (2 cores, both busy) was
+    // seen to reach 4.5 a tick. Two a tick still forces coalescing.
     assert!(
-        client_rate > 5.0 * tick_rate_hz,
+        client_rate > 2.0 * tick_rate_hz,
         "the flood ({client_rate:.0} commands/s) must be far above the tick rate"
     );
     // Diagnostics are stamped by the node's loop (1 ms granularity).
@@ -531,7 +560,7 @@ fn numerical_blowup_stops_cleanly_with_an_error_diagnostic() {
     let mut node = start_node(&[
         "--paused",
         "--duration",
-        "600",
+        "300",
         "--ros-args",
         "-p",
         "integrator.method:=rk4",
