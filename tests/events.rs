@@ -265,3 +265,71 @@ fn issue9_summary_peaks_include_the_level_after_a_stiffness_switch() {
         );
     }
 }
+
+/// Tooth forces at every tick for `secs`, with the integrator of `method`
+/// at the embedded defaults (or the tight reference).
+fn matrix_forces(overrides: &[&str], method: Option<&str>, secs: f64) -> (Vec<f64>, f64) {
+    use gearbox_sim::config::{ConfigSource, IntegratorSettings};
+    use gearbox_sim::sim::{NoHandler, Simulation};
+    use gearbox_sim::telemetry::Sample;
+    let mut all: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    if let Some(m) = method {
+        all.push(format!("integrator.method:={m}"));
+    }
+    let mut cfg = ConfigSource {
+        overrides: all,
+        ..Default::default()
+    }
+    .load()
+    .unwrap();
+    if method.is_none() {
+        cfg.integrator = IntegratorSettings::Dopri5 {
+            rel_tol: 1e-11,
+            abs_tol_m: 1e-15,
+            max_step_secs: 1e-4,
+        };
+    }
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let mut s = Sample::for_model(sim.model());
+    let mut out = Vec::new();
+    for _ in 0..(secs * cfg.simulation.tick_rate_hz).round() as usize {
+        sim.advance_tick(&mut NoHandler).unwrap();
+        sim.fill_sample(&mut s);
+        out.extend(s.meshes.iter().flat_map(|m| [m.drive_n, m.back_n]));
+    }
+    (out, cfg.model.nominal_mesh_load_n())
+}
+
+#[test]
+fn issue9_defaults_hold_on_rows_of_the_speed_matrix() {
+    // A few rows of `cargo bench --bench speed`, on short runs: every
+    // family's default within 0.5% RMS of nominal (the issue's bar), and the
+    // exact stepper, which the defaults rely on, within 0.05% and 1% at
+    // worst (it measures 0.001% on the full matrix; a missed contact event
+    // costs whole percents).
+    let rows: &[(&str, &[&str], f64)] = &[
+        ("4 planets", &["planets.count:=4"], 0.4),
+        ("mesh frequency 5x", &["operating.mesh_frequency_hz:=170.0"], 0.4),
+        ("unequal spacing", &["planets.angles_deg:=[0.0, 115.0, 245.0]"], 0.4),
+        // Parts from a tighter reference after ~0.23 s (rattling).
+        ("half torque", &["operating.carrier_torque_n_m:=90000.0"], 0.2),
+    ];
+    for (name, overrides, secs) in rows {
+        let (reference, nominal) = matrix_forces(overrides, None, *secs);
+        for method in ["exact", "dopri5", "rk4"] {
+            let (f, _) = matrix_forces(overrides, Some(method), *secs);
+            let sq: f64 = f.iter().zip(&reference).map(|(a, b)| ((a - b) / nominal).powi(2)).sum();
+            let rms = (sq / f.len() as f64).sqrt() * 100.0;
+            let max = f
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| ((a - b) / nominal).abs() * 100.0)
+                .fold(0.0, f64::max);
+            eprintln!("{name}, {method}: RMS {rms:.4}% max {max:.3}% of nominal");
+            assert!(rms < 0.5, "{name}, {method}: RMS {rms}%");
+            if method == "exact" {
+                assert!(rms < 0.05 && max < 1.0, "{name}, exact: RMS {rms}% max {max}%");
+            }
+        }
+    }
+}
