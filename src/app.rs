@@ -452,16 +452,23 @@ fn simulate(
     let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
     let report = simulate_with(cfg, duration, &mut vib, on_tick, progress);
     // Finalize the bag whatever happened, then report.
+    let go_on = record.is_some_and(|(_, a)| matches!(a.on_write_error, crate::cli::OnWriteErrorArg::Continue));
     if let Some(r) = recorder {
-        let bag = r.finish()?;
-        eprintln!(
-            "recorded {} messages to {} ({} lost)",
-            bag.message_count,
-            bag.dir.display(),
-            bag.lost_messages
-        );
-        if let Some(f) = &bag.failure {
-            eprintln!("warning: recording stopped: {f}");
+        match r.finish() {
+            Ok(bag) => {
+                eprintln!(
+                    "recorded {} messages to {} ({} lost)",
+                    bag.message_count,
+                    bag.dir.display(),
+                    bag.lost_messages
+                );
+                if let Some(f) = &bag.failure {
+                    eprintln!("warning: recording stopped: {f}");
+                }
+            }
+            // The error leads with the first failure (RecordError::AfterFailure).
+            Err(e) if go_on => eprintln!("warning: recording stopped: {}", crate::record::error_chain(&e)),
+            Err(e) => return Err(e.into()),
         }
     }
     if let Some(e) = record_error {

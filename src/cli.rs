@@ -161,7 +161,11 @@ pub struct RecordArgs {
     /// Close a chunk at least this often (wall time): what a killed process can lose.
     #[arg(long, value_name = "MS", default_value_t = 1000)]
     pub flush_interval_ms: u64,
-    /// Start a new file after this many MiB on disk.
+    /// Split: start a new file before the current one would pass this many
+    /// MiB on disk, summary included (rosbag2's `-b` splits only after a
+    /// file has passed its limit). The open chunk's compressed size is
+    /// predicted from earlier chunks, so a file passes the limit only when
+    /// a single chunk does, or compresses >10% worse than the ones before.
     #[arg(long, value_name = "MIB")]
     pub max_file_size_mib: Option<u64>,
     /// Start a new file after this much simulated time.

@@ -39,3 +39,9 @@ pub fn reexec_in_netns(test: &str) -> bool {
     assert!(out.status.success(), "{test} failed inside the network namespace");
     true
 }
+
+/// The Python that has the test dependencies (`GEARBOX_TEST_PYTHON`, set by
+/// scripts/test), else `python3`.
+pub fn test_python() -> std::process::Command {
+    std::process::Command::new(std::env::var_os("GEARBOX_TEST_PYTHON").unwrap_or_else(|| "python3".into()))
+}

@@ -473,13 +473,18 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
         libc_kill(node.id() as i32, 2);
     }
     assert!(node.wait().unwrap().success(), "SIGINT must end the run cleanly");
-    assert!(dir.join("metadata.yaml").exists(), "metadata.yaml written on SIGINT");
     let out = Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
         .args(["info", "--json", dir.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Finalized on SIGINT: metadata.yaml and every file's own summary (not the provisional ones).
+    assert_eq!(info["has_metadata_yaml"].as_bool(), Some(true), "{info}");
+    assert!(
+        info["files"].as_array().unwrap().iter().all(|f| f["complete"] == true),
+        "every file finalized on SIGINT: {info}"
+    );
     let count = |topic: &str| {
         info["topics"]
             .as_array()

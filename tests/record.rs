@@ -23,14 +23,14 @@ fn tmp(name: &str) -> PathBuf {
 
 fn python(args: &[&str]) -> serde_json::Value {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/record_decode.py");
-    let out = Command::new("python3")
+    let out = common::test_python()
         .arg(script)
         .args(args)
         .output()
         .expect("python3 runs");
     assert!(
         out.status.success(),
-        "record_decode.py {args:?} failed (needs `pip install mcap mcap-ros2-support`, see .ci/run):\n{}{}",
+        "record_decode.py {args:?} failed (needs `pip install mcap mcap-ros2-support rosbags`, see scripts/test):\n{}{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
@@ -339,17 +339,14 @@ fn sigkill_mid_run_leaves_a_readable_file_that_repair_completes() {
     }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
-    assert!(!dir.join("metadata.yaml").exists());
-    // What survives: readable by an independent reader up to the last complete chunk, every message decoding.
+    // The provisional metadata.yaml (issue 10).
+    assert!(dir.join("metadata.yaml").exists());
+    // What survives: readable by an independent reader up to the last complete chunk, every message
+    // decoding, and the file ends with its provisional summary and footer.
     let scan = python(&["scan", file.to_str().unwrap()]);
     let survived = scan["messages"].as_u64().unwrap();
     assert!(survived > 0, "{scan}");
-    assert!(
-        scan["error"]
-            .as_str()
-            .is_some_and(|e| e.contains("EndOfFile") || e.contains("unpack")),
-        "only the cut end fails: {scan}"
-    );
+    assert!(scan["error"].is_null(), "a killed file ends cleanly: {scan}");
     let cut = record::info(&dir).unwrap();
     assert!(!cut.is_complete() && !cut.files[0].complete);
     assert!(cut.message_count >= survived);
@@ -524,9 +521,11 @@ fn loss_counter_is_shared_and_continue_keeps_accepting() {
         w.failure()
     );
     assert_eq!(counter.get(), 10);
+    // metadata.yaml cannot be written into a removed directory: that failure comes after the first.
+    let e = record::error_chain(&w.finish().unwrap_err());
     assert!(
-        w.finish().is_err(),
-        "metadata.yaml cannot be written into a removed directory"
+        e.starts_with("cannot create") && e.contains("; then: cannot write") && e.contains("metadata.yaml"),
+        "{e}"
     );
 }
 
@@ -580,5 +579,246 @@ fn committed_sample_decodes_and_matches_its_regeneration() {
             x.1
         );
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// ---- issue 10: recording faults found by tests written from outside ----
+
+/// Runs the shell command `cmd` in a private mount namespace with a tmpfs of
+/// `size` mounted at `$D` (a real full disk: ENOSPC), then copies `$D/bag`
+/// to `keep` (the tmpfs goes with the namespace). Root only.
+fn on_small_tmpfs(size: &str, cmd: &str, keep: &Path) -> (std::process::Output, PathBuf) {
+    let mnt = PathBuf::from(format!("{}.mnt", keep.display()));
+    let _ = std::fs::remove_dir_all(&mnt);
+    std::fs::create_dir_all(&mnt).unwrap();
+    let script = format!(
+        "mount -t tmpfs -o size={size} gearbox-test '{m}' || exit 97; D='{m}'; {cmd}; rc=$?; cp -a \"$D/bag\" '{k}'; exit $rc",
+        m = mnt.display(),
+        k = keep.display()
+    );
+    let out = Command::new("unshare")
+        .args(["--mount", "--propagation", "private", "sh", "-c", &script])
+        .output()
+        .expect("unshare (util-linux)");
+    assert_ne!(out.status.code(), Some(97), "mounting a tmpfs needs root");
+    (out, mnt)
+}
+
+/// Files left in a bag directory that are neither the bag's files nor its metadata.
+fn strays(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !(n == "metadata.yaml" || n.ends_with(".mcap")))
+        .collect()
+}
+
+/// The first failure names the .mcap file and the OS cause; a later one is only appended.
+fn assert_first_failure_is_the_mcap(stderr: &str, mnt: &Path) {
+    let mcap = format!("cannot write {}/bag/bag_0.mcap", mnt.display());
+    let at = stderr.find(&mcap).unwrap_or_else(|| panic!("{mcap} not in: {stderr}"));
+    assert!(
+        stderr[at..].contains("No space left on device (os error 28)"),
+        "the OS cause: {stderr}"
+    );
+    if let Some(meta) = stderr.find("metadata.yaml") {
+        assert!(meta > at, "a later metadata.yaml failure comes after the first: {stderr}");
+        assert!(stderr[at..meta].contains("; then: "), "{stderr}");
+    }
+}
+
+/// The kept bag is readable as it is: rosbags' AnyReader reads what `info` finds.
+fn assert_opens_in_rosbags(dir: &Path) -> u64 {
+    let info = record::info(dir).unwrap();
+    assert!(info.message_count > 0, "{info}");
+    let rb = python(&["rosbags", dir.to_str().unwrap()]);
+    assert_eq!(rb["messages"].as_u64(), Some(info.message_count), "{rb}");
+    info.message_count
+}
+
+#[test]
+fn issue10_full_disk_names_the_mcap_and_the_os_cause() {
+    for (policy, duration) in [("stop", "12"), ("continue", "6")] {
+        let keep = tmp(&format!("full-{policy}"));
+        let cmd = format!(
+            "'{}' simulate --duration {duration} --output \"$D/bag\" --no-sync --on-write-error {policy}",
+            env!("CARGO_BIN_EXE_gearbox-sim")
+        );
+        let (out, mnt) = on_small_tmpfs("2m", &cmd, &keep);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.success(), policy == "continue", "{policy}: {stderr}");
+        assert_first_failure_is_the_mcap(&stderr, &mnt);
+        assert!(strays(&keep).is_empty(), "left behind: {:?}", strays(&keep));
+        assert_opens_in_rosbags(&keep);
+        std::fs::remove_dir_all(&keep).unwrap();
+        let _ = std::fs::remove_dir(&mnt);
+    }
+}
+
+#[test]
+fn issue10_run_on_a_full_disk_reports_the_first_failure() {
+    // The node path (src/node: where the failure is stored and reported); DDS, so in a netns.
+    if common::reexec_in_netns("issue10_run_on_a_full_disk_reports_the_first_failure") {
+        return;
+    }
+    for (policy, size, duration) in [("stop", "2m", "12"), ("continue", "1m", "6")] {
+        let keep = tmp(&format!("run-full-{policy}"));
+        let cmd = format!(
+            "'{}' run --quiet --record \"$D/bag\" --duration {duration} --no-sync --on-write-error {policy}",
+            env!("CARGO_BIN_EXE_gearbox-sim")
+        );
+        let (out, mnt) = on_small_tmpfs(size, &cmd, &keep);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.success(), policy == "continue", "{policy}: {stderr}");
+        let lead = match policy {
+            "stop" => "error: recording failed, run stopped: cannot write",
+            _ => "warning: recording stopped, the run went on: cannot write",
+        };
+        assert!(stderr.contains(lead), "{stderr}");
+        assert_first_failure_is_the_mcap(&stderr, &mnt);
+        assert!(strays(&keep).is_empty(), "left behind: {:?}", strays(&keep));
+        assert_opens_in_rosbags(&keep);
+        std::fs::remove_dir_all(&keep).unwrap();
+        let _ = std::fs::remove_dir(&mnt);
+    }
+}
+
+#[test]
+fn issue10_repair_refuses_a_file_that_is_not_mcap_and_keeps_the_original() {
+    let dir = tmp("notmcap");
+    let opts = RecordOptions {
+        sync_on_flush: false,
+        ..Default::default()
+    };
+    let (_, summary) = record_run(&dir, 20, opts, SinkOptions::default());
+    // A cut bag file beside it: repair must not touch it either, when it refuses.
+    let cut = dir.join(format!("{}_1.mcap", dir.file_name().unwrap().to_str().unwrap()));
+    let whole = std::fs::read(&summary.files[0]).unwrap();
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    let notes = dir.join("notes.mcap");
+    std::fs::write(&notes, "notes\n").unwrap();
+    let before: Vec<(PathBuf, Vec<u8>)> = record::bag_files(&dir)
+        .unwrap()
+        .into_iter()
+        .map(|p| (p.clone(), std::fs::read(&p).unwrap()))
+        .chain([(dir.join("metadata.yaml"), std::fs::read(dir.join("metadata.yaml")).unwrap())])
+        .collect();
+    let out = common::bin().args(["repair", dir.to_str().unwrap()]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(&format!("{} is not an MCAP file", notes.display())),
+        "{stderr}"
+    );
+    for (p, bytes) in &before {
+        assert!(std::fs::read(p).unwrap() == *bytes, "{} was changed", p.display());
+    }
+    assert!(strays(&dir) == ["notes.mcap"] || strays(&dir).is_empty(), "{:?}", strays(&dir));
+
+    // A rewrite that fails leaves the original as it was, and no temporary file.
+    std::fs::remove_file(&notes).unwrap();
+    let blocker = cut.with_extension("mcap.repairing");
+    std::fs::create_dir(&blocker).unwrap(); // the temporary file cannot be created
+    assert!(record::repair(&dir).is_err());
+    assert!(std::fs::read(&cut).unwrap() == whole[..whole.len() / 2]);
+    std::fs::remove_dir(&blocker).unwrap();
+    // Then it completes, and verifies what it wrote.
+    let report = record::repair(&dir).unwrap();
+    assert!(report.files[1].rewritten && !report.files[0].rewritten);
+    assert!(strays(&dir).is_empty(), "{:?}", strays(&dir));
+    assert!(record::info(&dir).unwrap().is_complete());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn custom_data(dir: &Path) -> BTreeMap<String, String> {
+    let y: serde_yaml_ng::Value =
+        serde_yaml_ng::from_str(&std::fs::read_to_string(dir.join("metadata.yaml")).unwrap()).unwrap();
+    serde_yaml_ng::from_value(y["rosbag2_bagfile_information"]["custom_data"].clone()).unwrap()
+}
+
+#[test]
+fn issue10_repair_keeps_custom_data() {
+    // A complete bag with a write failure on record: lost messages and the failure.
+    let dir = tmp("keep-custom");
+    let out = simulate_with_size_limit(&dir, "continue");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let recorded = custom_data(&dir);
+    assert!(recorded["gearbox_sim.lost_messages"].parse::<u64>().unwrap() > 0);
+    assert!(recorded["gearbox_sim.write_failure"].contains("File too large"));
+    let report = record::repair(&dir).unwrap();
+    assert!(report.files.iter().all(|f| !f.rewritten));
+    assert_eq!(custom_data(&dir), recorded, "repair keeps what the recording knew");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn issue10_max_file_size_holds() {
+    let dir = tmp("size-limit");
+    let out = common::bin()
+        .args(["simulate", "--duration", "8", "--output", dir.to_str().unwrap()])
+        .args(["--no-sync", "--max-file-size-mib", "1"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let files = record::bag_files(&dir).unwrap();
+    assert!(files.len() >= 3, "{files:?}");
+    let sizes: Vec<u64> = files.iter().map(|f| std::fs::metadata(f).unwrap().len()).collect();
+    for (f, &size) in files.iter().zip(&sizes) {
+        assert!(size <= 1 << 20, "{} is {size} bytes, over 1 MiB: {sizes:?}", f.display());
+    }
+    // Not split needlessly early either.
+    for &size in &sizes[..sizes.len() - 1] {
+        assert!(size >= 900 << 10, "{sizes:?}");
+    }
+    let info = record::info(&dir).unwrap();
+    assert!(info.is_complete());
+    assert_eq!(info.message_count, 8000 * 6);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn issue10_killed_recording_opens_in_rosbags_and_mcap_without_repair() {
+    let dir = tmp("kill-open");
+    // Small files, so the kill comes after a split: the new file must already be listed.
+    let mut child = common::bin()
+        .args(["simulate", "--duration", "60", "--output", dir.to_str().unwrap()])
+        .args(["--flush-interval-ms", "50", "--no-sync", "--max-file-size-mib", "1"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let second = dir.join(format!("{}_1.mcap", dir.file_name().unwrap().to_str().unwrap()));
+    let start = Instant::now();
+    while std::fs::metadata(&second).map(|m| m.len()).unwrap_or(0) < 200_000 {
+        assert!(start.elapsed() < Duration::from_secs(60), "no second file");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before it was killed");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let cut = record::info(&dir).unwrap();
+    assert!(!cut.is_complete() && cut.has_metadata_yaml, "{cut}");
+    assert_eq!(cut.files.len(), 2);
+    assert!(cut.files[0].complete && !cut.files[1].complete, "{cut}");
+    // rosbags opens the directory through metadata.yaml and reads every message on disk.
+    let rb = python(&["rosbags", dir.to_str().unwrap()]);
+    assert_eq!(rb["messages"].as_u64(), Some(cut.message_count), "{rb}");
+    assert_eq!(rb["per_topic"].as_object().unwrap().len(), 6, "{rb}");
+    // The PyPI mcap seeking reader opens the cut file through its (provisional) summary.
+    let last = cut.files[1].path.to_str().unwrap();
+    let read = python(&["read", last]);
+    assert_eq!(read["messages"].as_u64(), Some(cut.files[1].message_count), "{read}");
+    assert_eq!(read["summary_messages"].as_u64(), Some(cut.files[1].message_count), "{read}");
+    // metadata.yaml lists both files, atomically written (no temporary file).
+    let y = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
+    assert!(y.contains(&format!("- {}", second.file_name().unwrap().to_str().unwrap())), "{y}");
+    assert!(strays(&dir).is_empty(), "{:?}", strays(&dir));
+    // repair still completes the files.
+    let report = record::repair(&dir).unwrap();
+    assert!(!report.files[0].rewritten && report.files[1].rewritten);
+    let fixed = record::info(&dir).unwrap();
+    assert!(fixed.is_complete());
+    assert_eq!(fixed.message_count, cut.message_count);
+    assert!(custom_data(&dir).contains_key("gearbox_sim.config_json"));
     std::fs::remove_dir_all(&dir).unwrap();
 }

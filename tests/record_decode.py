@@ -9,6 +9,14 @@ embedded in the file (not from the Rust types).
   record_decode.py scan FILE.mcap
       decodes every message readable from a (possibly cut) file; prints
       {"messages": N, "per_topic": {...}, "error": str|null} as JSON.
+  record_decode.py read FILE.mcap
+      the seeking reader (footer, summary, indexes) of the PyPI `mcap`
+      package, decoding every message in log-time order; prints
+      {"messages": N, "per_topic": {...}, "summary_messages": N|null}.
+  record_decode.py rosbags BAG_DIR
+      the bag directory as rosbags' AnyReader opens it (metadata.yaml, then
+      each file), every message deserialized with the types from the bag;
+      prints {"messages": N, "per_topic": {...}, "metadata_message_count": N}.
 """
 
 import json
@@ -121,10 +129,44 @@ def scan(path):
     print(json.dumps({"messages": n, "per_topic": per_topic, "error": error}))
 
 
+def read(path):
+    n = 0
+    per_topic = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
+            n += 1
+            per_topic[channel.topic] = per_topic.get(channel.topic, 0) + 1
+    stats = summary.statistics if summary is not None else None
+    print(json.dumps({"messages": n, "per_topic": per_topic, "summary_messages": stats.message_count if stats else None}))
+
+
+def rosbags(bag):
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+
+    n = 0
+    per_topic = {}
+    with AnyReader([Path(bag)]) as reader:
+        for connection, timestamp, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            assert msg is not None
+            n += 1
+            per_topic[connection.topic] = per_topic.get(connection.topic, 0) + 1
+        metadata_count = reader.message_count
+    print(json.dumps({"messages": n, "per_topic": per_topic, "metadata_message_count": metadata_count}))
+
+
 if __name__ == "__main__":
     if len(sys.argv) == 4 and sys.argv[1] == "compare":
         compare(sys.argv[2], sys.argv[3])
     elif len(sys.argv) == 3 and sys.argv[1] == "scan":
         scan(sys.argv[2])
+    elif len(sys.argv) == 3 and sys.argv[1] == "read":
+        read(sys.argv[2])
+    elif len(sys.argv) == 3 and sys.argv[1] == "rosbags":
+        rosbags(sys.argv[2])
     else:
         sys.exit(__doc__)

@@ -306,7 +306,16 @@ pub fn run(
                 report.bag_failure = b.failure;
             }
         }
-        Some(Err(e)) => report.bag_failure = Some(format!("{e:#}")),
+        Some(Err(e)) => {
+            // Finishing failed too (metadata.yaml on a full disk): added to the first failure, never in its place.
+            let later = crate::record::error_chain(&e);
+            report.bag_failure = Some(match (report.bag_failure.take(), &e) {
+                (Some(first), e) if !matches!(e, crate::record::RecordError::AfterFailure { .. }) => {
+                    format!("{first}; then: {later}")
+                }
+                _ => later,
+            });
+        }
         None => {}
     }
     if let Err(f) = physics_result {

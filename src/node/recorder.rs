@@ -4,7 +4,7 @@
 //! dropped and counted, so a slow disk never stalls the node.
 
 use super::TickOut;
-use crate::record::{ChannelId, Qos, RecordError, TelemetryRecorder};
+use crate::record::{error_chain, ChannelId, Qos, RecordError, TelemetryRecorder};
 use crate::ros::wire::{DiagnosticArray, Float64, Vibration, Wrench};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -91,11 +91,19 @@ pub fn run(
             RecordItem::Diagnostics(t, m) => rec.write_message(ch.diagnostics, t, &m),
         };
         counters.lost.store(loss.get(), Ordering::Relaxed);
-        if let Err(e) = r {
-            failed = true;
+        // The first failure is what the user sees: the writer's own text
+        // names the file and the OS cause (under `continue` it is the only trace).
+        let first = match &r {
+            Err(e) => Some(rec.writer().failure().map_or_else(|| error_chain(e), str::to_string)),
+            Ok(()) => rec.writer().failure().map(str::to_string),
+        };
+        if let Some(first) = first {
             if let Ok(mut f) = counters.failure.lock() {
-                *f = Some(format!("{e:#}"));
+                f.get_or_insert(first);
             }
+        }
+        if r.is_err() {
+            failed = true;
             if stop_on_error {
                 shutdown.store(true, Ordering::Relaxed);
             }

@@ -34,6 +34,7 @@
 //! [`LossCounter`] for another thread, e.g. `/diagnostics`) and written into
 //! `metadata.yaml` `custom_data` (`gearbox_sim.lost_messages`) at finish.
 
+mod disk;
 mod metadata;
 pub(crate) mod read;
 mod sink;
@@ -68,6 +69,11 @@ pub enum RecordError {
     Stopped { path: PathBuf },
     #[error("cannot write {path}")]
     WriteMetadata { path: PathBuf, source: std::io::Error },
+    /// A later failure (finishing the bag) after `first`, the cause.
+    #[error("{first}; then")]
+    AfterFailure { first: String, source: Box<RecordError> },
+    #[error("{path} is not an MCAP file (it does not start with the MCAP magic); refusing to rewrite it")]
+    NotMcap { path: PathBuf },
     #[error("topic {topic}: CDR encoding failed")]
     Encode { topic: String, source: cdr_encoding::Error },
     #[error("topic {topic}: no definition for type {type_name}")]
@@ -100,6 +106,19 @@ pub enum RecordError {
     },
     #[error("{path}: invalid option: {message}")]
     Options { path: PathBuf, message: String },
+}
+
+/// `e` and its sources, `: `-separated: what an error message shows
+/// (for example "cannot write F: I/O error ...: No space left on device (os error 28)").
+pub fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(x) = src {
+        s.push_str(": ");
+        s.push_str(&x.to_string());
+        src = x.source();
+    }
+    s
 }
 
 /// Serializes `msg` as CDR little-endian with the encapsulation header into

@@ -200,7 +200,8 @@ pub(crate) fn scan<'a>(
     buf: &'a [u8],
     mut on: impl FnMut(Record<'a>) -> Result<(), RecordError>,
 ) -> Result<ScanEnd, RecordError> {
-    let has_footer = mcap::read::footer(buf).is_ok();
+    // Errors are the cut end of a file, unless its writer finished it.
+    let finished = finalized(buf);
     let mut it = mcap::read::ChunkFlattener::new_with_options(buf, mcap::read::Options::IgnoreEndMagic.into())
         .map_err(|source| RecordError::Mcap {
             path: path.into(),
@@ -216,12 +217,12 @@ pub(crate) fn scan<'a>(
             }
             Some(Ok(Record::DataEnd(_))) => {
                 return Ok(ScanEnd {
-                    complete: has_footer,
-                    cut: (!has_footer).then(|| "no footer".into()),
+                    complete: finished,
+                    cut: (!finished).then(|| "not finalized: the recording did not finish".into()),
                 })
             }
             Some(Ok(r)) => on(r)?,
-            Some(Err(source)) if has_footer => {
+            Some(Err(source)) if finished => {
                 return Err(RecordError::Mcap {
                     path: path.into(),
                     source,
@@ -234,6 +235,31 @@ pub(crate) fn scan<'a>(
                 })
             }
         }
+    }
+}
+
+/// Finished by its writer: a summary that indexes the `rosbag2` metadata
+/// record. The provisional summary of a file still being written (or cut
+/// by a kill) has no metadata index.
+pub(crate) fn finalized(buf: &[u8]) -> bool {
+    matches!(mcap::Summary::read(buf), Ok(Some(s)) if s.metadata_indexes.iter().any(|m| m.name == "rosbag2"))
+}
+
+/// Refuses a file that does not start with the MCAP magic.
+fn check_mcap_magic(path: &Path) -> Result<(), RecordError> {
+    let mut magic = [0u8; 8];
+    let mut f = std::fs::File::open(path).map_err(|source| RecordError::Read {
+        path: path.into(),
+        source,
+    })?;
+    match std::io::Read::read_exact(&mut f, &mut magic) {
+        Ok(()) if magic[..] == *mcap::MAGIC => Ok(()),
+        Ok(()) => Err(RecordError::NotMcap { path: path.into() }),
+        Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => Err(RecordError::NotMcap { path: path.into() }),
+        Err(source) => Err(RecordError::Read {
+            path: path.into(),
+            source,
+        }),
     }
 }
 
@@ -473,26 +499,39 @@ impl fmt::Display for RepairReport {
     }
 }
 
-/// Makes the bag in `dir` complete: every file without a footer is
-/// rewritten (via a temporary file and a rename) with every message up to
-/// its last complete chunk, its schemas, channels, attachments and metadata
-/// records, plus summary, indexes and statistics; then `metadata.yaml` is
-/// regenerated from the files (`custom_data` from the `gearbox_sim`
-/// record, plus `gearbox_sim.repaired`). Complete files are left as they are.
+/// Makes the bag in `dir` complete: every file its writer did not finish
+/// is rewritten with every message up to its last complete chunk, its
+/// schemas, channels, attachments and metadata records, plus summary,
+/// indexes and statistics; then `metadata.yaml` is regenerated from the
+/// files. Its `custom_data` keeps what the recording wrote (the existing
+/// `metadata.yaml`, else the files' `rosbag2` records, over the
+/// `gearbox_sim` record), plus `gearbox_sim.repaired`. Finished files are
+/// left as they are.
+///
+/// Nothing is touched unless every `.mcap` file starts with the MCAP magic
+/// ([`RecordError::NotMcap`] names the first that does not). A file is
+/// rewritten into `<file>.repairing`, read back and checked, and only then
+/// renamed over the original; on any failure the original stays as it was
+/// and the temporary file is removed.
 pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
     let dir = dir.as_ref();
+    let files = bag_files(dir)?;
+    for path in &files {
+        check_mcap_magic(path)?;
+    }
     let mut meta = BagMetadata::default();
     let mut report = RepairReport {
         files: vec![],
         metadata_yaml: dir.join("metadata.yaml"),
     };
     let mut repaired = Vec::new();
-    for path in bag_files(dir)? {
+    let mut recorded_custom = None;
+    for path in files {
         let buf = read(&path)?;
-        let complete = mcap::read::footer(&buf).is_ok() && matches!(mcap::Summary::read(&buf), Ok(Some(_)));
         let rel = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
-        let file = if complete {
+        let file = if finalized(&buf) {
             let f = collect(&path, &buf, &mut meta, None)?;
+            recorded_custom = f.rosbag2_custom_data.or(recorded_custom);
             RepairedFile {
                 path: path.clone(),
                 message_count: f.message_count,
@@ -501,46 +540,16 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
             }
         } else {
             let tmp = path.with_extension("mcap.repairing");
-            let out = std::fs::File::create(&tmp).map_err(|source| RecordError::CreateFile {
-                path: tmp.clone(),
-                source,
+            let f = rewrite(&path, &buf, &tmp, &mut meta).inspect_err(|_| {
+                let _ = std::fs::remove_file(&tmp);
             })?;
-            let w = mcap::Writer::with_options(
-                std::io::BufWriter::new(out),
-                mcap::WriteOptions::new()
-                    .profile("ros2")
-                    .compression(Some(mcap::Compression::Zstd))
-                    .compression_threads(0),
-            )
-            .map_err(|source| RecordError::Write {
-                path: tmp.clone(),
-                lost: 0,
-                source,
-            })?;
-            let mut w = Some(w);
-            let f = collect(&path, &buf, &mut meta, Some((&mut w, &tmp)))?;
-            let mut w = w.expect("writer");
-            // As the writer does: the bag's metadata up to and including this file.
-            let serialized = meta.yaml_body("");
-            let done = (|| {
-                w.write_metadata(&mcap::records::Metadata {
-                    name: "rosbag2".into(),
-                    metadata: BTreeMap::from([("serialized_metadata".to_string(), serialized)]),
-                })?;
-                w.finish()?;
-                let mut inner = w.into_inner();
-                inner.flush()?;
-                inner.get_ref().sync_data()?;
-                Ok::<_, mcap::McapError>(())
-            })();
-            done.map_err(|source| RecordError::Write {
-                path: tmp.clone(),
-                lost: 0,
-                source,
-            })?;
-            std::fs::rename(&tmp, &path).map_err(|source| RecordError::CreateFile {
-                path: path.clone(),
-                source,
+            drop(buf);
+            std::fs::rename(&tmp, &path).map_err(|source| {
+                let _ = std::fs::remove_file(&tmp);
+                RecordError::CreateFile {
+                    path: path.clone(),
+                    source,
+                }
             })?;
             repaired.push(rel.clone());
             RepairedFile {
@@ -551,6 +560,15 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
             }
         };
         report.files.push(file);
+    }
+    // What the recording knew (lost messages, write failures, an earlier repair) stays.
+    let existing = std::fs::read_to_string(&report.metadata_yaml)
+        .ok()
+        .and_then(|t| serde_yaml_ng::from_str::<serde_yaml_ng::Value>(&t).ok())
+        .map(|v| custom_data_of(&v["rosbag2_bagfile_information"]))
+        .filter(|m| !m.is_empty());
+    if let Some(recorded) = existing.or(recorded_custom) {
+        meta.custom_data.extend(recorded);
     }
     if !repaired.is_empty() {
         meta.custom_data
@@ -565,11 +583,78 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
     Ok(report)
 }
 
+/// `custom_data` of a BagMetadata mapping (string values only, as rosbag2 writes them).
+fn custom_data_of(bag: &serde_yaml_ng::Value) -> BTreeMap<String, String> {
+    bag["custom_data"]
+        .as_mapping()
+        .map(|m| {
+            m.iter()
+                .filter_map(|(k, v)| Some((k.as_str()?.to_string(), v.as_str()?.to_string())))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Rewrites the cut file `path` (bytes `buf`) into `tmp` and checks it: a
+/// finished MCAP file holding every message read from the original.
+fn rewrite(path: &Path, buf: &[u8], tmp: &Path, meta: &mut BagMetadata) -> Result<Collected, RecordError> {
+    let out = std::fs::File::create(tmp).map_err(|source| RecordError::CreateFile {
+        path: tmp.into(),
+        source,
+    })?;
+    let werr = |source| RecordError::Write {
+        path: tmp.into(),
+        lost: 0,
+        source,
+    };
+    let w = mcap::Writer::with_options(
+        std::io::BufWriter::new(out),
+        mcap::WriteOptions::new()
+            .profile("ros2")
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0),
+    )
+    .map_err(werr)?;
+    let mut w = Some(w);
+    let f = collect(path, buf, meta, Some((&mut w, tmp)))?;
+    let mut w = w.expect("writer");
+    // As the writer does: the bag's metadata up to and including this file.
+    let serialized = meta.yaml_body("");
+    let done = (|| {
+        w.write_metadata(&mcap::records::Metadata {
+            name: "rosbag2".into(),
+            metadata: BTreeMap::from([("serialized_metadata".to_string(), serialized)]),
+        })?;
+        w.finish()?;
+        let mut inner = w.into_inner();
+        inner.flush()?;
+        inner.get_ref().sync_data()?;
+        Ok::<_, mcap::McapError>(())
+    })();
+    done.map_err(werr)?;
+    let check = read(tmp)?;
+    let verified = finalized(&check)
+        && matches!(mcap::Summary::read(&check), Ok(Some(s)) if s.stats.as_ref().is_some_and(|st| st.message_count == f.message_count));
+    if !verified {
+        return Err(RecordError::NotABag {
+            path: tmp.into(),
+            reason: format!(
+                "the rewritten file does not read back with {} messages; {} is left as it was",
+                f.message_count,
+                path.display()
+            ),
+        });
+    }
+    Ok(f)
+}
+
 /// One file as read by `collect`.
 struct Collected {
     message_count: u64,
     bounds_ns: Option<(u64, u64)>,
     cut: Option<String>,
+    /// `custom_data` of the file's `rosbag2` record (the bag as its writer last described it).
+    rosbag2_custom_data: Option<BTreeMap<String, String>>,
 }
 
 type RepairWriter = mcap::Writer<std::io::BufWriter<std::fs::File>>;
@@ -589,6 +674,7 @@ fn collect(
         message_count: 0,
         bounds_ns: None,
         cut: None,
+        rosbag2_custom_data: None,
     };
     let werr = |tmp: &Path, source| RecordError::Write {
         path: tmp.to_path_buf(),
@@ -667,6 +753,13 @@ fn collect(
             Record::Metadata(m) => {
                 if m.name == "gearbox_sim" && meta.custom_data.is_empty() {
                     meta.custom_data = m.metadata.clone();
+                }
+                if m.name == "rosbag2" {
+                    c.rosbag2_custom_data = m
+                        .metadata
+                        .get("serialized_metadata")
+                        .and_then(|y| serde_yaml_ng::from_str::<serde_yaml_ng::Value>(y).ok())
+                        .map(|v| custom_data_of(&v));
                 }
                 // The rosbag2 record is regenerated for the rewritten file.
                 if m.name != "rosbag2" {

@@ -1,13 +1,14 @@
 //! The bag writer: topics, splitting, wall-clock chunk flushing, the
 //! write-failure policy and `metadata.yaml`.
 
+use super::disk::{ChannelRecords, DiskFile};
 use super::metadata::{BagMetadata, FileEntry, Qos, TopicEntry};
-use super::RecordError;
+use super::{error_chain, RecordError};
 use mcap::records::MessageHeader;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -39,14 +40,22 @@ pub struct RecordOptions {
     pub flush_interval: Option<Duration>,
     /// `fsync` after each chunk flush (power-loss safety; costs a sync a second).
     pub sync_on_flush: bool,
-    /// Start a new file when the current one has this many bytes on disk
-    /// (checked per message; overshoots by at most one chunk).
+    /// Start a new file before the current one would grow past this many
+    /// bytes on disk, summary included. The compressed size of the open
+    /// chunk is predicted from the bag's earlier chunks (with a 10% margin),
+    /// so a file exceeds the limit only when one chunk alone does, or when a
+    /// chunk compresses more than 10% worse than those before it. A file
+    /// holds at least one message.
     pub max_file_size_bytes: Option<u64>,
     /// Start a new file when a message is this much (simulation time) past the file's first.
     pub max_file_duration_ns: Option<u64>,
     pub on_write_error: OnWriteError,
     /// zstd level; 0 = zstd's default (3).
     pub zstd_level: u32,
+    /// `metadata.yaml` is written when the bag opens, at each split and at
+    /// a chunk flush at least this long (wall time) after the last write, so
+    /// a killed run leaves a bag that rosbag2 tools open without `repair`.
+    pub metadata_interval: Duration,
 }
 
 impl Default for RecordOptions {
@@ -59,6 +68,7 @@ impl Default for RecordOptions {
             max_file_duration_ns: None,
             on_write_error: OnWriteError::Stop,
             zstd_level: 0,
+            metadata_interval: Duration::from_secs(5),
         }
     }
 }
@@ -142,51 +152,14 @@ struct Topic {
     sequence: u32,
 }
 
-/// The output file under the mcap writer: buffered, counts its bytes (for
-/// size splitting) and optionally fsyncs on flush.
-struct DiskFile {
-    out: BufWriter<File>,
-    pos: u64,
-    size: Arc<AtomicU64>,
-    sync: bool,
-}
-
-impl Write for DiskFile {
-    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        let n = self.out.write(buf)?;
-        self.pos += n as u64;
-        self.size.store(self.pos, Ordering::Relaxed);
-        Ok(n)
-    }
-    fn flush(&mut self) -> io::Result<()> {
-        self.out.flush()?;
-        if self.sync {
-            self.out.get_ref().sync_data()?;
-        }
-        Ok(())
-    }
-}
-
-impl Seek for DiskFile {
-    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
-        // The writer only asks for its position (buffered chunks never seek back);
-        // answering from the count avoids a flush and an lseek per chunk.
-        if pos == SeekFrom::Current(0) {
-            return Ok(self.pos);
-        }
-        self.pos = self.out.seek(pos)?;
-        Ok(self.pos)
-    }
-    fn stream_position(&mut self) -> io::Result<u64> {
-        Ok(self.pos)
-    }
-}
-
 struct OpenFile {
     path: PathBuf,
     rel: String,
     mcap: mcap::Writer<DiskFile>,
+    /// Bytes on disk (provisional summary included).
     size: Arc<AtomicU64>,
+    /// What the provisional summary repeats.
+    records: ChannelRecords,
     /// mcap channel id per topic.
     channels: Vec<u16>,
     /// Committed messages and their time bounds.
@@ -196,6 +169,8 @@ struct OpenFile {
     pending: u64,
     pending_bounds_ns: Option<(u64, u64)>,
     chunk_bytes: u64,
+    /// Bytes closing the file adds (see `BagWriter::close_reserve`).
+    close_reserve: u64,
 }
 
 fn widen(b: Option<(u64, u64)>, t: u64) -> Option<(u64, u64)> {
@@ -219,6 +194,12 @@ pub struct BagWriter {
     lost: LossCounter,
     failure: Option<String>,
     finished: bool,
+    /// When `metadata.yaml` was last written, and whether topics changed since.
+    last_metadata: Instant,
+    metadata_stale: bool,
+    /// Compressed bytes on disk per uncompressed chunk byte, over the bag's chunks so far.
+    compressed_bytes: u64,
+    uncompressed_bytes: u64,
 }
 
 /// Per-message record overhead inside a chunk (opcode, length, header) plus its index entry.
@@ -269,8 +250,17 @@ impl BagWriter {
             lost: LossCounter::default(),
             failure: None,
             finished: false,
+            last_metadata: Instant::now(),
+            metadata_stale: false,
+            compressed_bytes: 0,
+            uncompressed_bytes: 0,
         };
         w.file = Some(w.open_file()?);
+        w.write_metadata_yaml()
+            .map_err(|source| RecordError::WriteMetadata {
+                path: w.dir.join("metadata.yaml"),
+                source,
+            })?;
         Ok(w)
     }
 
@@ -308,8 +298,11 @@ impl BagWriter {
             sequence: 0,
         });
         let i = self.topics.len() - 1;
+        self.metadata_stale = true;
+        let reserve = self.close_reserve();
         if let Some(f) = self.file.as_mut() {
-            match add_channel(&mut f.mcap, &self.topics[i]) {
+            f.close_reserve = reserve;
+            match add_channel(&mut f.mcap, &f.records, &self.topics[i]) {
                 Ok(id) => f.channels.push(id),
                 Err(e) => return self.fail(e, 0).map(|_| ChannelId(i)),
             }
@@ -327,7 +320,15 @@ impl BagWriter {
                 OnWriteError::Continue => Ok(()),
             };
         }
-        if self.split_due(time_ns) {
+        let bytes = payload.len() as u64 + MESSAGE_OVERHEAD_BYTES;
+        if self.over_size(bytes) && self.file.as_ref().is_some_and(|f| f.pending > 0) {
+            // Commit the open chunk: the split decision is then made on bytes on disk.
+            self.flush()?;
+            if self.file.is_none() {
+                return self.write(ch, time_ns, payload);
+            }
+        }
+        if self.split_due(time_ns) || self.over_size(bytes) {
             self.split()?;
             if self.file.is_none() {
                 return self.write(ch, time_ns, payload);
@@ -348,7 +349,7 @@ impl BagWriter {
         t.pending += 1;
         f.pending += 1;
         f.pending_bounds_ns = widen(f.pending_bounds_ns, time_ns);
-        f.chunk_bytes += payload.len() as u64 + MESSAGE_OVERHEAD_BYTES;
+        f.chunk_bytes += bytes;
         if f.chunk_bytes >= self.opts.chunk_size_bytes
             || self.opts.flush_interval.is_some_and(|i| self.last_flush.elapsed() >= i)
         {
@@ -357,12 +358,18 @@ impl BagWriter {
         Ok(())
     }
 
-    /// Closes the open chunk and flushes it to the file (and fsyncs, if set).
+    /// Closes the open chunk and flushes it to the file (and fsyncs, if
+    /// set); refreshes `metadata.yaml` when it is due.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         let Some(f) = self.file.as_mut() else { return Ok(()) };
         self.last_flush = Instant::now();
+        let before = f.size.load(Ordering::Relaxed);
         if let Err(e) = f.mcap.flush() {
             return self.fail(e, 0);
+        }
+        if f.chunk_bytes > 0 {
+            self.compressed_bytes += f.size.load(Ordering::Relaxed).saturating_sub(before);
+            self.uncompressed_bytes += f.chunk_bytes;
         }
         f.count += f.pending;
         f.pending = 0;
@@ -374,6 +381,10 @@ impl BagWriter {
             t.count += t.pending;
             t.file_count += t.pending;
             t.pending = 0;
+        }
+        if self.metadata_stale || self.last_metadata.elapsed() >= self.opts.metadata_interval {
+            // A refresh that fails keeps the previous metadata.yaml, which still opens; finish writes it for good.
+            let _ = self.write_metadata_yaml();
         }
         Ok(())
     }
@@ -388,13 +399,15 @@ impl BagWriter {
         self.lost.clone()
     }
 
-    /// The write failure, if recording has stopped.
+    /// The first write failure (with its OS cause and file), if recording has stopped.
     pub fn failure(&self) -> Option<&str> {
         self.failure.as_deref()
     }
 
     /// Finalizes the open file (summary, indexes, statistics, `rosbag2`
-    /// metadata record) and writes `metadata.yaml`.
+    /// metadata record) and writes `metadata.yaml`. When that fails after an
+    /// earlier write failure, the error leads with the earlier one
+    /// ([`RecordError::AfterFailure`]).
     pub fn finish(mut self) -> Result<BagSummary, RecordError> {
         self.finish_impl()
     }
@@ -407,8 +420,16 @@ impl BagWriter {
         }
         let meta = self.metadata(None);
         let path = self.dir.join("metadata.yaml");
-        write_atomically(&path, meta.to_yaml().as_bytes())
-            .map_err(|source| RecordError::WriteMetadata { path, source })?;
+        if let Err(source) = write_atomically(&path, meta.to_yaml().as_bytes()) {
+            let e = RecordError::WriteMetadata { path, source };
+            return Err(match &self.failure {
+                None => e,
+                Some(first) => RecordError::AfterFailure {
+                    first: first.clone(),
+                    source: Box::new(e),
+                },
+            });
+        }
         Ok(BagSummary {
             dir: self.dir.clone(),
             files: self.closed.iter().map(|f| self.dir.join(&f.path)).collect(),
@@ -416,6 +437,24 @@ impl BagWriter {
             lost_messages: self.lost.get(),
             failure: self.failure.clone(),
         })
+    }
+
+    /// The provisional `metadata.yaml`: what is on disk now, the open file included.
+    fn write_metadata_yaml(&mut self) -> io::Result<()> {
+        self.last_metadata = Instant::now();
+        let current = self.file.as_ref().map(|f| {
+            let (s, e) = f.bounds_ns.unwrap_or((0, 0));
+            FileEntry {
+                path: f.rel.clone(),
+                starting_time_ns: s,
+                duration_ns: e - s,
+                message_count: f.count,
+            }
+        });
+        let meta = self.metadata(current);
+        write_atomically(&self.dir.join("metadata.yaml"), meta.to_yaml().as_bytes())?;
+        self.metadata_stale = false;
+        Ok(())
     }
 
     fn metadata(&self, current: Option<FileEntry>) -> BagMetadata {
@@ -443,14 +482,27 @@ impl BagWriter {
     fn split_due(&self, time_ns: u64) -> bool {
         let Some(f) = self.file.as_ref() else { return false };
         let start = f.bounds_ns.or(f.pending_bounds_ns).map(|b| b.0);
-        let by_time =
-            matches!((self.opts.max_file_duration_ns, start), (Some(d), Some(s)) if time_ns >= s.saturating_add(d));
-        let by_size = self
-            .opts
-            .max_file_size_bytes
-            .is_some_and(|m| f.size.load(Ordering::Relaxed) >= m)
-            && f.count + f.pending > 0;
-        by_time || by_size
+        matches!((self.opts.max_file_duration_ns, start), (Some(d), Some(s)) if time_ns >= s.saturating_add(d))
+    }
+
+    /// Would the open file, closed after one more message of `bytes`
+    /// (uncompressed), exceed `max_file_size_bytes`? Never for an empty file.
+    fn over_size(&self, bytes: u64) -> bool {
+        let (Some(max), Some(f)) = (self.opts.max_file_size_bytes, self.file.as_ref()) else {
+            return false;
+        };
+        if f.count + f.pending == 0 {
+            return false;
+        }
+        let chunk = f.chunk_bytes + bytes;
+        // Unknown before the first chunk: assume no compression.
+        let compressed = if self.uncompressed_bytes == 0 {
+            chunk
+        } else {
+            (chunk as f64 * 1.1 * self.compressed_bytes as f64 / self.uncompressed_bytes as f64) as u64
+        };
+        let chunk_records = 100 + 24 * self.topics.len() as u64;
+        f.size.load(Ordering::Relaxed) + compressed + chunk_records + f.close_reserve > max
     }
 
     fn split(&mut self) -> Result<(), RecordError> {
@@ -458,10 +510,12 @@ impl BagWriter {
         match self.open_file() {
             Ok(f) => {
                 self.file = Some(f);
+                // The new file is listed at once.
+                let _ = self.write_metadata_yaml();
                 Ok(())
             }
             Err(e) => {
-                self.failure = Some(chain(&e));
+                self.failure.get_or_insert_with(|| error_chain(&e));
                 match self.opts.on_write_error {
                     OnWriteError::Stop => Err(e),
                     OnWriteError::Continue => Ok(()),
@@ -488,14 +542,13 @@ impl BagWriter {
                 metadata: BTreeMap::from([("serialized_metadata".to_string(), serialized)]),
             })?;
             f.mcap.finish()?;
-            let mut disk = f.mcap.into_inner();
-            disk.sync = true; // the footer makes the file complete: always worth a sync
-            disk.flush().map_err(mcap::McapError::from)
+            f.mcap.into_inner().finish().map_err(mcap::McapError::from)
         })();
         self.closed.push(entry);
         if let Err(source) = closed {
             let lost = self.lost.get();
-            self.failure = Some(format!("cannot finalize {}: {}", f.path.display(), chain(&source)));
+            self.failure
+                .get_or_insert_with(|| format!("cannot finalize {}: {}", f.path.display(), error_chain(&source)));
             return match self.opts.on_write_error {
                 OnWriteError::Stop => Err(RecordError::Write {
                     path: f.path,
@@ -521,12 +574,8 @@ impl BagWriter {
                 source,
             })?;
         let size = Arc::new(AtomicU64::new(0));
-        let disk = DiskFile {
-            out: BufWriter::with_capacity(1 << 16, file),
-            pos: 0,
-            size: size.clone(),
-            sync: self.opts.sync_on_flush,
-        };
+        let records = ChannelRecords::default();
+        let disk = DiskFile::new(file, size.clone(), self.opts.sync_on_flush, records.clone());
         let opts = mcap::WriteOptions::new()
             .profile("ros2")
             .library(format!("{} (mcap-rust {})", self.run.program_version, mcap::VERSION))
@@ -536,7 +585,7 @@ impl BagWriter {
             .compression_threads(0)
             // Chunks are closed by this writer (size and wall clock), so it knows which messages are on disk.
             .chunk_size(None)
-            // Buffered chunks: a chunk reaches the file whole, so a cut file ends at a chunk boundary or in the middle of one record.
+            // Buffered chunks: a chunk reaches the file whole, in one write with its provisional summary.
             .disable_seeking(true);
         let write_err = |path: &Path, source| RecordError::Write {
             path: path.to_path_buf(),
@@ -556,9 +605,12 @@ impl BagWriter {
                 name: "gearbox_sim".into(),
                 metadata: self.run.entries(),
             })?;
+            // On disk at once: a valid (empty) MCAP file from the start.
+            mcap.flush()?;
+            // The channel records go into the first chunk (and at once into the provisional summary).
             let mut channels = Vec::with_capacity(self.topics.len());
             for t in &self.topics {
-                channels.push(add_channel(&mut mcap, t)?);
+                channels.push(add_channel(&mut mcap, &records, t)?);
             }
             Ok::<_, mcap::McapError>(channels)
         })();
@@ -571,13 +623,21 @@ impl BagWriter {
             rel,
             mcap,
             size,
+            records,
             channels,
             count: 0,
             bounds_ns: None,
             pending: 0,
             pending_bounds_ns: None,
             chunk_bytes: 0,
+            close_reserve: self.close_reserve(),
         })
+    }
+
+    /// What closing a file adds besides its provisional summary: the
+    /// `rosbag2` metadata record, attachment and metadata indexes, summary offsets.
+    fn close_reserve(&self) -> u64 {
+        self.metadata(None).yaml_body("").len() as u64 + 1024
     }
 
     /// Stops recording after `source`: messages of the open chunk (and
@@ -588,10 +648,9 @@ impl BagWriter {
         let path = f.path.clone();
         let rel = f.rel.clone();
         let (mut count, mut bounds) = (f.count, f.bounds_ns);
-        // Dropping a failed mcap writer writes nothing more.
+        // Dropping a failed mcap writer writes nothing more (the file keeps its last provisional summary).
         drop(f);
-        // What is readable now is what counts: a chunk can be on disk while
-        // the index records after it failed, so read the file back once.
+        // What is readable now is what counts: read the file back once.
         if let Ok(r) = super::read::readable(&path) {
             count = r.total;
             bounds = r.bounds_ns;
@@ -611,7 +670,9 @@ impl BagWriter {
             duration_ns: e - s,
             message_count: count,
         });
-        self.failure = Some(format!("cannot write {}: {}", path.display(), chain(&source)));
+        // The first failure is the cause; later ones (metadata.yaml on a full disk) are added at finish.
+        self.failure
+            .get_or_insert_with(|| format!("cannot write {}: {}", path.display(), error_chain(&source)));
         match self.opts.on_write_error {
             OnWriteError::Stop => Err(RecordError::Write {
                 path,
@@ -631,34 +692,42 @@ impl Drop for BagWriter {
     }
 }
 
-fn add_channel(mcap: &mut mcap::Writer<DiskFile>, t: &Topic) -> Result<u16, mcap::McapError> {
+fn add_channel(
+    mcap: &mut mcap::Writer<DiskFile>,
+    records: &ChannelRecords,
+    t: &Topic,
+) -> Result<u16, mcap::McapError> {
     let schema = mcap.add_schema(&t.type_name, "ros2msg", t.schema.as_bytes())?;
     let meta = BTreeMap::from([
         ("offered_qos_profiles".to_string(), t.qos.profiles_yaml()),
         ("topic_type_hash".to_string(), String::new()),
     ]);
-    mcap.add_channel(schema, &t.name, "cdr", &meta)
+    let id = mcap.add_channel(schema, &t.name, "cdr", &meta)?;
+    records.add_schema(schema, &t.type_name, "ros2msg", t.schema.as_bytes());
+    records.add_channel(&mcap::records::Channel {
+        id,
+        schema_id: schema,
+        topic: t.name.clone(),
+        message_encoding: "cdr".into(),
+        metadata: meta,
+    });
+    Ok(id)
 }
 
-/// Writes `path` via a temporary file and a rename, so a crash leaves the old or the new content.
+/// Writes `path` via a temporary file, an fsync and a rename, so a crash
+/// leaves the old or the new content; the temporary file never stays behind.
 pub(crate) fn write_atomically(path: &Path, data: &[u8]) -> io::Result<()> {
-    let tmp = path.with_extension("yaml.tmp");
-    {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let r = (|| {
         let mut f = File::create(&tmp)?;
         f.write_all(data)?;
         f.sync_data()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
     }
-    std::fs::rename(&tmp, path)
-}
-
-/// `e` and its sources, `: `-separated (the failure is kept as text).
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut src = e.source();
-    while let Some(x) = src {
-        s.push_str(": ");
-        s.push_str(&x.to_string());
-        src = x.source();
-    }
-    s
+    r
 }
