@@ -738,16 +738,32 @@ fn custom_data(dir: &Path) -> BTreeMap<String, String> {
 
 #[test]
 fn issue10_repair_keeps_custom_data() {
-    // A complete bag with a write failure on record: lost messages and the failure.
+    // A complete bag: repair changes nothing in custom_data.
     let dir = tmp("keep-custom");
+    let opts = RecordOptions {
+        sync_on_flush: false,
+        ..Default::default()
+    };
+    record_run(&dir, 20, opts, SinkOptions::default());
+    let recorded = custom_data(&dir);
+    assert_eq!(recorded["gearbox_sim.lost_messages"], "0");
+    let report = record::repair(&dir).unwrap();
+    assert!(report.files.iter().all(|f| !f.rewritten));
+    assert_eq!(custom_data(&dir), recorded, "repair keeps what the recording knew");
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // A bag whose recording failed (its last file is cut at the failure): the
+    // lost messages and the failure stay, next to what repair adds.
+    let dir = tmp("keep-custom-failed");
     let out = simulate_with_size_limit(&dir, "continue");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let recorded = custom_data(&dir);
     assert!(recorded["gearbox_sim.lost_messages"].parse::<u64>().unwrap() > 0);
     assert!(recorded["gearbox_sim.write_failure"].contains("File too large"));
-    let report = record::repair(&dir).unwrap();
-    assert!(report.files.iter().all(|f| !f.rewritten));
-    assert_eq!(custom_data(&dir), recorded, "repair keeps what the recording knew");
+    record::repair(&dir).unwrap();
+    let mut after = custom_data(&dir);
+    assert!(after.remove("gearbox_sim.repaired").is_some());
+    assert_eq!(after, recorded, "repair keeps what the recording knew");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
