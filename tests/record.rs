@@ -622,7 +622,10 @@ fn assert_first_failure_is_the_mcap(stderr: &str, mnt: &Path) {
         "the OS cause: {stderr}"
     );
     if let Some(meta) = stderr.find("metadata.yaml") {
-        assert!(meta > at, "a later metadata.yaml failure comes after the first: {stderr}");
+        assert!(
+            meta > at,
+            "a later metadata.yaml failure comes after the first: {stderr}"
+        );
         assert!(stderr[at..meta].contains("; then: "), "{stderr}");
     }
 }
@@ -701,7 +704,10 @@ fn issue10_repair_refuses_a_file_that_is_not_mcap_and_keeps_the_original() {
         .unwrap()
         .into_iter()
         .map(|p| (p.clone(), std::fs::read(&p).unwrap()))
-        .chain([(dir.join("metadata.yaml"), std::fs::read(dir.join("metadata.yaml")).unwrap())])
+        .chain([(
+            dir.join("metadata.yaml"),
+            std::fs::read(dir.join("metadata.yaml")).unwrap(),
+        )])
         .collect();
     let out = common::bin().args(["repair", dir.to_str().unwrap()]).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -713,7 +719,11 @@ fn issue10_repair_refuses_a_file_that_is_not_mcap_and_keeps_the_original() {
     for (p, bytes) in &before {
         assert!(std::fs::read(p).unwrap() == *bytes, "{} was changed", p.display());
     }
-    assert!(strays(&dir) == ["notes.mcap"] || strays(&dir).is_empty(), "{:?}", strays(&dir));
+    assert!(
+        strays(&dir) == ["notes.mcap"] || strays(&dir).is_empty(),
+        "{:?}",
+        strays(&dir)
+    );
 
     // A rewrite that fails leaves the original as it was, and no temporary file.
     std::fs::remove_file(&notes).unwrap();
@@ -780,7 +790,11 @@ fn issue10_max_file_size_holds() {
     assert!(files.len() >= 3, "{files:?}");
     let sizes: Vec<u64> = files.iter().map(|f| std::fs::metadata(f).unwrap().len()).collect();
     for (f, &size) in files.iter().zip(&sizes) {
-        assert!(size <= 1 << 20, "{} is {size} bytes, over 1 MiB: {sizes:?}", f.display());
+        assert!(
+            size <= 1 << 20,
+            "{} is {size} bytes, over 1 MiB: {sizes:?}",
+            f.display()
+        );
     }
     // Not split needlessly early either.
     for &size in &sizes[..sizes.len() - 1] {
@@ -807,7 +821,10 @@ fn issue10_killed_recording_opens_in_rosbags_and_mcap_without_repair() {
     let start = Instant::now();
     while std::fs::metadata(&second).map(|m| m.len()).unwrap_or(0) < 200_000 {
         assert!(start.elapsed() < Duration::from_secs(60), "no second file");
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before it was killed");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it was killed"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
     child.kill().unwrap(); // SIGKILL
@@ -824,10 +841,17 @@ fn issue10_killed_recording_opens_in_rosbags_and_mcap_without_repair() {
     let last = cut.files[1].path.to_str().unwrap();
     let read = python(&["read", last]);
     assert_eq!(read["messages"].as_u64(), Some(cut.files[1].message_count), "{read}");
-    assert_eq!(read["summary_messages"].as_u64(), Some(cut.files[1].message_count), "{read}");
+    assert_eq!(
+        read["summary_messages"].as_u64(),
+        Some(cut.files[1].message_count),
+        "{read}"
+    );
     // metadata.yaml lists both files, atomically written (no temporary file).
     let y = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
-    assert!(y.contains(&format!("- {}", second.file_name().unwrap().to_str().unwrap())), "{y}");
+    assert!(
+        y.contains(&format!("- {}", second.file_name().unwrap().to_str().unwrap())),
+        "{y}"
+    );
     assert!(strays(&dir).is_empty(), "{:?}", strays(&dir));
     // repair still completes the files.
     let report = record::repair(&dir).unwrap();

@@ -68,7 +68,9 @@ impl ChannelRecords {
     pub fn add_channel(&self, channel: &mcap::records::Channel) {
         let mut r = self.0.lock().expect("channel records");
         r.channels += 1;
-        record(&mut r.bytes, op::CHANNEL, |c| channel.write_le(c).expect("channel to memory"));
+        record(&mut r.bytes, op::CHANNEL, |c| {
+            channel.write_le(c).expect("channel to memory")
+        });
     }
 }
 
@@ -150,7 +152,8 @@ impl DiskFile {
                         if chunk_messages > 0 {
                             let s = &mut self.stats;
                             if s.message_count == chunk_messages {
-                                (s.message_start_time, s.message_end_time) = (index.message_start_time, index.message_end_time);
+                                (s.message_start_time, s.message_end_time) =
+                                    (index.message_start_time, index.message_end_time);
                             }
                             s.message_start_time = s.message_start_time.min(index.message_start_time);
                             s.message_end_time = s.message_end_time.max(index.message_end_time);
@@ -188,7 +191,9 @@ impl DiskFile {
             channel_count: channels,
             ..self.stats.clone()
         };
-        record(out, op::STATISTICS, |c| stats.write_le(c).expect("statistics to memory"));
+        record(out, op::STATISTICS, |c| {
+            stats.write_le(c).expect("statistics to memory")
+        });
         let footer = Footer {
             summary_start,
             summary_offset_start: 0,
@@ -261,7 +266,10 @@ impl Seek for DiskFile {
     fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
         match pos {
             SeekFrom::Current(0) => Ok(self.committed + self.pending.len() as u64),
-            _ => Err(io::Error::new(io::ErrorKind::Unsupported, "the bag file is written in order")),
+            _ => Err(io::Error::new(
+                io::ErrorKind::Unsupported,
+                "the bag file is written in order",
+            )),
         }
     }
     fn stream_position(&mut self) -> io::Result<u64> {

@@ -5,6 +5,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
+use std::path::Path;
 
 /// rosbag2 bag metadata version written.
 pub const METADATA_VERSION: u32 = 8;
@@ -181,6 +182,25 @@ impl BagMetadata {
     pub fn to_yaml(&self) -> String {
         format!("rosbag2_bagfile_information:\n{}", self.yaml_body("  "))
     }
+}
+
+/// Writes `path` via a temporary file, an fsync and a rename, so a crash
+/// leaves the old or the new content; the temporary file never stays behind.
+pub(crate) fn write_atomically(path: &Path, data: &[u8]) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = std::path::PathBuf::from(tmp);
+    let r = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(data)?;
+        f.sync_data()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r
 }
 
 #[cfg(test)]

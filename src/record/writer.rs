@@ -2,13 +2,13 @@
 //! write-failure policy and `metadata.yaml`.
 
 use super::disk::{ChannelRecords, DiskFile};
-use super::metadata::{BagMetadata, FileEntry, Qos, TopicEntry};
+use super::metadata::{write_atomically, BagMetadata, FileEntry, Qos, TopicEntry};
 use super::{error_chain, RecordError};
 use mcap::records::MessageHeader;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -256,11 +256,10 @@ impl BagWriter {
             uncompressed_bytes: 0,
         };
         w.file = Some(w.open_file()?);
-        w.write_metadata_yaml()
-            .map_err(|source| RecordError::WriteMetadata {
-                path: w.dir.join("metadata.yaml"),
-                source,
-            })?;
+        w.write_metadata_yaml().map_err(|source| RecordError::WriteMetadata {
+            path: w.dir.join("metadata.yaml"),
+            source,
+        })?;
         Ok(w)
     }
 
@@ -692,11 +691,7 @@ impl Drop for BagWriter {
     }
 }
 
-fn add_channel(
-    mcap: &mut mcap::Writer<DiskFile>,
-    records: &ChannelRecords,
-    t: &Topic,
-) -> Result<u16, mcap::McapError> {
+fn add_channel(mcap: &mut mcap::Writer<DiskFile>, records: &ChannelRecords, t: &Topic) -> Result<u16, mcap::McapError> {
     let schema = mcap.add_schema(&t.type_name, "ros2msg", t.schema.as_bytes())?;
     let meta = BTreeMap::from([
         ("offered_qos_profiles".to_string(), t.qos.profiles_yaml()),
@@ -712,22 +707,4 @@ fn add_channel(
         metadata: meta,
     });
     Ok(id)
-}
-
-/// Writes `path` via a temporary file, an fsync and a rename, so a crash
-/// leaves the old or the new content; the temporary file never stays behind.
-pub(crate) fn write_atomically(path: &Path, data: &[u8]) -> io::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    let r = (|| {
-        let mut f = File::create(&tmp)?;
-        f.write_all(data)?;
-        f.sync_data()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if r.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    r
 }
