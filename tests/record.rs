@@ -309,36 +309,37 @@ fn same_inputs_give_identical_payloads() {
     }
 }
 
-#[test]
-fn sigkill_mid_run_leaves_a_readable_file_that_repair_completes() {
-    let dir = tmp("kill");
+/// Runs `simulate --output dir --no-sync ARGS` and SIGKILLs it once `file` has `bytes`.
+fn simulate_and_kill(args: &[&str], dir: &Path, file: &Path, bytes: u64) {
     let mut child = common::bin()
-        .args([
-            "simulate",
-            "--duration",
-            "30",
-            "--output",
-            dir.to_str().unwrap(),
-            "--flush-interval-ms",
-            "20",
-            "--no-sync",
-        ])
+        .args(["simulate", "--output", dir.to_str().unwrap(), "--no-sync"])
+        .args(args)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let file = dir.join(format!("{}_0.mcap", dir.file_name().unwrap().to_str().unwrap()));
     let start = Instant::now();
-    while std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0) < 300_000 {
-        assert!(start.elapsed() < Duration::from_secs(20), "no data written");
+    while std::fs::metadata(file).map(|m| m.len()).unwrap_or(0) < bytes {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{} not written",
+            file.display()
+        );
         assert!(
             child.try_wait().unwrap().is_none(),
-            "the run ended before it could be killed"
+            "the run ended before it was killed"
         );
         std::thread::sleep(Duration::from_millis(5));
     }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
+}
+
+#[test]
+fn sigkill_mid_run_leaves_a_readable_file_that_repair_completes() {
+    let dir = tmp("kill");
+    let file = dir.join(format!("{}_0.mcap", dir.file_name().unwrap().to_str().unwrap()));
+    simulate_and_kill(&["--duration", "30", "--flush-interval-ms", "20"], &dir, &file, 300_000);
     // The provisional metadata.yaml (issue 10).
     assert!(dir.join("metadata.yaml").exists());
     // What survives: readable by an independent reader up to the last complete chunk, every message
@@ -639,23 +640,38 @@ fn assert_opens_in_rosbags(dir: &Path) -> u64 {
     info.message_count
 }
 
+/// `gearbox-sim ARGS` recording to `$D/bag` on a full tmpfs of `size`: the
+/// exit status of `policy`, the message (`lead`, then the first failure with
+/// its file and OS cause), and a bag left that opens as it is, with no stray file.
+fn full_disk_case(name: &str, size: &str, args: &str, policy: &str, lead: &str) {
+    let keep = tmp(name);
+    let cmd = format!(
+        "'{}' {args} --no-sync --on-write-error {policy}",
+        env!("CARGO_BIN_EXE_gearbox-sim")
+    );
+    let (out, mnt) = on_small_tmpfs(size, &cmd, &keep);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.success(), policy == "continue", "{policy}: {stderr}");
+    assert!(stderr.contains(lead), "{stderr}");
+    assert_first_failure_is_the_mcap(&stderr, &mnt);
+    assert!(strays(&keep).is_empty(), "left behind: {:?}", strays(&keep));
+    assert_opens_in_rosbags(&keep);
+    std::fs::remove_dir_all(&keep).unwrap();
+    let _ = std::fs::remove_dir(&mnt);
+}
+
 #[test]
 fn issue10_full_disk_names_the_mcap_and_the_os_cause() {
-    for (policy, duration) in [("stop", "12"), ("continue", "6")] {
-        let keep = tmp(&format!("full-{policy}"));
-        let cmd = format!(
-            "'{}' simulate --duration {duration} --output \"$D/bag\" --no-sync --on-write-error {policy}",
-            env!("CARGO_BIN_EXE_gearbox-sim")
-        );
-        let (out, mnt) = on_small_tmpfs("2m", &cmd, &keep);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.success(), policy == "continue", "{policy}: {stderr}");
-        assert_first_failure_is_the_mcap(&stderr, &mnt);
-        assert!(strays(&keep).is_empty(), "left behind: {:?}", strays(&keep));
-        assert_opens_in_rosbags(&keep);
-        std::fs::remove_dir_all(&keep).unwrap();
-        let _ = std::fs::remove_dir(&mnt);
-    }
+    let args = "simulate --duration 12 --output \"$D/bag\"";
+    full_disk_case("full-stop", "2m", args, "stop", "error: cannot write");
+    let args = "simulate --duration 6 --output \"$D/bag\"";
+    full_disk_case(
+        "full-continue",
+        "2m",
+        args,
+        "continue",
+        "warning: recording stopped: cannot write",
+    );
 }
 
 #[test]
@@ -664,26 +680,19 @@ fn issue10_run_on_a_full_disk_reports_the_first_failure() {
     if common::reexec_in_netns("issue10_run_on_a_full_disk_reports_the_first_failure") {
         return;
     }
-    for (policy, size, duration) in [("stop", "2m", "12"), ("continue", "1m", "6")] {
-        let keep = tmp(&format!("run-full-{policy}"));
-        let cmd = format!(
-            "'{}' run --quiet --record \"$D/bag\" --duration {duration} --no-sync --on-write-error {policy}",
-            env!("CARGO_BIN_EXE_gearbox-sim")
-        );
-        let (out, mnt) = on_small_tmpfs(size, &cmd, &keep);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.success(), policy == "continue", "{policy}: {stderr}");
-        let lead = match policy {
-            "stop" => "error: recording failed, run stopped: cannot write",
-            _ => "warning: recording stopped, the run went on: cannot write",
-        };
-        assert!(stderr.contains(lead), "{stderr}");
-        assert_first_failure_is_the_mcap(&stderr, &mnt);
-        assert!(strays(&keep).is_empty(), "left behind: {:?}", strays(&keep));
-        assert_opens_in_rosbags(&keep);
-        std::fs::remove_dir_all(&keep).unwrap();
-        let _ = std::fs::remove_dir(&mnt);
-    }
+    let args = "run --quiet --record \"$D/bag\" --duration 12";
+    full_disk_case(
+        "run-full-stop",
+        "2m",
+        args,
+        "stop",
+        "error: recording failed, run stopped: cannot write",
+    );
+    let (args, lead) = (
+        "run --quiet --record \"$D/bag\" --duration 6",
+        "warning: recording stopped, the run went on: cannot write",
+    );
+    full_disk_case("run-full-continue", "1m", args, "continue", lead);
 }
 
 #[test]
@@ -810,25 +819,16 @@ fn issue10_max_file_size_holds() {
 fn issue10_killed_recording_opens_in_rosbags_and_mcap_without_repair() {
     let dir = tmp("kill-open");
     // Small files, so the kill comes after a split: the new file must already be listed.
-    let mut child = common::bin()
-        .args(["simulate", "--duration", "60", "--output", dir.to_str().unwrap()])
-        .args(["--flush-interval-ms", "50", "--no-sync", "--max-file-size-mib", "1"])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
     let second = dir.join(format!("{}_1.mcap", dir.file_name().unwrap().to_str().unwrap()));
-    let start = Instant::now();
-    while std::fs::metadata(&second).map(|m| m.len()).unwrap_or(0) < 200_000 {
-        assert!(start.elapsed() < Duration::from_secs(60), "no second file");
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before it was killed"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+    let args = [
+        "--duration",
+        "60",
+        "--flush-interval-ms",
+        "50",
+        "--max-file-size-mib",
+        "1",
+    ];
+    simulate_and_kill(&args, &dir, &second, 200_000);
     let cut = record::info(&dir).unwrap();
     assert!(!cut.is_complete() && cut.has_metadata_yaml, "{cut}");
     assert_eq!(cut.files.len(), 2);
