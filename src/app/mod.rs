@@ -34,6 +34,7 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
             rerun,
             rerun_url,
             rerun_out,
+            realtime,
         } => {
             let bag = if no_record {
                 None
@@ -55,6 +56,7 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
                 bag.as_deref(),
                 &recording,
                 live,
+                realtime.options(),
             )
         }
         Command::Simulate {
