@@ -40,6 +40,8 @@ pub struct Field {
     pub name: String,
     pub base: BaseType,
     pub array: ArrayKind,
+    /// The default value as written after the name (empty if none).
+    pub default: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -85,7 +87,53 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
         "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\nbyte level\nstring name\nstring message\nstring hardware_id\nKeyValue[] values\n",
     ),
     ("diagnostic_msgs/DiagnosticArray", "std_msgs/Header header\nDiagnosticStatus[] status\n"),
+    // What the services' REP 2016 descriptions reference (`~/get_type_description`, service hashes).
+    (
+        "service_msgs/ServiceEventInfo",
+        "uint8 REQUEST_SENT = 0\nuint8 REQUEST_RECEIVED = 1\nuint8 RESPONSE_SENT = 2\nuint8 RESPONSE_RECEIVED = 3\nuint8 event_type\nbuiltin_interfaces/Time stamp\nchar[16] client_gid\nint64 sequence_number\n",
+    ),
+    (
+        "type_description_interfaces/FieldType",
+        "uint8 type_id 0\nuint64 capacity\nuint64 string_capacity\nstring<=255 nested_type_name\n",
+    ),
+    ("type_description_interfaces/Field", "string name\nFieldType type\nstring default_value\n"),
+    ("type_description_interfaces/IndividualTypeDescription", "string<=255 type_name\nField[] fields\n"),
+    (
+        "type_description_interfaces/TypeDescription",
+        "IndividualTypeDescription type_description\nIndividualTypeDescription[] referenced_type_descriptions\n",
+    ),
+    ("type_description_interfaces/TypeSource", "string type_name\nstring encoding\nstring raw_file_contents\n"),
+    ("type_description_interfaces/KeyValue", "string key\nstring value\n"),
 ];
+
+/// Every service definition known to the program: `(pkg/Type, text)`,
+/// request and response parted by `---`.
+pub const SERVICES: &[(&str, &str)] = &[
+    ("std_srvs/Trigger", "---\nbool success\nstring message\n"),
+    (
+        "type_description_interfaces/GetTypeDescription",
+        "string type_name\nstring type_hash\nbool include_type_sources true\n---\nbool successful\nstring failure_reason\nTypeDescription type_description\nTypeSource[] type_sources\nKeyValue[] extra_information\n",
+    ),
+];
+
+/// The request and response definitions of service `pkg/Type` (also
+/// `pkg/srv/Type`), parsed as messages `pkg/Type_Request` and `pkg/Type_Response`.
+pub fn lookup_service(full_name: &str) -> Result<(MsgDef, MsgDef), MsgDefError> {
+    let key = full_name.replace("/srv/", "/");
+    let (_, text) = SERVICES
+        .iter()
+        .find(|(n, _)| *n == key)
+        .ok_or_else(|| MsgDefError::Unknown(full_name.to_string()))?;
+    let (request, response) = text.split_once("---\n").ok_or_else(|| MsgDefError::Parse {
+        msg: key.clone(),
+        line: 0,
+        message: "no `---` between request and response".into(),
+    })?;
+    Ok((
+        parse(&format!("{key}_Request"), request)?,
+        parse(&format!("{key}_Response"), response)?,
+    ))
+}
 
 /// Looks up and parses `pkg/Type` (also accepts `pkg/msg/Type`).
 pub fn lookup(full_name: &str) -> Result<MsgDef, MsgDefError> {
@@ -130,7 +178,10 @@ pub fn parse(full_name: &str, text: &'static str) -> Result<MsgDef, MsgDefError>
             continue;
         }
         // A default value may follow the name; the name is the first word.
-        let name = rest.split_whitespace().next().unwrap_or_default().to_string();
+        let (name, default) = match rest.split_once(char::is_whitespace) {
+            Some((n, d)) => (n.to_string(), d.trim().to_string()),
+            None => (rest.to_string(), String::new()),
+        };
         let (elem, array) = match ty.find('[') {
             None => (ty, ArrayKind::Scalar),
             Some(b) => {
@@ -168,7 +219,12 @@ pub fn parse(full_name: &str, text: &'static str) -> Result<MsgDef, MsgDefError>
         {
             return Err(err(i + 1, format!("field name `{name}` is not lower_snake_case")));
         }
-        fields.push(Field { name, base, array });
+        fields.push(Field {
+            name,
+            base,
+            array,
+            default,
+        });
     }
     Ok(MsgDef {
         full_name: full_name.to_string(),
@@ -252,7 +308,8 @@ mod tests {
             Field {
                 name: "header".into(),
                 base: BaseType::Message("std_msgs/Header".into()),
-                array: ArrayKind::Scalar
+                array: ArrayKind::Scalar,
+                default: String::new(),
             }
         );
         assert_eq!(m.fields[1].array, ArrayKind::Unbounded);
@@ -261,6 +318,7 @@ mod tests {
         let p = parse("x/Y", "float64[3] a\nuint8[<=4] b 1\nstring<=8 c\n").unwrap();
         assert_eq!(p.fields[0].array, ArrayKind::Fixed(3));
         assert_eq!(p.fields[1].array, ArrayKind::Bounded(4));
+        assert_eq!(p.fields[1].default, "1");
         assert_eq!(p.fields[2].base, BaseType::BoundedString(8));
         assert!(parse("x/Y", "float64 BadName\n").is_err());
         assert!(matches!(lookup("nope/Nope"), Err(MsgDefError::Unknown(_))));

@@ -39,3 +39,79 @@ pub fn reexec_in_netns(test: &str) -> bool {
     assert!(out.status.success(), "{test} failed inside the network namespace");
     true
 }
+
+/// The venv `scripts/test` sets up (target/test-venv): every Python test
+/// dependency, the ROS 2 Jazzy wheels included.
+fn default_venv_python() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/test-venv/bin/python")
+}
+
+/// The Python interpreter of the tests: `GEARBOX_TEST_PYTHON` (set by
+/// `scripts/test`), else the venv of an earlier `scripts/test` run, else
+/// `python3`.
+pub fn test_python() -> std::path::PathBuf {
+    if let Some(p) = std::env::var_os("GEARBOX_TEST_PYTHON") {
+        return p.into();
+    }
+    let venv = default_venv_python();
+    if venv.exists() {
+        return venv;
+    }
+    "python3".into()
+}
+
+/// The install prefix of the ROS 2 workspace `scripts/test` colcon-builds
+/// (target/ros2-ws/install: gearbox_msgs and the node): `GEARBOX_ROS2_WS`,
+/// else that default. Panics, saying how to get it, when it is missing:
+/// a test that needs ROS 2 never passes by skipping.
+pub fn ros2_ws() -> std::path::PathBuf {
+    let ws: std::path::PathBuf = std::env::var_os("GEARBOX_ROS2_WS")
+        .map(Into::into)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/ros2-ws/install"));
+    assert!(
+        ws.join("setup.bash").exists(),
+        "no colcon install at {} (GEARBOX_ROS2_WS): run scripts/test, which builds it",
+        ws.display()
+    );
+    ws
+}
+
+/// A command running `script` (with the caller's further args) under the
+/// test Python with the ROS 2 workspace's environment, as a ROS 2 user's shell
+/// has it after `source install/setup.bash`: rclpy, Fast DDS and
+/// gearbox_msgs importable.
+pub fn ros2_python_command(script: impl AsRef<std::ffi::OsStr>) -> std::process::Command {
+    let python = test_python();
+    let ws = ros2_ws();
+    let mut c = std::process::Command::new("bash");
+    c.args(["-c", r#"source "$1/setup.bash" && exec "$2" "${@:3}""#, "bash"])
+        .arg(&ws)
+        .arg(&python)
+        .arg(script);
+    // The venv itself is the prefix of the ROS 2 wheels (share/ament_index).
+    if let Some(prefix) = python.parent().and_then(|bin| bin.parent()) {
+        if prefix.join("share/ament_index").is_dir() {
+            let mut path = std::ffi::OsString::from(prefix);
+            if let Some(old) = std::env::var_os("AMENT_PREFIX_PATH") {
+                path.push(":");
+                path.push(old);
+            }
+            c.env("AMENT_PREFIX_PATH", path);
+        }
+    }
+    c
+}
+
+/// Whether this is a CI run (`CI=true`): a missing reference then fails a
+/// test instead of skipping it.
+pub fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true")
+}
+
+/// The colcon install of msg/ if it exists (`ros2_ws()` panics without it).
+pub fn ros2_ws_if_built() -> Option<std::path::PathBuf> {
+    let ws: std::path::PathBuf = std::env::var_os("GEARBOX_ROS2_WS")
+        .map(Into::into)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/ros2-ws/install"));
+    ws.join("setup.bash").exists().then_some(ws)
+}

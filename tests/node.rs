@@ -10,7 +10,8 @@ use gearbox_sim::ros::wire::*;
 use ros2_client::log::Log;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::rcl_interfaces::{
-    GetParametersRequest, GetParametersResponse, SetParametersRequest, SetParametersResponse,
+    DescribeParametersRequest, DescribeParametersResponse, GetParametersRequest, GetParametersResponse,
+    SetParametersRequest, SetParametersResponse,
 };
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue, QosProfile, ServiceMapping,
@@ -293,6 +294,12 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
         "no rejection warning in /rosout: {:?}",
         logs.iter().map(|l| &l.msg).collect::<Vec<_>>()
     );
+    // Issue 11 gap 4: rcl's logger name for /gearbox/gearbox_sim.
+    assert!(
+        logs.iter().all(|l| l.name == "gearbox.gearbox_sim"),
+        "logger names {:?}",
+        logs.iter().map(|l| &l.name).collect::<Vec<_>>()
+    );
     let d = drain(&diag);
     let rejected: u64 = d
         .iter()
@@ -358,10 +365,54 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
         set("sun.mass_kg", ParameterValue::Double(60.0)),
     );
     assert!(
-        !r.results[0].successful && r.results[0].reason.contains("structural"),
+        !r.results[0].successful && r.results[0].reason.contains("read-only"),
         "{:?}",
         r.results[0]
     );
+    // Issue 11 gap 3: descriptors from the configuration's parameter table.
+    let d: DescribeParametersResponse = c.call(
+        node_ns,
+        "describe_parameters",
+        "rcl_interfaces",
+        "DescribeParameters",
+        DescribeParametersRequest {
+            names: vec!["sun.mass_kg".into(), "simulation.real_time_factor".into()],
+        },
+    );
+    assert!(
+        d.values[0].read_only && d.values[0].description == "Mass of the sun. Unit: kg.",
+        "{:?}",
+        d.values[0]
+    );
+    assert!(!d.values[1].read_only, "{:?}", d.values[1]);
+    let r = &d.values[1].floating_point_range;
+    assert!(
+        r.len() == 1 && r[0].from_value == 0.0 && r[0].to_value == 1000.0,
+        "{:?}",
+        d.values[1]
+    );
+    // Issue 11 gap 5: ~/get_type_description answers for the node's types.
+    let hash = gearbox_sim::ros::type_description::type_hash("gearbox_msgs/ToothForces").unwrap();
+    let t: GetTypeDescriptionResponse = c.call(
+        node_ns,
+        "get_type_description",
+        "type_description_interfaces",
+        "GetTypeDescription",
+        GetTypeDescriptionRequest {
+            type_name: "gearbox_msgs/msg/ToothForces".into(),
+            type_hash: hash,
+            include_type_sources: true,
+        },
+    );
+    assert!(t.successful, "{}", t.failure_reason);
+    assert_eq!(
+        t.type_description,
+        gearbox_sim::ros::type_description::describe("gearbox_msgs/ToothForces").unwrap()
+    );
+    assert!(t
+        .type_sources
+        .iter()
+        .any(|s| s.raw_file_contents.contains("sun_drive_force_n")));
 
     // Aero loads now on: the drive force varies with the 3rd carrier harmonic.
     std::thread::sleep(Duration::from_millis(600));

@@ -176,6 +176,13 @@ fn mcap_structure_and_metadata_yaml() {
             gearbox_sim::msgdef::schema_text(&schema.name).unwrap()
         );
         let qos: serde_yaml_ng::Value = serde_yaml_ng::from_str(&c.metadata["offered_qos_profiles"]).unwrap();
+        // REP 2016 hash (tests/type_hashes.rs: equal to rosidl's).
+        assert_eq!(
+            c.metadata["topic_type_hash"],
+            gearbox_sim::ros::type_description::type_hash(&schema.name).unwrap(),
+            "{}",
+            c.topic
+        );
         let reliability = if c.topic == "/clock" { 2 } else { 1 };
         assert_eq!(qos[0]["reliability"].as_u64(), Some(reliability), "{}", c.topic);
         assert_eq!(
@@ -217,6 +224,15 @@ fn mcap_structure_and_metadata_yaml() {
     );
     assert_eq!(b["files"][0]["message_count"].as_u64(), Some(lines.len() as u64));
     assert_eq!(b["topics_with_message_count"].as_sequence().unwrap().len(), 5);
+    for t in b["topics_with_message_count"].as_sequence().unwrap() {
+        let m = &t["topic_metadata"];
+        let ty = m["type"].as_str().unwrap();
+        assert_eq!(
+            m["type_description_hash"].as_str().unwrap(),
+            gearbox_sim::ros::type_description::type_hash(ty).unwrap(),
+            "{ty}"
+        );
+    }
     assert_eq!(b["custom_data"]["gearbox_sim.lost_messages"].as_str(), Some("0"));
     assert_eq!(
         b["custom_data"]["gearbox_sim.config_json"].as_str(),

@@ -4,6 +4,7 @@
 //! parameter (dotted ROS 2 name) and the constraint it breaks.
 
 pub mod raw;
+pub mod spec;
 
 use crate::model::{
     AeroLoads, BearingParams, CentralMember, ContactLaw, GearboxParams, Geometry, MeshParams, PlanetBody,
@@ -292,20 +293,29 @@ impl Checker {
         }
         true
     }
-    fn positive(&mut self, field: &str, v: f64) {
-        if self.finite(field, v) && v <= 0.0 {
-            self.fail(field, v, "must be > 0");
-        }
+    /// Checks `v` against the bound of `field` in the parameter table.
+    fn check(&mut self, field: &str, v: f64) -> bool {
+        self.finite(field, v) && self.within(field, v, v)
     }
-    fn non_negative(&mut self, field: &str, v: f64) {
-        if self.finite(field, v) && v < 0.0 {
-            self.fail(field, v, "must be >= 0");
-        }
+    /// As `check`, for an integer (shown as written).
+    fn check_count(&mut self, field: &str, v: i64) -> bool {
+        self.within(field, v as f64, v)
     }
-    fn range(&mut self, field: &str, v: f64, lo: f64, hi: f64) {
-        if self.finite(field, v) && !(lo..=hi).contains(&v) {
-            self.fail(field, v, &format!("must be in [{lo}, {hi}]"));
+    fn within(&mut self, field: &str, v: f64, shown: impl fmt::Display) -> bool {
+        let Some(p) = spec::spec(field) else {
+            self.fail(field, shown, "has no entry in the parameter table (src/config/spec.rs)");
+            return false;
+        };
+        let ok = p.bound.admits(v);
+        if !ok {
+            self.fail(field, shown, &p.constraint());
         }
+        ok
+    }
+    /// A word that is none of those the table allows for `field`.
+    fn not_one_of(&mut self, field: &str, v: &str) {
+        let constraint = spec::spec(field).map(|p| p.constraint()).unwrap_or_default();
+        self.fail(field, v, &constraint);
     }
 }
 
@@ -316,9 +326,7 @@ const DEG: f64 = PI / 180.0;
 pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     let mut c = Checker { errors: Vec::new() };
 
-    if r.planets.count < 2 {
-        c.fail("planets.count", r.planets.count, "must be >= 2");
-    }
+    c.check_count("planets.count", r.planets.count);
     let n = r.planets.count.max(0) as usize;
     let angles_rad: Vec<f64> = match &r.planets.angles_deg {
         None => crate::model::equally_spaced(n.max(2)),
@@ -341,9 +349,7 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         ("teeth.planet", r.teeth.planet),
         ("teeth.ring", r.teeth.ring),
     ] {
-        if z < 3 {
-            c.fail(name, z, "must be >= 3");
-        }
+        c.check_count(name, z);
     }
     if r.teeth.ring > 0 && r.teeth.ring != r.teeth.sun + 2 * r.teeth.planet {
         c.fail(
@@ -365,7 +371,7 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         ("geometry.planet_pitch_diameter_mm", g.planet_pitch_diameter_mm),
         ("geometry.ring_pitch_diameter_mm", g.ring_pitch_diameter_mm),
     ] {
-        c.positive(name, v);
+        c.check(name, v);
     }
     let pitch_centre = 0.5 * (g.sun_pitch_diameter_mm + g.planet_pitch_diameter_mm);
     if g.centre_distance_mm.is_finite() && (g.centre_distance_mm - pitch_centre).abs() > g.module_mm.abs().max(1e-9) {
@@ -408,13 +414,13 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     }
 
     let central = |c: &mut Checker, name: &str, m: &RawCentral| {
-        c.positive(&format!("{name}.mass_kg"), m.mass_kg);
-        c.positive(&format!("{name}.equivalent_mass_kg"), m.equivalent_mass_kg);
-        c.non_negative(
+        c.check(&format!("{name}.mass_kg"), m.mass_kg);
+        c.check(&format!("{name}.equivalent_mass_kg"), m.equivalent_mass_kg);
+        c.check(
             &format!("{name}.support_stiffness_n_per_m"),
             m.support_stiffness_n_per_m,
         );
-        c.non_negative(
+        c.check(
             &format!("{name}.torsional_stiffness_n_per_m"),
             m.torsional_stiffness_n_per_m,
         );
@@ -428,24 +434,16 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     let carrier = central(&mut c, "carrier", &r.carrier);
     let ring = central(&mut c, "ring", &r.ring);
     let sun = central(&mut c, "sun", &r.sun);
-    c.positive("planet.mass_kg", r.planet.mass_kg);
-    c.positive("planet.equivalent_mass_kg", r.planet.equivalent_mass_kg);
+    c.check("planet.mass_kg", r.planet.mass_kg);
+    c.check("planet.equivalent_mass_kg", r.planet.equivalent_mass_kg);
 
     let mesh = |c: &mut Checker, name: &str, m: &RawMesh| {
-        c.range(&format!("{name}.pressure_angle_deg"), m.pressure_angle_deg, 5.0, 45.0);
-        c.positive(&format!("{name}.mean_stiffness_n_per_m"), m.mean_stiffness_n_per_m);
-        c.range(&format!("{name}.contact_ratio"), m.contact_ratio, 1.0, 2.0);
-        if c.finite(&format!("{name}.two_pair_stiffness_ratio"), m.two_pair_stiffness_ratio)
-            && m.two_pair_stiffness_ratio < 1.0
-        {
-            c.fail(
-                &format!("{name}.two_pair_stiffness_ratio"),
-                m.two_pair_stiffness_ratio,
-                "must be >= 1 (two pairs are stiffer than one)",
-            );
-        }
-        c.non_negative(&format!("{name}.backlash_mm"), m.backlash_mm);
-        c.non_negative(&format!("{name}.radial_gap_mm"), m.radial_gap_mm);
+        c.check(&format!("{name}.pressure_angle_deg"), m.pressure_angle_deg);
+        c.check(&format!("{name}.mean_stiffness_n_per_m"), m.mean_stiffness_n_per_m);
+        c.check(&format!("{name}.contact_ratio"), m.contact_ratio);
+        c.check(&format!("{name}.two_pair_stiffness_ratio"), m.two_pair_stiffness_ratio);
+        c.check(&format!("{name}.backlash_mm"), m.backlash_mm);
+        c.check(&format!("{name}.radial_gap_mm"), m.radial_gap_mm);
         MeshParams {
             pressure_angle_rad: m.pressure_angle_deg * DEG,
             mean_stiffness_n_per_m: m.mean_stiffness_n_per_m,
@@ -462,18 +460,18 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         "rectangular" => StiffnessVariation::Rectangular,
         "constant" => StiffnessVariation::Constant,
         other => {
-            c.fail("mesh_stiffness.variation", other, "must be `rectangular` or `constant`");
+            c.not_one_of("mesh_stiffness.variation", other);
             StiffnessVariation::Constant
         }
     };
-    c.finite(
+    c.check(
         "mesh_stiffness.ring_sun_phase_offset_cycles",
         r.mesh_stiffness.ring_sun_phase_offset_cycles,
     );
 
     let bearing = |c: &mut Checker, name: &str, b: &RawBearing| {
-        c.non_negative(&format!("{name}.stiffness_n_per_m"), b.stiffness_n_per_m);
-        c.non_negative(&format!("{name}.clearance_mm"), b.clearance_mm);
+        c.check(&format!("{name}.stiffness_n_per_m"), b.stiffness_n_per_m);
+        c.check(&format!("{name}.clearance_mm"), b.clearance_mm);
         BearingParams {
             stiffness_n_per_m: b.stiffness_n_per_m,
             clearance_m: b.clearance_mm * MM,
@@ -493,26 +491,26 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     let contact = match r.contact.law.as_str() {
         "exact" => ContactLaw::Exact,
         "smoothed" => {
-            c.positive("contact.smoothing_sigma", r.contact.smoothing_sigma);
-            c.positive("contact.characteristic_length_m", r.contact.characteristic_length_m);
+            c.check("contact.smoothing_sigma", r.contact.smoothing_sigma);
+            c.check("contact.characteristic_length_m", r.contact.characteristic_length_m);
             ContactLaw::Smoothed {
                 sigma: r.contact.smoothing_sigma,
                 characteristic_length_m: r.contact.characteristic_length_m,
             }
         }
         other => {
-            c.fail("contact.law", other, "must be `exact` or `smoothed`");
+            c.not_one_of("contact.law", other);
             ContactLaw::Exact
         }
     };
 
-    c.positive("operating.mesh_frequency_hz", r.operating.mesh_frequency_hz);
-    c.finite("operating.carrier_torque_n_m", r.operating.carrier_torque_n_m);
-    c.finite(
+    c.check("operating.mesh_frequency_hz", r.operating.mesh_frequency_hz);
+    c.check("operating.carrier_torque_n_m", r.operating.carrier_torque_n_m);
+    c.check(
         "operating.initial_carrier_angle_deg",
         r.operating.initial_carrier_angle_deg,
     );
-    c.non_negative("gravity_m_per_s2", r.gravity_m_per_s2);
+    c.check("gravity_m_per_s2", r.gravity_m_per_s2);
     let a = &r.aero;
     for (name, v) in [
         ("aero.mean_force_x_n", a.mean_force_x_n),
@@ -522,22 +520,22 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         ("aero.amplitude_force_y_n", a.amplitude_force_y_n),
         ("aero.amplitude_torque_n_m", a.amplitude_torque_n_m),
     ] {
-        c.finite(name, v);
+        c.check(name, v);
     }
-    c.range("damping.modal_damping_ratio", r.damping.modal_damping_ratio, 0.0, 1.0);
+    c.check("damping.modal_damping_ratio", r.damping.modal_damping_ratio);
 
     let i = &r.integrator;
     let integrator = match i.method.as_str() {
         "rk4" => {
-            c.positive("integrator.rk4_step_s", i.rk4_step_s);
+            c.check("integrator.rk4_step_s", i.rk4_step_s);
             IntegratorSettings::Rk4 {
                 step_secs: i.rk4_step_s,
             }
         }
         "dopri5" => {
-            c.range("integrator.rel_tol", i.rel_tol, 1e-14, 0.1);
-            c.positive("integrator.abs_tol_m", i.abs_tol_m);
-            c.positive("integrator.max_step_s", i.max_step_s);
+            c.check("integrator.rel_tol", i.rel_tol);
+            c.check("integrator.abs_tol_m", i.abs_tol_m);
+            c.check("integrator.max_step_s", i.max_step_s);
             IntegratorSettings::Dopri5 {
                 rel_tol: i.rel_tol,
                 abs_tol_m: i.abs_tol_m,
@@ -545,10 +543,10 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             }
         }
         "exact" => {
-            c.range("integrator.exact_substep_s", i.exact_substep_s, 1e-6, 1e-3);
-            c.range("integrator.rel_tol", i.rel_tol, 1e-14, 0.1);
-            c.positive("integrator.abs_tol_m", i.abs_tol_m);
-            c.positive("integrator.max_step_s", i.max_step_s);
+            c.check("integrator.exact_substep_s", i.exact_substep_s);
+            c.check("integrator.rel_tol", i.rel_tol);
+            c.check("integrator.abs_tol_m", i.abs_tol_m);
+            c.check("integrator.max_step_s", i.max_step_s);
             IntegratorSettings::Exact {
                 substep_secs: i.exact_substep_s,
                 rel_tol: i.rel_tol,
@@ -557,13 +555,13 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             }
         }
         other => {
-            c.fail("integrator.method", other, "must be `exact`, `dopri5` or `rk4`");
+            c.not_one_of("integrator.method", other);
             IntegratorSettings::Rk4 { step_secs: 1e-5 }
         }
     };
     let s = &r.simulation;
-    c.range("simulation.tick_rate_hz", s.tick_rate_hz, 1.0, 100_000.0);
-    c.range("simulation.real_time_factor", s.real_time_factor, 0.0, 1000.0);
+    c.check("simulation.tick_rate_hz", s.tick_rate_hz);
+    c.check("simulation.real_time_factor", s.real_time_factor);
     if c.finite("simulation.publish_rate_hz", s.publish_rate_hz) && s.tick_rate_hz.is_finite() {
         let k = s.tick_rate_hz / s.publish_rate_hz;
         if !(s.publish_rate_hz > 0.0 && s.publish_rate_hz <= s.tick_rate_hz && (k - k.round()).abs() < 1e-9) {
@@ -574,12 +572,7 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             );
         }
     }
-    c.range(
-        "simulation.vibration_sample_rate_hz",
-        s.vibration_sample_rate_hz,
-        1.0,
-        1e6,
-    );
+    c.check("simulation.vibration_sample_rate_hz", s.vibration_sample_rate_hz);
 
     if !c.errors.is_empty() {
         return Err(ConfigError::Invalid(c.errors));

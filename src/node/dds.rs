@@ -6,15 +6,18 @@ use super::env::DdsEnvironment;
 use super::live_viz::LiveItem;
 use super::recorder::{RecordCounters, RecordItem};
 use super::{Control, Counters, Lateness, NodeError, TickOut};
+use crate::config::spec::{self, Bound};
 use crate::config::Config;
 use crate::model::{AeroLoads, ContactState};
+use crate::ros::type_description::TypeRegistry;
 use crate::ros::wire::*;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
-use ros2_client::dds::{Publisher, Server, ServiceMapping, Subscription};
+use ros2_client::dds::{NodeLoggingHandle, Publisher, RosoutRaw, Server, ServiceMapping, Subscription};
 use ros2_client::log::LogLevel;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile, ServiceTypeName,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, NumericRange, ParameterDescriptor, ParameterType,
+    ParameterValue, QosProfile, ServiceTypeName,
 };
 use std::io::{IsTerminal, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -41,6 +44,45 @@ pub struct NodeSettings {
     pub start_paused: bool,
     /// Service mapping for the world-control services.
     pub service_mapping: ServiceMapping,
+}
+
+/// The logger name rcl gives node `name` in `namespace`: the namespace
+/// without its leading `/`, slashes as dots, then the name
+/// (`/gearbox` + `gearbox_sim` -> `gearbox.gearbox_sim`).
+pub fn logger_name(namespace: &str, name: &str) -> String {
+    let ns = namespace.trim_matches('/');
+    if ns.is_empty() {
+        name.to_string()
+    } else {
+        format!("{}.{name}", ns.replace('/', "."))
+    }
+}
+
+/// `/rosout` under the node's rcl logger name (ros2-client's own macro
+/// would use the bare node name).
+struct Logger {
+    handle: NodeLoggingHandle,
+    name: String,
+}
+
+impl Logger {
+    fn write(&self, level: LogLevel, msg: &str, file: &str, line: u32) {
+        self.handle.rosout_raw(
+            ros2_client::builtin_interfaces::Time::now(),
+            level,
+            &self.name,
+            msg,
+            file,
+            "gearbox_sim::node::dds",
+            line,
+        );
+    }
+}
+
+macro_rules! log {
+    ($logger:expr, $level:expr, $($arg:tt)+) => {
+        $logger.write($level, &format!($($arg)+), file!(), line!())
+    };
 }
 
 /// QoS of each topic (documented in the README).
@@ -74,16 +116,47 @@ fn service_qos() -> QosProfile {
         .history(History::KeepLast { depth: 10 })
 }
 
-/// Parameters that may change while running; everything else is structural.
-const RUNTIME_PARAMETERS: [&str; 7] = [
-    "simulation.real_time_factor",
-    "simulation.publish_rate_hz",
-    "gravity_enabled",
-    "aero.enabled",
-    "aero.amplitude_force_x_n",
-    "aero.amplitude_force_y_n",
-    "aero.amplitude_torque_n_m",
-];
+/// The `describe_parameters` answer for `name` (value `v`), from the
+/// configuration's parameter table: description with unit, the bound in
+/// words and as a range where it is one, read-only unless settable while
+/// running.
+fn descriptor(name: &str, v: &ParameterValue) -> Option<ParameterDescriptor> {
+    let p = spec::spec(name)?;
+    let range = match (p.bound, v) {
+        (Bound::Range(lo, hi), ParameterValue::Integer(_)) if lo.fract() == 0.0 && hi.fract() == 0.0 => {
+            NumericRange::IntegerRange {
+                from_value: lo as i64,
+                to_value: hi as i64,
+                step: 1,
+            }
+        }
+        (Bound::Range(lo, hi), ParameterValue::Double(_)) => NumericRange::FloatingPointRange {
+            from_value: lo,
+            to_value: hi,
+            step: 0.0,
+        },
+        _ => NumericRange::NotSpecified,
+    };
+    let mut constraints = p.constraint();
+    if !p.runtime {
+        if !constraints.is_empty() {
+            constraints.push_str("; ");
+        }
+        constraints.push_str(&format!(
+            "structural: restart with --ros-args -p {name}:=<value> to change it"
+        ));
+    }
+    Some(ParameterDescriptor {
+        name: name.to_string(),
+        // ros2-client fills in the type from the value.
+        param_type: ParameterType::NotSet,
+        description: p.description_with_unit(),
+        additional_constraints: constraints,
+        read_only: !p.runtime,
+        dynamic_typing: false,
+        range,
+    })
+}
 
 fn to_parameter(v: &serde_yaml_ng::Value) -> Option<ParameterValue> {
     use serde_yaml_ng::Value as V;
@@ -110,22 +183,15 @@ fn as_f64(v: &ParameterValue) -> Option<f64> {
 
 /// Checks a parameter change; the refusal text reaches `ros2 param set`.
 fn validate_parameter(name: &str, value: &ParameterValue, tick_rate_hz: f64) -> Result<(), String> {
-    if !RUNTIME_PARAMETERS.contains(&name) {
-        return Err(format!(
-            "`{name}` is structural and read-only while running; restart with --ros-args -p {name}:=<value>"
-        ));
-    }
+    let p = match spec::spec(name) {
+        Some(p) if p.runtime => p,
+        _ => {
+            return Err(format!(
+                "`{name}` is structural and read-only while running; restart with --ros-args -p {name}:=<value>"
+            ))
+        }
+    };
     match name {
-        "gravity_enabled" | "aero.enabled" => match value {
-            ParameterValue::Boolean(_) => Ok(()),
-            _ => Err(format!("`{name}` must be a boolean")),
-        },
-        "simulation.real_time_factor" => match as_f64(value) {
-            Some(f) if f.is_finite() && (0.0..=1000.0).contains(&f) => Ok(()),
-            _ => Err(format!(
-                "`{name}` must be a number in [0, 1000] (0 = as fast as possible)"
-            )),
-        },
         "simulation.publish_rate_hz" => match as_f64(value) {
             Some(f)
                 if f > 0.0 && f <= tick_rate_hz && ((tick_rate_hz / f) - (tick_rate_hz / f).round()).abs() < 1e-9 =>
@@ -134,9 +200,13 @@ fn validate_parameter(name: &str, value: &ParameterValue, tick_rate_hz: f64) -> 
             }
             _ => Err(format!("`{name}` must divide the tick rate {tick_rate_hz} Hz")),
         },
+        _ if p.bound == Bound::Any => match value {
+            ParameterValue::Boolean(_) => Ok(()),
+            _ => Err(format!("`{name}` must be a boolean")),
+        },
         _ => match as_f64(value) {
-            Some(f) if f.is_finite() && f.abs() <= 1e7 => Ok(()),
-            _ => Err(format!("`{name}` must be a finite number with magnitude <= 1e7")),
+            Some(f) if f.is_finite() && p.bound.admits(f) => Ok(()),
+            _ => Err(format!("`{name}` {}", p.constraint())),
         },
     }
 }
@@ -160,6 +230,23 @@ struct Services {
 
 fn dds_err(e: impl std::fmt::Debug) -> NodeError {
     NodeError::Dds(format!("{e:?}"))
+}
+
+/// `pkg/msg/ty` with its REP 2016 hash, which its endpoints announce;
+/// registered for `~/get_type_description`.
+fn message_type(types: &mut TypeRegistry, pkg: &str, ty: &str) -> Result<MessageTypeName, NodeError> {
+    let hash = types
+        .add_message(&format!("{pkg}/{ty}"))
+        .map_err(|e| NodeError::Dds(e.to_string()))?;
+    Ok(MessageTypeName::new(pkg, ty).with_type_hash(&hash))
+}
+
+/// `pkg/srv/ty` with its REP 2016 hash, registered likewise.
+fn service_type(types: &mut TypeRegistry, pkg: &str, ty: &str) -> Result<ServiceTypeName, NodeError> {
+    let hash = types
+        .add_service(&format!("{pkg}/{ty}"))
+        .map_err(|e| NodeError::Dds(e.to_string()))?;
+    Ok(ServiceTypeName::new(pkg, ty).with_type_hash(&hash))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -189,6 +276,9 @@ pub(super) fn run(
     let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
     for (name, value) in &parameters {
         if let Some(v) = to_parameter(value) {
+            if let Some(d) = descriptor(name, &v) {
+                options = options.describe_parameter(d);
+            }
             options = options.declare_parameter(name, v);
         }
     }
@@ -277,10 +367,11 @@ pub(super) fn run(
         }
         .map_err(|e| NodeError::Environment(format!("topic name {target}: {e:?}")))
     };
+    let mut types = TypeRegistry::default();
     macro_rules! publisher {
         ($t:ty, $base:expr, $pkg:expr, $ty:expr, $qos:expr) => {{
             let topic = node
-                .create_topic(&name($base)?, MessageTypeName::new($pkg, $ty), &$qos)
+                .create_topic(&name($base)?, message_type(&mut types, $pkg, $ty)?, &$qos)
                 .map_err(dds_err)?;
             node.create_publisher::<$t>(&topic, None).map_err(dds_err)?
         }};
@@ -298,7 +389,7 @@ pub(super) fn run(
     let torque_topic = node
         .create_topic(
             &name("carrier_torque")?,
-            MessageTypeName::new("std_msgs", "Float64"),
+            message_type(&mut types, "std_msgs", "Float64")?,
             &command_qos(),
         )
         .map_err(dds_err)?;
@@ -306,12 +397,24 @@ pub(super) fn run(
     let aero_topic = node
         .create_topic(
             &name("aero_load")?,
-            MessageTypeName::new("geometry_msgs", "Wrench"),
+            message_type(&mut types, "geometry_msgs", "Wrench")?,
             &command_qos(),
         )
         .map_err(dds_err)?;
     let aero_sub: Subscription<Wrench> = node.create_subscription(&aero_topic, None).map_err(dds_err)?;
-    let trigger = ServiceTypeName::new("std_srvs", "Trigger");
+    let trigger = service_type(&mut types, "std_srvs", "Trigger")?;
+    // rcl's `~/get_type_description`, for the types of this node's endpoints.
+    let describe_type = service_type(&mut types, "type_description_interfaces", "GetTypeDescription")?;
+    let type_server: Server<GetTypeDescriptionRequest, GetTypeDescriptionResponse> = node
+        .create_server(
+            ServiceMapping::Enhanced,
+            &Name::new(&node.fully_qualified_name(), "get_type_description")
+                .map_err(|e| NodeError::Environment(format!("service name: {e:?}")))?,
+            &describe_type,
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(dds_err)?;
     let mut server = |base: &str| -> Result<Server<TriggerRequest, TriggerResponse>, NodeError> {
         node.create_server(
             settings.service_mapping,
@@ -346,8 +449,12 @@ pub(super) fn run(
     let vibration_rate = config.simulation.vibration_sample_rate_hz;
     let mut paused = settings.start_paused;
     let mut fault_sent = false;
-    ros2_client::rosout!(
-        node,
+    let logger = Logger {
+        handle: node.logging_handle(),
+        name: logger_name(&settings.namespace, &settings.node_name),
+    };
+    log!(
+        logger,
         LogLevel::Info,
         "gearbox_sim started: domain {}, namespace {}, tick {} Hz",
         env.domain_id,
@@ -415,7 +522,7 @@ pub(super) fn run(
             match validate_torque(m.data, settings.max_torque_n_m) {
                 Ok(t) => torque_cmd = Some(t),
                 Err(why) => reject(
-                    &node,
+                    &logger,
                     &counters,
                     &mut last_warn,
                     &mut suppressed_warnings,
@@ -433,7 +540,7 @@ pub(super) fn run(
             match validate_wrench(&w, settings.max_force_n, settings.max_torque_n_m) {
                 Ok(c) => aero_cmd = Some(c),
                 Err(why) => reject(
-                    &node,
+                    &logger,
                     &counters,
                     &mut last_warn,
                     &mut suppressed_warnings,
@@ -482,10 +589,14 @@ pub(super) fn run(
             }
         }
 
+        while let Ok(Some((id, req))) = type_server.receive_request() {
+            let _ = type_server.send_response(id, type_description_response(&types, &req));
+        }
+
         let fault = disconnected && counters.fault.lock().map(|f| f.is_some()).unwrap_or(false);
         if fault && !fault_sent {
             let why = counters.fault.lock().ok().and_then(|f| f.clone()).unwrap_or_default();
-            ros2_client::rosout!(node, LogLevel::Error, "{why}");
+            log!(logger, LogLevel::Error, "{why}");
         }
         if last_diag.elapsed() >= Duration::from_secs(1) || (disconnected && !fault_sent) {
             last_diag = Instant::now();
@@ -531,7 +642,7 @@ pub(super) fn run(
             if status_line {
                 eprintln!();
             }
-            ros2_client::rosout!(node, LogLevel::Info, "gearbox_sim stopping");
+            log!(logger, LogLevel::Info, "gearbox_sim stopping");
             // Let reliable delivery of the last samples, the final
             // diagnostics and the log lines finish before the participant goes.
             std::thread::sleep(Duration::from_millis(300));
@@ -575,6 +686,32 @@ fn publish_tick(
             &out.vibration_x,
             &out.vibration_y,
         ));
+    }
+}
+
+fn type_description_response(types: &TypeRegistry, req: &GetTypeDescriptionRequest) -> GetTypeDescriptionResponse {
+    match types.lookup(&req.type_name, &req.type_hash, req.include_type_sources) {
+        Ok((type_description, sources)) => GetTypeDescriptionResponse {
+            successful: true,
+            failure_reason: String::new(),
+            type_description,
+            type_sources: sources
+                .into_iter()
+                .map(|(type_name, encoding, raw_file_contents)| TypeSource {
+                    type_name,
+                    encoding: encoding.to_string(),
+                    raw_file_contents,
+                })
+                .collect(),
+            extra_information: Vec::new(),
+        },
+        Err(failure_reason) => GetTypeDescriptionResponse {
+            successful: false,
+            failure_reason,
+            type_description: Default::default(),
+            type_sources: Vec::new(),
+            extra_information: Vec::new(),
+        },
     }
 }
 
@@ -625,7 +762,7 @@ fn send_command(controls: &Sender<Control>, counters: &Counters, c: Control) {
 
 /// Counts a rejected command and logs it to rosout, at most one line a
 /// second (a flood of bad commands must not flood the log).
-fn reject(node: &Node, counters: &Counters, last: &mut Option<Instant>, suppressed: &mut u64, why: &str) {
+fn reject(logger: &Logger, counters: &Counters, last: &mut Option<Instant>, suppressed: &mut u64, why: &str) {
     counters.rejected_commands.fetch_add(1, Ordering::Relaxed);
     if last.is_none_or(|l| l.elapsed() >= Duration::from_secs(1)) {
         let extra = if *suppressed > 0 {
@@ -633,7 +770,7 @@ fn reject(node: &Node, counters: &Counters, last: &mut Option<Instant>, suppress
         } else {
             String::new()
         };
-        ros2_client::rosout!(*node, LogLevel::Warn, "{why}; keeping the last good command{extra}");
+        log!(logger, LogLevel::Warn, "{why}; keeping the last good command{extra}");
         *last = Some(Instant::now());
         *suppressed = 0;
     } else {

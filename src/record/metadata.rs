@@ -97,6 +97,12 @@ pub struct FileEntry {
     pub message_count: u64,
 }
 
+/// The REP 2016 hash of `type_name` (rosbag2's `type_description_hash`;
+/// empty for a type without a definition here, as rosbag2 writes it then).
+pub fn type_hash(type_name: &str) -> String {
+    crate::ros::type_description::type_hash(type_name).unwrap_or_default()
+}
+
 /// What `metadata.yaml` says.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct BagMetadata {
@@ -141,7 +147,7 @@ impl BagMetadata {
             let _ = writeln!(o, "{ind}      type: {}", t.type_name);
             let _ = writeln!(o, "{ind}      serialization_format: cdr");
             let _ = writeln!(o, "{ind}      offered_qos_profiles: {}", q(&t.offered_qos_profiles));
-            let _ = writeln!(o, "{ind}      type_description_hash: \"\"");
+            let _ = writeln!(o, "{ind}      type_description_hash: {}", q(&type_hash(&t.type_name)));
             let _ = writeln!(o, "{ind}    message_count: {}", t.message_count);
         }
         if self.topics.is_empty() {
@@ -211,6 +217,10 @@ mod tests {
         assert_eq!(b["starting_time"]["nanoseconds_since_epoch"].as_u64(), Some(1_000_000));
         let t = &b["topics_with_message_count"][0];
         assert_eq!(t["message_count"].as_u64(), Some(3));
+        assert_eq!(
+            t["topic_metadata"]["type_description_hash"].as_str(),
+            Some("RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564")
+        );
         let qos: serde_yaml_ng::Value =
             serde_yaml_ng::from_str(t["topic_metadata"]["offered_qos_profiles"].as_str().unwrap()).unwrap();
         assert_eq!(qos[0]["reliability"].as_u64(), Some(2));

@@ -635,7 +635,7 @@ fn add_channel(mcap: &mut mcap::Writer<DiskFile>, t: &Topic) -> Result<u16, mcap
     let schema = mcap.add_schema(&t.type_name, "ros2msg", t.schema.as_bytes())?;
     let meta = BTreeMap::from([
         ("offered_qos_profiles".to_string(), t.qos.profiles_yaml()),
-        ("topic_type_hash".to_string(), String::new()),
+        ("topic_type_hash".to_string(), super::metadata::type_hash(&t.type_name)),
     ]);
     mcap.add_channel(schema, &t.name, "cdr", &meta)
 }

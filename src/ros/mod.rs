@@ -2,4 +2,5 @@
 //! check that they match the definitions field for field.
 
 pub mod schema_check;
+pub mod type_description;
 pub mod wire;

@@ -394,6 +394,32 @@ pub struct TriggerResponse {
     pub message: String,
 }
 
+/// `type_description_interfaces/srv/GetTypeDescription` request.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct GetTypeDescriptionRequest {
+    pub type_name: String,
+    pub type_hash: String,
+    pub include_type_sources: bool,
+}
+
+/// `type_description_interfaces/msg/TypeSource`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TypeSource {
+    pub type_name: String,
+    pub encoding: String,
+    pub raw_file_contents: String,
+}
+
+/// `type_description_interfaces/srv/GetTypeDescription` response.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GetTypeDescriptionResponse {
+    pub successful: bool,
+    pub failure_reason: String,
+    pub type_description: crate::ros::type_description::TypeDescription,
+    pub type_sources: Vec<TypeSource>,
+    pub extra_information: Vec<KeyValue>,
+}
+
 macro_rules! ros2_message {
     ($($t:ty),*) => {
         $(impl ros2_client::Message for $t {})*
@@ -415,5 +441,7 @@ ros2_message!(
     DiagnosticStatus,
     DiagnosticArray,
     TriggerRequest,
-    TriggerResponse
+    TriggerResponse,
+    GetTypeDescriptionRequest,
+    GetTypeDescriptionResponse
 );
