@@ -369,6 +369,15 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
         "{:?}",
         r.results[0]
     );
+    // Aero loads now on: the drive force varies with the 3rd carrier harmonic.
+    std::thread::sleep(Duration::from_millis(600));
+    let tf = drain(&tooth);
+    let (lo, hi) = tf
+        .iter()
+        .flat_map(|m| m.sun_drive_force_n.iter())
+        .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+    assert!(hi - lo > 1e3, "aero on: spread {}", hi - lo);
+
     // Issue 11 gap 3: descriptors from the configuration's parameter table.
     let d: DescribeParametersResponse = c.call(
         node_ns,
@@ -413,15 +422,6 @@ fn node_publishes_takes_commands_serves_world_control_and_parameters() {
         .type_sources
         .iter()
         .any(|s| s.raw_file_contents.contains("sun_drive_force_n")));
-
-    // Aero loads now on: the drive force varies with the 3rd carrier harmonic.
-    std::thread::sleep(Duration::from_millis(600));
-    let tf = drain(&tooth);
-    let (lo, hi) = tf
-        .iter()
-        .flat_map(|m| m.sun_drive_force_n.iter())
-        .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
-    assert!(hi - lo > 1e3, "aero on: spread {}", hi - lo);
 
     // SIGTERM shuts down cleanly.
     unsafe {

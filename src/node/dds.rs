@@ -16,7 +16,7 @@ use ros2_client::dds::{NodeLoggingHandle, Publisher, RosoutRaw, Server, ServiceM
 use ros2_client::log::LogLevel;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, NumericRange, ParameterDescriptor, ParameterType,
+    Context, MessageTypeName, Name, NodeName, NodeOptions, NumericRange, ParameterDescriptor, ParameterType,
     ParameterValue, QosProfile, ServiceTypeName,
 };
 use std::io::{IsTerminal, Write};
