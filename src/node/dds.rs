@@ -249,7 +249,7 @@ fn service_type(types: &mut TypeRegistry, pkg: &str, ty: &str) -> Result<Service
     Ok(ServiceTypeName::new(pkg, ty).with_type_hash(&hash))
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "a thread's channel ends, counters, flags")]
 pub(super) fn run(
     config: &Config,
     parameters: Vec<(String, serde_yaml_ng::Value)>,
@@ -806,7 +806,7 @@ fn forward(out: TickOut, recorder: Option<&Sender<RecordItem>>, pool: &Sender<Ti
     let _ = pool.try_send(out);
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per part of the message")]
 fn diagnostics(
     counters: &Counters,
     integrator: &crate::integrate::Statistics,

@@ -374,7 +374,10 @@ impl TypeRegistry {
 
     /// The answer to a request for `type_name` (may be empty) with `type_hash`:
     /// the description and, if asked, the sources; or why not.
-    #[allow(clippy::type_complexity)]
+    #[allow(
+        clippy::type_complexity,
+        reason = "the description and its sources, as the service returns them"
+    )]
     pub fn lookup(
         &self,
         type_name: &str,
