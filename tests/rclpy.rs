@@ -246,7 +246,7 @@ fn rclpy_on_fast_dds_sees_topics_commands_services_parameters_and_graph() {
     assert_eq!(p["get_after_set"], serde_json::json!([true]));
     assert_eq!(p["set_structural"]["successful"], false, "{p}");
     assert!(
-        p["set_structural"]["reason"].as_str().unwrap().contains("structural"),
+        p["set_structural"]["reason"].as_str().unwrap().contains("read-only"),
         "{p}"
     );
     assert_eq!(p["get_after_refused"], serde_json::json!([51.0]));

@@ -695,7 +695,7 @@ fn add_channel(mcap: &mut mcap::Writer<DiskFile>, records: &ChannelRecords, t: &
     let schema = mcap.add_schema(&t.type_name, "ros2msg", t.schema.as_bytes())?;
     let meta = BTreeMap::from([
         ("offered_qos_profiles".to_string(), t.qos.profiles_yaml()),
-        ("topic_type_hash".to_string(), String::new()),
+        ("topic_type_hash".to_string(), super::metadata::type_hash(&t.type_name)),
     ]);
     let id = mcap.add_channel(schema, &t.name, "cdr", &meta)?;
     records.add_schema(schema, &t.type_name, "ros2msg", t.schema.as_bytes());
