@@ -33,6 +33,11 @@ pub enum SimError {
 pub trait StepHandler {
     /// After every accepted integrator step; `y` is the state at `t`.
     fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]);
+    /// A sampling period (s) whose multiples steps must land on, so that a
+    /// sampler reads the state at its exact sample times.
+    fn sample_period_secs(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Both handlers see every step, in order.
@@ -40,6 +45,12 @@ impl<A: StepHandler, B: StepHandler> StepHandler for (&mut A, &mut B) {
     fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]) {
         self.0.on_step(model, t_prev, t, y);
         self.1.on_step(model, t_prev, t, y);
+    }
+    fn sample_period_secs(&self) -> Option<f64> {
+        match (self.0.sample_period_secs(), self.1.sample_period_secs()) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
     }
 }
 
@@ -49,6 +60,9 @@ impl<H: StepHandler> StepHandler for Option<H> {
         if let Some(h) = self {
             h.on_step(model, t_prev, t, y);
         }
+    }
+    fn sample_period_secs(&self) -> Option<f64> {
+        self.as_ref().and_then(|h| h.sample_period_secs())
     }
 }
 
@@ -236,18 +250,34 @@ impl Simulation {
     pub fn advance_tick<H: StepHandler>(&mut self, handler: &mut H) -> Result<(), SimError> {
         // Tick times by multiplication: no accumulated drift.
         let t_next = (self.tick + 1) as f64 * self.tick_secs;
-        loop {
-            let t_prev = self.engine.t();
-            let reason = self
-                .engine
-                .step(&mut self.model, t_next)
-                .map_err(|source| SimError::Integrate {
-                    tick: self.tick,
-                    source,
-                })?;
-            handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
-            if reason == StopReason::StopTimeReached {
-                break;
+        let period = handler.sample_period_secs();
+        while self.engine.t() < t_next {
+            // The next sample time of the handler, if it has one before the
+            // tick (multiples of its period, as the sampler counts them).
+            let stop = match period {
+                Some(p) => {
+                    let due = ((self.engine.t() / p + 1e-6).floor() + 1.0) * p;
+                    if due < t_next - 1e-6 * p {
+                        due
+                    } else {
+                        t_next
+                    }
+                }
+                None => t_next,
+            };
+            loop {
+                let t_prev = self.engine.t();
+                let reason = self
+                    .engine
+                    .step(&mut self.model, stop)
+                    .map_err(|source| SimError::Integrate {
+                        tick: self.tick,
+                        source,
+                    })?;
+                handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
+                if reason == StopReason::StopTimeReached {
+                    break;
+                }
             }
         }
         self.tick += 1;

@@ -1,6 +1,6 @@
 //! The housing accelerometer: ring acceleration in the fixed frame at a
-//! fixed sample rate, taken at integrator step ends (on the exact stepper's
-//! substep grid they coincide with the due times to rounding). Used by the
+//! fixed sample rate, taken at integrator step ends, which the simulation
+//! lands on every sample time (`StepHandler::sample_period_secs`). Used by the
 //! node and by `simulate --output`, so both record the same signal.
 
 use super::StepHandler;
@@ -75,6 +75,10 @@ impl VibrationSampler {
 }
 
 impl StepHandler for VibrationSampler {
+    fn sample_period_secs(&self) -> Option<f64> {
+        Some(self.period_secs)
+    }
+
     fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, y: &[f64]) {
         let due = self.next_index as f64 * self.period_secs;
         // Sample at the first step end at or past the due time.
