@@ -96,3 +96,6 @@ gearbox_sim:
       real_time_factor: 1.0       # run: 1 = real time, 0 = as fast as possible (settable while running)
       publish_rate_hz: 1000.0     # run: telemetry rate, divides the tick rate (settable while running)
       vibration_sample_rate_hz: 10000.0   # housing accelerometer, published in batches
+    markers:                      # run: RViz/Foxglove (settable while running)
+      enabled: true               # the gear set as visualization_msgs/MarkerArray on <ns>/gear_markers
+      rate_hz: 30.0               # markers and /tf per second of simulation time

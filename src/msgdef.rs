@@ -65,6 +65,13 @@ const PRIMITIVES: [&str; 17] = [
     "uint64", "string", "wstring", "duration", "time",
 ];
 
+/// A standard definition as shipped with ROS 2 Jazzy, from `src/ros/jazzy/<pkg>/<Type>.msg`.
+macro_rules! jazzy {
+    ($name:literal) => {
+        include_str!(concat!("ros/jazzy/", $name, ".msg"))
+    };
+}
+
 /// Every definition known to the program: `(pkg/Type, text)`.
 pub const DEFINITIONS: &[(&str, &str)] = &[
     ("gearbox_msgs/ToothForces", include_str!("../msg/msg/ToothForces.msg")),
@@ -85,6 +92,20 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
         "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\nbyte level\nstring name\nstring message\nstring hardware_id\nKeyValue[] values\n",
     ),
     ("diagnostic_msgs/DiagnosticArray", "std_msgs/Header header\nDiagnosticStatus[] status\n"),
+    // RViz/Foxglove markers and /tf: the Jazzy files verbatim (src/ros/jazzy).
+    ("visualization_msgs/MarkerArray", jazzy!("visualization_msgs/MarkerArray")),
+    ("visualization_msgs/Marker", jazzy!("visualization_msgs/Marker")),
+    ("visualization_msgs/UVCoordinate", jazzy!("visualization_msgs/UVCoordinate")),
+    ("visualization_msgs/MeshFile", jazzy!("visualization_msgs/MeshFile")),
+    ("sensor_msgs/CompressedImage", jazzy!("sensor_msgs/CompressedImage")),
+    ("std_msgs/ColorRGBA", jazzy!("std_msgs/ColorRGBA")),
+    ("builtin_interfaces/Duration", jazzy!("builtin_interfaces/Duration")),
+    ("geometry_msgs/Pose", jazzy!("geometry_msgs/Pose")),
+    ("geometry_msgs/Point", jazzy!("geometry_msgs/Point")),
+    ("geometry_msgs/Quaternion", jazzy!("geometry_msgs/Quaternion")),
+    ("geometry_msgs/Transform", jazzy!("geometry_msgs/Transform")),
+    ("geometry_msgs/TransformStamped", jazzy!("geometry_msgs/TransformStamped")),
+    ("tf2_msgs/TFMessage", jazzy!("tf2_msgs/TFMessage")),
 ];
 
 /// Looks up and parses `pkg/Type` (also accepts `pkg/msg/Type`).

@@ -39,3 +39,26 @@ pub fn reexec_in_netns(test: &str) -> bool {
     assert!(out.status.success(), "{test} failed inside the network namespace");
     true
 }
+
+/// The test venv's Python (`GEARBOX_TEST_PYTHON`, set by `scripts/test`), else `python3`.
+pub fn test_python() -> String {
+    std::env::var("GEARBOX_TEST_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+/// The colcon install prefix of msg/ (`GEARBOX_ROS2_WS`, set by `scripts/test`).
+pub fn ros2_ws() -> Option<std::path::PathBuf> {
+    std::env::var_os("GEARBOX_ROS2_WS").map(Into::into)
+}
+
+/// `script` run by the test Python with the colcon install's environment
+/// (its `local_setup.bash` sourced: gearbox_msgs and the other built types).
+pub fn ros2_python_command(script: &str) -> std::process::Command {
+    let ws =
+        ros2_ws().expect("GEARBOX_ROS2_WS is unset: run the tests through scripts/test (it builds msg/ with colcon)");
+    let mut c = std::process::Command::new("bash");
+    c.args(["-c", r#"source "$0/local_setup.bash" && exec "$1" "$2""#])
+        .arg(ws)
+        .arg(test_python())
+        .arg(script);
+    c
+}

@@ -503,5 +503,153 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     // Every received command, the rejected NaN included.
     assert_eq!(count("/gearbox/carrier_torque"), 3, "{info}");
     assert!(count("/diagnostics") >= 1);
+    // /tf and the markers at 30 Hz of the recorded simulation time, one each.
+    let tf = count("/tf");
+    assert!(
+        tf > 0 && (tf as f64 - ticks as f64 * 30e-3).abs() <= 2.0,
+        "{tf} /tf for {ticks} ticks"
+    );
+    assert_eq!(count("/gearbox/gear_markers"), tf, "{info}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The RViz/Foxglove topics: `/tf` turns the carrier frame by the carrier
+/// angle of `state`, and the markers show each mesh in its state's colour
+/// at the same stamp; both at `markers.rate_hz` of simulation time, and
+/// the markers switch off while `/tf` goes on.
+#[test]
+fn gear_markers_and_tf_follow_the_telemetry_and_the_parameters() {
+    use gearbox_sim::ros::markers::{NS_MESH_CONTACTS, NS_PLANETS};
+    use gearbox_sim::schematic::{state_rgb, Geometry};
+    if reexec_in_netns("gear_markers_and_tf_follow_the_telemetry_and_the_parameters") {
+        return;
+    }
+    watchdog(60);
+    let mut c = Client::new();
+    let ns = "/gearbox";
+    let markers = c.sub::<MarkerArray>(ns, "gear_markers", "visualization_msgs", "MarkerArray", &qos());
+    let tf = c.sub::<TFMessage>("/", "tf", "tf2_msgs", "TFMessage", &qos());
+    let state = c.sub::<GearboxState>(ns, "state", "gearbox_msgs", "GearboxState", &qos());
+    let mesh = c.sub::<MeshStates>(ns, "mesh_states", "gearbox_msgs", "MeshStates", &qos());
+    let torque = c.publisher::<Float64>(ns, "carrier_torque", "std_msgs", "Float64");
+    let mut node = start_node(&["--duration", "30"]);
+    // Drained often: the telemetry comes at 1 kHz into keep-last-100 queues.
+    let collect = |ms: u64| {
+        let (mut m, mut t, mut s, mut h) = (vec![], vec![], vec![], vec![]);
+        let end = Instant::now() + Duration::from_millis(ms);
+        while Instant::now() < end {
+            m.extend(drain(&markers));
+            t.extend(drain(&tf));
+            s.extend(drain(&state));
+            h.extend(drain(&mesh));
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        (m, t, s, h)
+    };
+    let start = Instant::now();
+    while drain(&state).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(20), "no telemetry");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let (m1, t1, s1, h1) = collect(1000);
+    torque.publish(Float64 { data: -180e3 }).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let (m2, t2, s2, h2) = collect(1000);
+    let geo = Geometry::default_config();
+    let mut states_seen = std::collections::BTreeSet::new();
+    let mut matched = 0;
+    for (arrays, tfs, states, meshes) in [(&m1, &t1, &s1, &h1), (&m2, &t2, &s2, &h2)] {
+        assert!(
+            arrays.len() >= 20 && tfs.len() >= 20,
+            "{} arrays, {} tf",
+            arrays.len(),
+            tfs.len()
+        );
+        let state_at = |t: i64| states.iter().find(|s| s.header.stamp.as_nanos() == t);
+        for w in tfs.windows(2) {
+            let dt = w[1].transforms[0].header.stamp.as_nanos() - w[0].transforms[0].header.stamp.as_nanos();
+            assert!((33_000_000..=34_000_000).contains(&dt), "/tf every 1/30 s: {dt} ns");
+        }
+        for m in tfs.iter() {
+            let ts = &m.transforms[0];
+            assert_eq!(
+                (ts.header.frame_id.as_str(), ts.child_frame_id.as_str()),
+                ("gearbox_housing", "gearbox_carrier")
+            );
+            if let Some(s) = state_at(ts.header.stamp.as_nanos()) {
+                let q = ts.transform.rotation;
+                let phi = s.carrier_angle_rad;
+                assert!((q.z - (phi / 2.0).sin()).abs() < 1e-12 && (q.w - (phi / 2.0).cos()).abs() < 1e-12);
+                matched += 1;
+            }
+        }
+        for a in arrays.iter() {
+            let ms: Vec<&Marker> = a.markers.iter().filter(|m| m.action != Marker::DELETEALL).collect();
+            assert_eq!(ms.len(), 4 + 10 * 3, "markers: 4 shared, 10 per planet");
+            assert!(ms.iter().all(|m| m.header.frame_id == "gearbox_carrier"));
+            let t = ms[0].header.stamp.as_nanos();
+            let (Some(s), Some(h)) = (state_at(t), meshes.iter().find(|m| m.header.stamp.as_nanos() == t)) else {
+                continue;
+            };
+            for j in 0..3 {
+                for (k, st) in [h.sun_state[j], h.ring_state[j]].into_iter().enumerate() {
+                    states_seen.insert(st);
+                    let c = ms
+                        .iter()
+                        .find(|m| m.ns == NS_MESH_CONTACTS && m.id == (2 * j + k) as i32)
+                        .unwrap();
+                    let want = state_rgb(st).map(|v| v as f32 / 255.0);
+                    assert_eq!([c.color.r, c.color.g, c.color.b], want, "mesh {j}/{k} in state {st}");
+                }
+                let p = ms.iter().find(|m| m.ns == NS_PLANETS && m.id == j as i32).unwrap();
+                let i = s
+                    .names
+                    .iter()
+                    .position(|n| *n == format!("planet_{}.zeta", j + 1))
+                    .unwrap();
+                let (zeta, eta) = (s.position_m[i], s.position_m[i + 1]);
+                let (sp, cp) = geo.planet_angles_rad[j].sin_cos();
+                let want = [
+                    geo.centre_distance_m * cp + 100.0 * (zeta * cp - eta * sp),
+                    geo.centre_distance_m * sp + 100.0 * (zeta * sp + eta * cp),
+                ];
+                assert!((p.pose.position.x - want[0]).abs() < 1e-12 && (p.pose.position.y - want[1]).abs() < 1e-12);
+            }
+        }
+    }
+    assert!(matched >= 20, "{matched} /tf matched a state stamp");
+    assert!(
+        states_seen.contains(&MeshStates::DRIVE) && states_seen.contains(&MeshStates::BACK),
+        "{states_seen:?}"
+    );
+    // Markers off, /tf slower: both take effect while running.
+    let node_ns = "/gearbox/gearbox_sim";
+    for (name, value) in [
+        ("markers.enabled", ParameterValue::Boolean(false)),
+        ("markers.rate_hz", ParameterValue::Double(10.0)),
+    ] {
+        let r: SetParametersResponse = c.call(
+            node_ns,
+            "set_parameters",
+            "rcl_interfaces",
+            "SetParameters",
+            SetParametersRequest {
+                parameter: vec![Parameter {
+                    name: name.into(),
+                    value,
+                }
+                .into()],
+            },
+        );
+        assert!(r.results[0].successful, "{name}: {:?}", r.results[0]);
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = collect(100);
+    let (m3, t3, _, _) = collect(1000);
+    assert!(m3.is_empty(), "markers off, yet {} arrays", m3.len());
+    assert!((8..=12).contains(&t3.len()), "/tf at 10 Hz: {} in 1 s", t3.len());
+    unsafe {
+        libc_kill(node.id() as i32, 15);
+    }
+    assert!(node.wait().unwrap().success());
 }

@@ -92,12 +92,22 @@ pub struct SimulationSettings {
     pub vibration_sample_rate_hz: f64,
 }
 
+/// `run`'s RViz/Foxglove output: the gear-set `MarkerArray` and `/tf`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MarkerSettings {
+    pub enabled: bool,
+    /// Markers and `/tf` per second of simulation time (at most one per
+    /// published tick).
+    pub rate_hz: f64,
+}
+
 /// The validated configuration, SI throughout.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Config {
     pub model: GearboxParams,
     pub integrator: IntegratorSettings,
     pub simulation: SimulationSettings,
+    pub markers: MarkerSettings,
 }
 
 /// Where the configuration comes from and what overrides it.
@@ -580,6 +590,7 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         1.0,
         1e6,
     );
+    c.range("markers.rate_hz", r.markers.rate_hz, 0.01, 1000.0);
 
     if !c.errors.is_empty() {
         return Err(ConfigError::Invalid(c.errors));
@@ -636,6 +647,10 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             real_time_factor: s.real_time_factor,
             publish_rate_hz: s.publish_rate_hz,
             vibration_sample_rate_hz: s.vibration_sample_rate_hz,
+        },
+        markers: MarkerSettings {
+            enabled: r.markers.enabled,
+            rate_hz: r.markers.rate_hz,
         },
     })
 }

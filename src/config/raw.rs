@@ -28,6 +28,7 @@ pub struct RawConfig {
     pub damping: RawDamping,
     pub integrator: RawIntegrator,
     pub simulation: RawSimulation,
+    pub markers: RawMarkers,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -159,4 +160,13 @@ pub struct RawSimulation {
     pub publish_rate_hz: f64,
     /// Housing accelerometer sample rate.
     pub vibration_sample_rate_hz: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMarkers {
+    /// `run`: publish the gear-set markers.
+    pub enabled: bool,
+    /// `run`: markers and `/tf` per second of simulation time.
+    pub rate_hz: f64,
 }

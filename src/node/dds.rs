@@ -4,6 +4,7 @@
 
 use super::env::DdsEnvironment;
 use super::live_viz::LiveItem;
+use super::markers::{LiveMarkerSettings, SchematicTopics};
 use super::recorder::{RecordCounters, RecordItem};
 use super::{Control, Counters, Lateness, NodeError, TickOut};
 use crate::config::Config;
@@ -60,6 +61,14 @@ fn clock_qos() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+fn tf_qos() -> QosProfile {
+    // tf2_ros::DynamicBroadcasterQoS: reliable, volatile, keep last 100.
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 100 })
+}
+
 fn command_qos() -> QosProfile {
     QosProfile::subscription_default()
         .reliability_reliable(WhenFull::Fail)
@@ -75,7 +84,7 @@ fn service_qos() -> QosProfile {
 }
 
 /// Parameters that may change while running; everything else is structural.
-const RUNTIME_PARAMETERS: [&str; 7] = [
+const RUNTIME_PARAMETERS: [&str; 9] = [
     "simulation.real_time_factor",
     "simulation.publish_rate_hz",
     "gravity_enabled",
@@ -83,6 +92,8 @@ const RUNTIME_PARAMETERS: [&str; 7] = [
     "aero.amplitude_force_x_n",
     "aero.amplitude_force_y_n",
     "aero.amplitude_torque_n_m",
+    "markers.enabled",
+    "markers.rate_hz",
 ];
 
 fn to_parameter(v: &serde_yaml_ng::Value) -> Option<ParameterValue> {
@@ -116,7 +127,7 @@ fn validate_parameter(name: &str, value: &ParameterValue, tick_rate_hz: f64) -> 
         ));
     }
     match name {
-        "gravity_enabled" | "aero.enabled" => match value {
+        "gravity_enabled" | "aero.enabled" | "markers.enabled" => match value {
             ParameterValue::Boolean(_) => Ok(()),
             _ => Err(format!("`{name}` must be a boolean")),
         },
@@ -134,6 +145,12 @@ fn validate_parameter(name: &str, value: &ParameterValue, tick_rate_hz: f64) -> 
             }
             _ => Err(format!("`{name}` must divide the tick rate {tick_rate_hz} Hz")),
         },
+        "markers.rate_hz" => match as_f64(value) {
+            Some(f) if (0.01..=1000.0).contains(&f) => Ok(()),
+            _ => Err(format!(
+                "`{name}` must be a number in [0.01, 1000] (Hz of simulation time)"
+            )),
+        },
         _ => match as_f64(value) {
             Some(f) if f.is_finite() && f.abs() <= 1e7 => Ok(()),
             _ => Err(format!("`{name}` must be a finite number with magnitude <= 1e7")),
@@ -149,6 +166,8 @@ struct Topics {
     vibration: Publisher<Vibration>,
     clock: Publisher<Clock>,
     diagnostics: Publisher<DiagnosticArray>,
+    markers: Publisher<MarkerArray>,
+    tf: Publisher<TFMessage>,
 }
 
 struct Services {
@@ -200,6 +219,8 @@ pub(super) fn run(
     let action_started = started.clone();
     let action_controls = controls.clone();
     let action_aero = aero.clone();
+    let marker_settings = LiveMarkerSettings::new(&config.markers);
+    let action_markers = marker_settings.clone();
     options = options
         .parameter_validator(Box::new(move |name, value| {
             if !validator_started.load(Ordering::Relaxed) {
@@ -222,6 +243,14 @@ pub(super) fn run(
                     (tick_rate / as_f64(value).unwrap_or(tick_rate)).round() as u64,
                 )),
                 "gravity_enabled" => send(Control::Gravity(matches!(value, ParameterValue::Boolean(true)))),
+                "markers.enabled" => {
+                    action_markers.set_enabled(matches!(value, ParameterValue::Boolean(true)));
+                    Ok(())
+                }
+                "markers.rate_hz" => {
+                    action_markers.set_rate_hz(as_f64(value).unwrap_or(30.0));
+                    Ok(())
+                }
                 _ if name.starts_with("aero.") => {
                     let mut a = action_aero.lock().map_err(|_| "poisoned".to_string())?;
                     let f = as_f64(value);
@@ -294,6 +323,8 @@ pub(super) fn run(
         vibration: publisher!(Vibration, "vibration", "gearbox_msgs", "Vibration", q),
         clock: publisher!(Clock, "/clock", "rosgraph_msgs", "Clock", clock_qos()),
         diagnostics: publisher!(DiagnosticArray, "/diagnostics", "diagnostic_msgs", "DiagnosticArray", q),
+        markers: publisher!(MarkerArray, "gear_markers", "visualization_msgs", "MarkerArray", q),
+        tf: publisher!(TFMessage, "/tf", "tf2_msgs", "TFMessage", tf_qos()),
     };
     let torque_topic = node
         .create_topic(
@@ -334,6 +365,7 @@ pub(super) fn run(
         (0..m.dofs()).map(|i| m.layout().dof_name(i)).collect()
     };
     let mut msgs = TickMessages::new(names);
+    let mut schematic = SchematicTopics::new(&config.model, &settings.frame_id, marker_settings);
     let mut lateness = Lateness::default();
     let mut last_states: Vec<ContactState> = Vec::new();
     let mut last_diag = Instant::now();
@@ -374,6 +406,27 @@ pub(super) fn run(
                         &counters,
                     );
                     last_integrator = out.integrator.clone();
+                    if let Some(due) = schematic.tick(&msgs) {
+                        // Recorded as published (a full recorder queue drops them, counted).
+                        if recorder.is_some() {
+                            offer(
+                                recorder.as_ref(),
+                                RecordItem::Tf(due.t_ns, due.tf.clone()),
+                                &rec_counters.dropped,
+                            );
+                        }
+                        let _ = topics.tf.publish(due.tf);
+                        if let Some(m) = due.markers {
+                            if recorder.is_some() {
+                                offer(
+                                    recorder.as_ref(),
+                                    RecordItem::Markers(due.t_ns, m.clone()),
+                                    &rec_counters.dropped,
+                                );
+                            }
+                            let _ = topics.markers.publish(m);
+                        }
+                    }
                     if let Some(v) = &viz {
                         // A copy for the viewer (this thread may allocate; physics does not).
                         // The tick and its vibration batch go, or are dropped, together.

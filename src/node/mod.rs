@@ -10,6 +10,7 @@
 mod dds;
 pub mod env;
 mod live_viz;
+mod markers;
 mod physics;
 mod recorder;
 

@@ -5,7 +5,7 @@
 
 use super::TickOut;
 use crate::record::{ChannelId, Qos, RecordError, TelemetryRecorder};
-use crate::ros::wire::{DiagnosticArray, Float64, Vibration, Wrench};
+use crate::ros::wire::{DiagnosticArray, Float64, MarkerArray, TFMessage, Vibration, Wrench};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -20,6 +20,10 @@ pub enum RecordItem {
     Aero(u64, Wrench),
     /// A published `/diagnostics` message.
     Diagnostics(u64, DiagnosticArray),
+    /// A published `/tf` message, at its stamp (ns).
+    Tf(u64, TFMessage),
+    /// A published gear-set marker array, at its stamp (ns).
+    Markers(u64, MarkerArray),
 }
 
 /// Shared with the I/O thread (for /diagnostics).
@@ -37,6 +41,8 @@ struct Channels {
     torque: Option<ChannelId>,
     aero: Option<ChannelId>,
     diagnostics: Option<ChannelId>,
+    tf: Option<ChannelId>,
+    markers: Option<ChannelId>,
 }
 
 /// Runs until the channel closes, then finishes the bag. A write failure
@@ -58,6 +64,8 @@ pub fn run(
         torque: rec.add_topic::<Float64>("carrier_torque", Qos::DEFAULT)?,
         aero: rec.add_topic::<Wrench>("aero_load", Qos::DEFAULT)?,
         diagnostics: rec.add_topic::<DiagnosticArray>("/diagnostics", Qos::DEFAULT)?,
+        tf: rec.add_topic::<TFMessage>("/tf", Qos::TF)?,
+        markers: rec.add_topic::<MarkerArray>("gear_markers", Qos::DEFAULT)?,
     };
     let loss = rec.loss_counter();
     let mut failed = false;
@@ -89,6 +97,8 @@ pub fn run(
             RecordItem::Torque(t, m) => rec.write_message(ch.torque, t, &m),
             RecordItem::Aero(t, m) => rec.write_message(ch.aero, t, &m),
             RecordItem::Diagnostics(t, m) => rec.write_message(ch.diagnostics, t, &m),
+            RecordItem::Tf(t, m) => rec.write_message(ch.tf, t, &m),
+            RecordItem::Markers(t, m) => rec.write_message(ch.markers, t, &m),
         };
         counters.lost.store(loss.get(), Ordering::Relaxed);
         if let Err(e) = r {

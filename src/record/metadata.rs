@@ -46,6 +46,12 @@ impl Qos {
         reliability: Reliability::Reliable,
         durability: Durability::Volatile,
     };
+    /// tf2_ros's `DynamicBroadcasterQoS` (`/tf`): reliable, volatile, keep last 100.
+    pub const TF: Qos = Qos {
+        history: History::KeepLast(100),
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+    };
     /// rclcpp's `ClockQoS`: best effort, keep last 1.
     pub const CLOCK: Qos = Qos {
         history: History::KeepLast(1),

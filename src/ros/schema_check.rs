@@ -318,6 +318,8 @@ mod tests {
         check::<Wrench>();
         check::<Clock>();
         check::<DiagnosticArray>();
+        check::<MarkerArray>();
+        check::<TFMessage>();
     }
 
     #[test]

@@ -165,6 +165,196 @@ pub struct Wrench {
     pub torque: Vector3,
 }
 
+/// `builtin_interfaces/Duration` (named so as not to shadow `std::time::Duration`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename = "Duration")]
+pub struct RosDuration {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+/// `geometry_msgs/Point`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Point {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// `geometry_msgs/Quaternion` (the definition's default is the identity).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
+    }
+}
+
+impl Quaternion {
+    /// A rotation by `angle_rad` about +z.
+    pub fn about_z(angle_rad: f64) -> Self {
+        let (s, c) = (0.5 * angle_rad).sin_cos();
+        Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: s,
+            w: c,
+        }
+    }
+}
+
+/// `geometry_msgs/Pose`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Point,
+    pub orientation: Quaternion,
+}
+
+/// `std_msgs/ColorRGBA` (components in [0, 1]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[allow(clippy::upper_case_acronyms)]
+pub struct ColorRGBA {
+    pub r: f32,
+    pub g: f32,
+    pub b: f32,
+    pub a: f32,
+}
+
+impl ColorRGBA {
+    /// From 8-bit sRGB and alpha.
+    pub fn from_rgba8([r, g, b, a]: [u8; 4]) -> Self {
+        let f = |v: u8| v as f32 / 255.0;
+        ColorRGBA {
+            r: f(r),
+            g: f(g),
+            b: f(b),
+            a: f(a),
+        }
+    }
+    pub fn from_rgb8([r, g, b]: [u8; 3]) -> Self {
+        Self::from_rgba8([r, g, b, 255])
+    }
+}
+
+/// `visualization_msgs/UVCoordinate`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[allow(clippy::upper_case_acronyms)]
+pub struct UVCoordinate {
+    pub u: f32,
+    pub v: f32,
+}
+
+/// `sensor_msgs/CompressedImage` (a marker's texture).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct CompressedImage {
+    pub header: Header,
+    pub format: String,
+    pub data: Vec<u8>,
+}
+
+/// `visualization_msgs/MeshFile`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct MeshFile {
+    pub filename: String,
+    pub data: Vec<u8>,
+}
+
+/// `visualization_msgs/Marker` (Jazzy: with texture and mesh-file fields).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Marker {
+    pub header: Header,
+    pub ns: String,
+    pub id: i32,
+    #[serde(rename = "type")]
+    pub type_: i32,
+    pub action: i32,
+    pub pose: Pose,
+    pub scale: Vector3,
+    pub color: ColorRGBA,
+    pub lifetime: RosDuration,
+    pub frame_locked: bool,
+    pub points: Vec<Point>,
+    pub colors: Vec<ColorRGBA>,
+    pub texture_resource: String,
+    pub texture: CompressedImage,
+    pub uv_coordinates: Vec<UVCoordinate>,
+    pub text: String,
+    pub mesh_resource: String,
+    pub mesh_file: MeshFile,
+    pub mesh_use_embedded_materials: bool,
+}
+
+impl Marker {
+    pub const ARROW: i32 = 0;
+    pub const SPHERE: i32 = 2;
+    pub const LINE_STRIP: i32 = 4;
+    pub const LINE_LIST: i32 = 5;
+    pub const TEXT_VIEW_FACING: i32 = 9;
+    pub const ADD: i32 = 0;
+    pub const DELETEALL: i32 = 3;
+}
+
+/// `visualization_msgs/MarkerArray`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct MarkerArray {
+    pub markers: Vec<Marker>,
+}
+
+/// `geometry_msgs/Transform`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+
+/// `geometry_msgs/TransformStamped`: `child_frame_id` in `header.frame_id`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+
+/// `tf2_msgs/TFMessage` (`/tf`, `/tf_static`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[allow(clippy::upper_case_acronyms)]
+pub struct TFMessage {
+    pub transforms: Vec<TransformStamped>,
+}
+
+impl TFMessage {
+    /// Sets `self` (buffers reused) to the one transform of the carrier
+    /// frame in the housing frame at `stamp`: a rotation by the carrier
+    /// angle about z (the model's gravity, `-(sin phi, cos phi)` in the
+    /// carrier frame, is then straight down in the housing frame).
+    pub fn set_carrier(&mut self, stamp: Time, carrier_angle_rad: f64, housing: &str, carrier: &str) {
+        self.transforms.resize_with(1, TransformStamped::default);
+        let ts = &mut self.transforms[0];
+        ts.header.stamp = stamp;
+        if ts.header.frame_id != housing {
+            ts.header.frame_id = housing.to_string();
+        }
+        if ts.child_frame_id != carrier {
+            ts.child_frame_id = carrier.to_string();
+        }
+        ts.transform = Transform {
+            translation: Vector3::default(),
+            rotation: Quaternion::about_z(carrier_angle_rad),
+        };
+    }
+}
+
 /// `rosgraph_msgs/Clock`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Clock {
@@ -249,6 +439,34 @@ message!(Float64, "std_msgs/msg/Float64", Float64 { data: 1.0 });
 message!(Wrench, "geometry_msgs/msg/Wrench", Wrench::default());
 message!(Clock, "rosgraph_msgs/msg/Clock", Clock::default());
 message!(Header, "std_msgs/msg/Header", h());
+message!(
+    MarkerArray,
+    "visualization_msgs/msg/MarkerArray",
+    MarkerArray {
+        markers: vec![Marker {
+            header: h(),
+            points: vec![Point::default()],
+            colors: vec![ColorRGBA::default()],
+            texture: CompressedImage {
+                data: vec![0],
+                ..Default::default()
+            },
+            uv_coordinates: vec![UVCoordinate::default()],
+            mesh_file: MeshFile {
+                filename: "m".into(),
+                data: vec![0],
+            },
+            ..Default::default()
+        }],
+    }
+);
+message!(
+    TFMessage,
+    "tf2_msgs/msg/TFMessage",
+    TFMessage {
+        transforms: vec![TransformStamped::default()],
+    }
+);
 
 /// The per-tick messages of one sample, filled in place (the vectors keep
 /// their capacity from tick to tick).
@@ -323,6 +541,60 @@ impl TickMessages {
         refill(&mut st.position_m, s.x_m.iter().copied());
         refill(&mut st.velocity_m_per_s, s.v_m_per_s.iter().copied());
         st.carrier_angle_rad = s.carrier_angle_rad;
+    }
+}
+
+/// One tick's messages; any may be missing (filtered bags, cut files).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TickParts<'a> {
+    pub tooth_forces: Option<&'a ToothForces>,
+    pub bearing_loads: Option<&'a BearingLoads>,
+    pub mesh_states: Option<&'a MeshStates>,
+    pub state: Option<&'a GearboxState>,
+}
+
+impl<'a> TickParts<'a> {
+    pub fn all(m: &'a TickMessages) -> Self {
+        TickParts {
+            tooth_forces: Some(&m.tooth_forces),
+            bearing_loads: Some(&m.bearing_loads),
+            mesh_states: Some(&m.mesh_states),
+            state: Some(&m.state),
+        }
+    }
+    /// The stamp of the first message present.
+    pub fn stamp(&self) -> Option<Time> {
+        let h = [
+            self.tooth_forces.map(|m| &m.header),
+            self.bearing_loads.map(|m| &m.header),
+            self.mesh_states.map(|m| &m.header),
+            self.state.map(|m| &m.header),
+        ];
+        h.into_iter().flatten().next().map(|h| h.stamp)
+    }
+
+    /// [`Self::stamp`] in ns.
+    pub fn stamp_ns(&self) -> Option<i64> {
+        self.stamp().map(|t| t.as_nanos())
+    }
+
+    /// The schematic's view of the tick (missing messages draw as zero).
+    pub fn frame_input(&self) -> crate::schematic::FrameInput<'a> {
+        let v = |m: Option<&'a Vec<f64>>| m.map_or(&[][..], |v| v.as_slice());
+        let (tf, b, m) = (self.tooth_forces, self.bearing_loads, self.mesh_states);
+        crate::schematic::FrameInput {
+            t_secs: self.stamp_ns().unwrap_or(0) as f64 * 1e-9,
+            position_m: self.state.map_or(&[][..], |s| s.position_m.as_slice()),
+            carrier_angle_rad: self.state.map(|s| s.carrier_angle_rad),
+            sun_drive_n: v(tf.map(|m| &m.sun_drive_force_n)),
+            sun_back_n: v(tf.map(|m| &m.sun_back_force_n)),
+            ring_drive_n: v(tf.map(|m| &m.ring_drive_force_n)),
+            ring_back_n: v(tf.map(|m| &m.ring_back_force_n)),
+            sun_state: m.map_or(&[][..], |m| m.sun_state.as_slice()),
+            ring_state: m.map_or(&[][..], |m| m.ring_state.as_slice()),
+            bearing_radial_n: v(b.map(|b| &b.planet_radial_n)),
+            bearing_tangential_n: v(b.map(|b| &b.planet_tangential_n)),
+        }
     }
 }
 
@@ -415,5 +687,18 @@ ros2_message!(
     DiagnosticStatus,
     DiagnosticArray,
     TriggerRequest,
-    TriggerResponse
+    TriggerResponse,
+    RosDuration,
+    Point,
+    Quaternion,
+    Pose,
+    ColorRGBA,
+    UVCoordinate,
+    CompressedImage,
+    MeshFile,
+    Marker,
+    MarkerArray,
+    Transform,
+    TransformStamped,
+    TFMessage
 );

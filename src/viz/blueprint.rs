@@ -2,9 +2,9 @@
 //! left; contact states, tooth forces and bearing loads stacked on the
 //! right so a wedging interval lines up with the force and bearing peaks.
 
-use super::geometry::Geometry;
 use super::logger::{LoggerOptions, SIM_TIME};
 use super::paths;
+use crate::schematic::Geometry;
 use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
     Blueprint, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel, Spatial2DView, StateTimelineView, Tabs,

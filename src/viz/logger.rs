@@ -5,9 +5,10 @@
 //! `batch_rows` rows: row-by-row `log` calls cost far more per value, and
 //! the replay must run well above real time.
 
-use super::geometry::Geometry;
 use super::{paths, VizError};
-use crate::ros::wire::{BearingLoads, GearboxState, MeshStates, TickMessages, ToothForces, Vibration};
+pub use crate::ros::wire::TickParts;
+use crate::ros::wire::{MeshStates, TickMessages, Vibration};
+use crate::schematic::{self, DofIndex, FrameInput, Geometry, Schematic as Layout};
 use crate::telemetry::Sample;
 use rerun::{
     AnnotationContext, Arrows2D, LineStrips2D, Points2D, RecordingStream, Rgba32, Scalars, SeriesLines, StateChange,
@@ -20,15 +21,18 @@ pub const SIM_TIME: &str = "sim_time";
 /// integers): 1000 = one revolution.
 pub const CARRIER_MILLIREV: &str = "carrier_millirev";
 
-/// Contact states, as recorded (`MeshStates` constants) and shown.
-pub const STATE_NAMES: [&str; 4] = ["SEPARATED", "DRIVE", "BACK", "WEDGED"];
+pub use crate::schematic::STATE_NAMES;
+
+const fn rgb([r, g, b]: [u8; 3]) -> Rgba32 {
+    Rgba32::from_rgb(r, g, b)
+}
 /// Planet bearings: their outline and their load arrow.
-const BEARING_COLOR: Rgba32 = Rgba32::from_rgb(160, 110, 200);
+const BEARING_COLOR: Rgba32 = rgb(schematic::BEARING_RGB);
 const STATE_COLORS: [Rgba32; 4] = [
-    Rgba32::from_rgb(150, 150, 150),
-    Rgba32::from_rgb(60, 180, 75),
-    Rgba32::from_rgb(70, 130, 230),
-    Rgba32::from_rgb(230, 40, 40),
+    rgb(schematic::STATE_RGB[0]),
+    rgb(schematic::STATE_RGB[1]),
+    rgb(schematic::STATE_RGB[2]),
+    rgb(schematic::STATE_RGB[3]),
 ];
 
 #[derive(Debug, Clone)]
@@ -44,39 +48,10 @@ pub struct LoggerOptions {
 impl Default for LoggerOptions {
     fn default() -> Self {
         LoggerOptions {
-            exaggeration: 100.0,
+            exaggeration: schematic::DEFAULT_EXAGGERATION,
             schematic_rate_hz: 200.0,
             batch_rows: 4096,
         }
-    }
-}
-
-/// One tick's messages; any may be missing (filtered bags, cut files).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct TickParts<'a> {
-    pub tooth_forces: Option<&'a ToothForces>,
-    pub bearing_loads: Option<&'a BearingLoads>,
-    pub mesh_states: Option<&'a MeshStates>,
-    pub state: Option<&'a GearboxState>,
-}
-
-impl<'a> TickParts<'a> {
-    pub fn all(m: &'a TickMessages) -> Self {
-        TickParts {
-            tooth_forces: Some(&m.tooth_forces),
-            bearing_loads: Some(&m.bearing_loads),
-            mesh_states: Some(&m.mesh_states),
-            state: Some(&m.state),
-        }
-    }
-    fn stamp_ns(&self) -> Option<i64> {
-        let h = [
-            self.tooth_forces.map(|m| &m.header),
-            self.bearing_loads.map(|m| &m.header),
-            self.mesh_states.map(|m| &m.header),
-            self.state.map(|m| &m.header),
-        ];
-        h.into_iter().flatten().next().map(|h| h.stamp.as_nanos())
     }
 }
 
@@ -197,6 +172,8 @@ pub struct TelemetryLogger {
     torque: Group,
     aero: Group,
     schematic: Schematic,
+    /// The frame layout, shared with the ROS markers.
+    layout: Layout,
     next_frame_ns: i64,
     states: Vec<Sparse>,
     events: Sparse,
@@ -205,36 +182,6 @@ pub struct TelemetryLogger {
     dof_index: Option<DofIndex>,
     counts: LoggedCounts,
     live: Option<TickMessages>,
-}
-
-/// Indices of the coordinates the schematic draws.
-#[derive(Clone)]
-struct DofIndex {
-    ring: [usize; 2],
-    sun: [usize; 2],
-    carrier: [usize; 2],
-    planets: Vec<[usize; 2]>,
-}
-
-impl DofIndex {
-    fn from_names(names: &[String], planets: usize) -> Self {
-        let layout = crate::model::Layout::new(planets);
-        let find = |name: &str, fallback: usize| names.iter().position(|n| n == name).unwrap_or(fallback);
-        let pair = |body: &str, a: &str, b: &str, base: usize| {
-            [
-                find(&format!("{body}.{a}"), base),
-                find(&format!("{body}.{b}"), base + 1),
-            ]
-        };
-        DofIndex {
-            carrier: pair("carrier", "x", "y", layout.carrier()),
-            ring: pair("ring", "x", "y", layout.ring()),
-            sun: pair("sun", "x", "y", layout.sun()),
-            planets: (0..planets)
-                .map(|j| pair(&format!("planet_{}", j + 1), "zeta", "eta", layout.planet(j)))
-                .collect(),
-        }
-    }
 }
 
 fn mesh_name(k: usize) -> String {
@@ -285,6 +232,7 @@ impl TelemetryLogger {
                 bearing_vectors: vec![vec![]; planets],
                 ..Default::default()
             },
+            layout: Layout::new(geo.clone(), opts.exaggeration),
             next_frame_ns: i64::MIN,
             states: (0..2 * planets).map(|_| Sparse::default()).collect(),
             events: Sparse::default(),
@@ -428,8 +376,9 @@ impl TelemetryLogger {
             }
         }
         let source = match g.source {
-            super::geometry::GeometrySource::Bag => "the bag's recorded configuration (gearbox_sim/config.json)",
-            super::geometry::GeometrySource::Default => "the embedded default configuration (the bag has none)",
+            schematic::GeometrySource::Bag => "the bag's recorded configuration (gearbox_sim/config.json)",
+            schematic::GeometrySource::Running => "the running configuration",
+            schematic::GeometrySource::Default => "the embedded default configuration (the bag has none)",
         };
         let legend = format!(
             "# Schematic\n\nCarrier frame (rotates with the carrier), millimetres. Geometry from {source}.\n\n\
@@ -586,96 +535,43 @@ impl TelemetryLogger {
     }
 
     fn schematic_frame(&mut self, t: i64, rev: i64, p: &TickParts<'_>) {
-        let g = &self.geo;
         let n = self.planets;
-        let x = self.opts.exaggeration;
         let mm = 1e3;
         let s = &mut self.schematic;
         s.times.push(t);
         s.revs.push(rev);
         self.counts.schematic_frames += 1;
-        let pos = p.state.map(|st| st.position_m.as_slice()).unwrap_or(&[]);
-        if self.dof_index.is_none() || self.dof_index.as_ref().is_some_and(|d| d.planets.len() != n) {
+        if self.dof_index.as_ref().is_none_or(|d| d.planets.len() != n) {
             self.dof_index = Some(DofIndex::from_names(
                 p.state.map(|s| s.names.as_slice()).unwrap_or(&[]),
                 n,
             ));
         }
         let d = self.dof_index.as_ref().expect("set above");
-        let disp = |ix: [usize; 2]| -> [f64; 2] {
-            [
-                pos.get(ix[0]).copied().unwrap_or(0.0) * x * mm,
-                pos.get(ix[1]).copied().unwrap_or(0.0) * x * mm,
-            ]
-        };
-        for (k, ix) in [d.ring, d.sun, d.carrier].into_iter().enumerate() {
-            let [dx, dy] = disp(ix);
-            s.translations[k].push([dx as f32, dy as f32, 0.0]);
+        let scale = self.layout.geometry.metres_per_newton() * mm;
+        let len = 0.5 * self.layout.geometry.sun_pitch_radius_m * mm;
+        let f = self.layout.update(&p.frame_input(), d);
+        let pt = |v: [f64; 2], k: f64| [(v[0] * k) as f32, (v[1] * k) as f32];
+        for (k, v) in [f.ring_m, f.sun_m, f.carrier_m].into_iter().enumerate() {
+            let [dx, dy] = pt(v, mm);
+            s.translations[k].push([dx, dy, 0.0]);
         }
-        let scale = 100.0 / g.nominal_mesh_load_n.max(1.0);
-        let get = |v: Option<&Vec<f64>>, j: usize| v.and_then(|v| v.get(j)).copied().unwrap_or(0.0);
-        let tf = p.tooth_forces;
-        for j in 0..n {
-            let psi = g.planet_angles_rad[j];
-            let (sp, cp) = psi.sin_cos();
-            let (er, et) = ([cp, sp], [-sp, cp]);
-            let [zeta, eta] = disp(d.planets[j]);
-            let rc = g.centre_distance_m * mm;
-            let c = [
-                rc * cp + zeta * er[0] + eta * et[0],
-                rc * sp + zeta * er[1] + eta * et[1],
-            ];
-            s.translations[3 + j].push([c[0] as f32, c[1] as f32, 0.0]);
-            let rp = g.planet_pitch_radius_m * mm;
-            let sun_pt = [c[0] - rp * er[0], c[1] - rp * er[1]];
-            let ring_pt = [c[0] + rp * er[0], c[1] + rp * er[1]];
-            // Directions of the force on the planet in (radial, tangential),
-            // from the mesh deflection gradients (model::elements::ToothMesh).
-            let (sa, ca) = g.sun_pressure_angle_rad.sin_cos();
-            let (ra, rca) = g.ring_pressure_angle_rad.sin_cos();
-            let dirs = [
-                (sun_pt, [sa, ca], get(tf.map(|m| &m.sun_drive_force_n), j)),
-                (sun_pt, [sa, -ca], get(tf.map(|m| &m.sun_back_force_n), j)),
-                (ring_pt, [-ra, rca], get(tf.map(|m| &m.ring_drive_force_n), j)),
-                (ring_pt, [-ra, -rca], get(tf.map(|m| &m.ring_back_force_n), j)),
-            ];
-            let states = p.mesh_states;
-            let class = |ring: bool| -> u16 {
-                states
-                    .and_then(|m| if ring { m.ring_state.get(j) } else { m.sun_state.get(j) })
-                    .map_or(0, |&v| v.min(3) as u16)
-            };
-            for (i, (o, dir, f)) in dirs.into_iter().enumerate() {
-                let v = [
-                    f * scale * (dir[0] * er[0] + dir[1] * et[0]),
-                    f * scale * (dir[0] * er[1] + dir[1] * et[1]),
-                ];
-                s.arrow_origins.push([o[0] as f32, o[1] as f32]);
-                s.arrow_vectors.push([v[0] as f32, v[1] as f32]);
-                s.arrow_classes.push(class(i >= 2));
+        for (j, pl) in f.planets.iter().enumerate() {
+            let [cx, cy] = pt(pl.centre_m, mm);
+            s.translations[3 + j].push([cx, cy, 0.0]);
+            for a in &pl.arrows {
+                s.arrow_origins.push(pt(a.origin_m, mm));
+                s.arrow_vectors.push(pt(a.force_n, scale));
+                s.arrow_classes.push(a.state.min(3) as u16);
             }
-            s.contact_points.push([sun_pt[0] as f32, sun_pt[1] as f32]);
-            s.contact_points.push([ring_pt[0] as f32, ring_pt[1] as f32]);
-            s.contact_classes.push(class(false));
-            s.contact_classes.push(class(true));
-            let b = p.bearing_loads;
-            let (fr, ft) = (
-                get(b.map(|b| &b.planet_radial_n), j),
-                get(b.map(|b| &b.planet_tangential_n), j),
-            );
+            s.contact_points.push(pt(pl.sun_contact_m, mm));
+            s.contact_points.push(pt(pl.ring_contact_m, mm));
+            s.contact_classes.push(pl.sun_state.min(3) as u16);
+            s.contact_classes.push(pl.ring_state.min(3) as u16);
             // In the planet's own (translated, not rotated) frame.
-            s.bearing_vectors[j].push([
-                ((fr * er[0] + ft * et[0]) * scale) as f32,
-                ((fr * er[1] + ft * et[1]) * scale) as f32,
-            ]);
+            s.bearing_vectors[j].push(pt(pl.bearing_n, scale));
         }
-        // Gravity in the carrier frame: -(sin phi, cos phi) (model::build_forcing).
-        let phi = p.state.map_or_else(
-            || g.carrier_speed_rad_per_s * t as f64 * 1e-9 + g.initial_carrier_angle_rad,
-            |s| s.carrier_angle_rad,
-        );
-        let len = 0.5 * g.sun_pitch_radius_m * mm;
-        s.gravity.push([(-phi.sin() * len) as f32, (-phi.cos() * len) as f32]);
+        s.gravity.push(pt(f.gravity_dir, len));
     }
 
     /// Logs one vibration batch (samples at `header.stamp + i / sample_rate_hz`).
@@ -816,22 +712,9 @@ impl TelemetryLogger {
 
 use rerun::TextLogLevel;
 
-/// Planet `j`'s colour, shared by its outline in the schematic and all its
-/// series, so a curve can be traced back to its planet. None is red, green,
-/// blue or grey: those are the contact states.
+/// Planet `j`'s colour (`schematic::planet_rgb`).
 pub fn planet_color(j: usize) -> Rgba32 {
-    const PALETTE: [[u8; 3]; 8] = [
-        [255, 140, 20],
-        [0, 200, 210],
-        [230, 110, 200],
-        [200, 200, 40],
-        [160, 110, 230],
-        [170, 110, 70],
-        [255, 200, 150],
-        [120, 230, 190],
-    ];
-    let [r, g, b] = PALETTE[(j.max(1) - 1) % PALETTE.len()];
-    Rgba32::from_rgb(r, g, b)
+    rgb(schematic::planet_rgb(j))
 }
 
 /// `c` moved towards white (`f` > 0) or black (`f` < 0) by |f|.
@@ -881,11 +764,5 @@ fn series_color(path: &str) -> Rgba32 {
 }
 
 fn circle(r: f64) -> Vec<[f32; 2]> {
-    const SEGMENTS: usize = 120;
-    (0..=SEGMENTS)
-        .map(|i| {
-            let a = std::f64::consts::TAU * i as f64 / SEGMENTS as f64;
-            [(r * a.cos()) as f32, (r * a.sin()) as f32]
-        })
-        .collect()
+    schematic::circle(r, 120).map(|[x, y]| [x as f32, y as f32]).collect()
 }

@@ -9,16 +9,16 @@
 //! `gearbox_sim/config.json` attachment, else the embedded default.
 
 pub mod blueprint;
-pub mod geometry;
 pub mod logger;
 pub mod paths;
 
-pub use geometry::{Geometry, GeometrySource};
+pub use crate::schematic::{Geometry, GeometrySource};
 pub use logger::{LoggedCounts, LoggerOptions, TelemetryLogger, TickParts, CARRIER_MILLIREV, SIM_TIME};
 
 use crate::record::RecordError;
 use crate::ros::wire::{
-    BearingLoads, Clock, DiagnosticArray, Float64, GearboxState, MeshStates, Message, ToothForces, Vibration, Wrench,
+    BearingLoads, Clock, DiagnosticArray, Float64, GearboxState, MarkerArray, MeshStates, Message, TFMessage,
+    ToothForces, Vibration, Wrench,
 };
 use mcap::records::Record;
 use std::collections::{BTreeMap, BTreeSet};
@@ -150,7 +150,8 @@ fn kind_of(topic: &str, type_name: &str) -> Option<Kind> {
         Vibration::TYPE_NAME => Kind::Vibration,
         Float64::TYPE_NAME if topic.ends_with("carrier_torque") => Kind::Torque,
         Wrench::TYPE_NAME if topic.ends_with("aero_load") => Kind::Aero,
-        Clock::TYPE_NAME | DiagnosticArray::TYPE_NAME => Kind::Ignored,
+        // The schematic is drawn from the telemetry itself.
+        Clock::TYPE_NAME | DiagnosticArray::TYPE_NAME | MarkerArray::TYPE_NAME | TFMessage::TYPE_NAME => Kind::Ignored,
         _ => return None,
     })
 }

@@ -1,7 +1,8 @@
-//! What the schematic needs from the configuration, read from the bag's
-//! `gearbox_sim/config.json` attachment (serde_json of `config::Config`).
-//! Only these fields are read, so a config from another program version
-//! with extra or renamed unrelated fields still works.
+//! What the schematic needs from the configuration: from the model
+//! parameters, or read from a bag's `gearbox_sim/config.json` attachment
+//! (serde_json of `config::Config`). Only these fields are read, so a
+//! config from another program version with extra or renamed unrelated
+//! fields still works.
 
 use crate::model::GearboxParams;
 use serde::Deserialize;
@@ -30,6 +31,8 @@ pub struct Geometry {
 pub enum GeometrySource {
     /// The bag's `gearbox_sim/config.json` attachment.
     Bag,
+    /// The configuration of the running node.
+    Running,
     /// The embedded default (paper example): the bag has no configuration.
     Default,
 }
@@ -88,7 +91,11 @@ impl Geometry {
 
     /// The embedded default configuration (the paper example).
     pub fn default_config() -> Self {
-        let p = GearboxParams::paper_example();
+        Self::from_params(&GearboxParams::paper_example(), GeometrySource::Default)
+    }
+
+    /// From the model parameters of a running configuration.
+    pub fn from_params(p: &GearboxParams, source: GeometrySource) -> Self {
         let g = &p.geometry;
         Geometry {
             planet_angles_rad: p.planet_angles_rad.clone(),
@@ -102,7 +109,7 @@ impl Geometry {
             initial_carrier_angle_rad: p.initial_carrier_angle_rad,
             nominal_mesh_load_n: p.nominal_mesh_load_n().abs(),
             mesh_frequency_hz: p.mesh_frequency_hz,
-            source: GeometrySource::Default,
+            source,
         }
     }
 
@@ -117,6 +124,11 @@ impl Geometry {
 
     pub fn planets(&self) -> usize {
         self.planet_angles_rad.len()
+    }
+
+    /// Force arrow scale: 0.1 m of arrow at the nominal mesh load.
+    pub fn metres_per_newton(&self) -> f64 {
+        0.1 / self.nominal_mesh_load_n.max(1.0)
     }
 
     /// Carrier revolutions since t = 0.

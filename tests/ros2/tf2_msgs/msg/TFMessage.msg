@@ -1,0 +1,1 @@
+../../../../src/ros/jazzy/tf2_msgs/TFMessage.msg
