@@ -510,6 +510,25 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
         "{tf} /tf for {ticks} ticks"
     );
     assert_eq!(count("/gearbox/gear_markers"), tf, "{info}");
+    // An independent reader decodes them from the schema text in the file.
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .unwrap();
+    let out = Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/record_decode.py"))
+        .args(["scan", file.to_str().unwrap()])
+        .output()
+        .expect("python3 (with mcap, mcap-ros2-support)");
+    let scan: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
+    assert!(
+        scan["error"].is_null(),
+        "{scan} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(scan["per_topic"]["/tf"].as_u64(), Some(tf), "{scan}");
+    assert_eq!(scan["per_topic"]["/gearbox/gear_markers"].as_u64(), Some(tf), "{scan}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -8,7 +8,7 @@
 use super::{paths, VizError};
 pub use crate::ros::wire::TickParts;
 use crate::ros::wire::{MeshStates, TickMessages, Vibration};
-use crate::schematic::{self, DofIndex, FrameInput, Geometry, Schematic as Layout};
+use crate::schematic::{self, DofIndex, Geometry, Schematic as Layout};
 use crate::telemetry::Sample;
 use rerun::{
     AnnotationContext, Arrows2D, LineStrips2D, Points2D, RecordingStream, Rgba32, Scalars, SeriesLines, StateChange,
