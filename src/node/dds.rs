@@ -181,7 +181,7 @@ fn dds_err(e: impl std::fmt::Debug) -> NodeError {
     NodeError::Dds(format!("{e:?}"))
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "a thread's channel ends, counters, flags")]
 pub(super) fn run(
     config: &Config,
     parameters: Vec<(String, serde_yaml_ng::Value)>,
@@ -722,7 +722,7 @@ fn forward(out: TickOut, recorder: Option<&Sender<RecordItem>>, pool: &Sender<Ti
     let _ = pool.try_send(out);
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "one per part of the message")]
 fn diagnostics(
     counters: &Counters,
     integrator: &crate::integrate::Statistics,

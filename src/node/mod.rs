@@ -244,7 +244,7 @@ pub fn run(
         std::thread::Builder::new()
             .name("physics".into())
             .spawn(move || {
-                let r = physics::run(
+                physics::run(
                     &config,
                     opts,
                     control_rx,
@@ -253,8 +253,7 @@ pub fn run(
                     pool_tx,
                     counters,
                     shutdown.clone(),
-                );
-                r
+                )
             })
             .expect("spawn physics thread")
     };

@@ -5,7 +5,8 @@
 //! `batch_rows` rows: row-by-row `log` calls cost far more per value, and
 //! the replay must run well above real time.
 
-use super::{paths, VizError};
+use super::paths::{self, CARRIER_MILLIREV, SIM_TIME};
+use super::VizError;
 pub use crate::ros::wire::TickParts;
 use crate::ros::wire::{MeshStates, TickMessages, Vibration};
 use crate::schematic::{self, DofIndex, Geometry, Schematic as Layout};
@@ -14,12 +15,6 @@ use rerun::{
     AnnotationContext, Arrows2D, LineStrips2D, Points2D, RecordingStream, Rgba32, Scalars, SeriesLines, StateChange,
     StateConfiguration, TextDocument, TextLog, TimeColumn, Transform3D,
 };
-
-/// Simulation time from the message stamps (duration timeline).
-pub const SIM_TIME: &str = "sim_time";
-/// Carrier revolutions since t = 0, in thousandths (Rerun timelines are
-/// integers): 1000 = one revolution.
-pub const CARRIER_MILLIREV: &str = "carrier_millirev";
 
 pub use crate::schematic::STATE_NAMES;
 
@@ -185,7 +180,8 @@ pub struct TelemetryLogger {
 }
 
 fn mesh_name(k: usize) -> String {
-    format!("planet_{}.{}", k / 2 + 1, if k % 2 == 0 { "sun" } else { "ring" })
+    let gear = if k.is_multiple_of(2) { "sun" } else { "ring" };
+    format!("planet_{}.{gear}", k / 2 + 1)
 }
 
 impl TelemetryLogger {
@@ -246,7 +242,7 @@ impl TelemetryLogger {
             planets,
         };
         me.log_static()?;
-        super::blueprint::blueprint(planets, &me.geo, &me.opts)
+        super::blueprint::blueprint(planets, me.opts.exaggeration)
             .send(&me.rec, rerun::blueprint::BlueprintActivation::default())?;
         Ok(me)
     }
