@@ -1,5 +1,6 @@
-//! ROS 2 side: wire types for `msg/` and the standard messages, and the
-//! check that they match the definitions field for field.
+//! ROS 2 side: wire types for `msg/` and the standard messages, the check
+//! that they match the definitions field for field, and the gear-set
+//! markers for RViz/Foxglove.
 
 pub mod markers;
 pub mod schema_check;

@@ -236,7 +236,7 @@ impl Schematic {
         }
         let phi = input
             .carrier_angle_rad
-            .unwrap_or_else(|| g.carrier_speed_rad_per_s * input.t_secs + g.initial_carrier_angle_rad);
+            .unwrap_or(g.carrier_speed_rad_per_s * input.t_secs + g.initial_carrier_angle_rad);
         f.carrier_angle_rad = phi;
         f.gravity_dir = [-phi.sin(), -phi.cos()];
         &self.frame
