@@ -666,7 +666,12 @@ fn gear_markers_and_tf_follow_the_telemetry_and_the_parameters() {
     let _ = collect(100);
     let (m3, t3, _, _) = collect(1000);
     assert!(m3.is_empty(), "markers off, yet {} arrays", m3.len());
-    assert!((8..=12).contains(&t3.len()), "/tf at 10 Hz: {} in 1 s", t3.len());
+    // 10 Hz of simulation time (wall time is not checked: ticks late on a busy machine are caught up).
+    assert!(t3.len() >= 5, "/tf at 10 Hz: {} in 1 s", t3.len());
+    for w in t3.windows(2) {
+        let dt = w[1].transforms[0].header.stamp.as_nanos() - w[0].transforms[0].header.stamp.as_nanos();
+        assert_eq!(dt, 100_000_000, "/tf every 0.1 s of simulation time");
+    }
     unsafe {
         libc_kill(node.id() as i32, 15);
     }
