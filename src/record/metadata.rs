@@ -190,16 +190,23 @@ impl BagMetadata {
     }
 }
 
-/// Writes `path` via a temporary file and a rename, so a crash leaves the old or the new content.
+/// Writes `path` via a temporary file, an fsync and a rename, so a crash
+/// leaves the old or the new content; the temporary file never stays behind.
 pub(crate) fn write_atomically(path: &Path, data: &[u8]) -> std::io::Result<()> {
     use std::io::Write as _;
-    let tmp = path.with_extension("yaml.tmp");
-    {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = std::path::PathBuf::from(tmp);
+    let r = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(data)?;
         f.sync_data()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
     }
-    std::fs::rename(&tmp, path)
+    r
 }
 
 #[cfg(test)]
