@@ -93,12 +93,22 @@ pub struct SimulationSettings {
     pub vibration_sample_rate_hz: f64,
 }
 
+/// `run`'s RViz/Foxglove output: the gear-set `MarkerArray` and `/tf`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MarkerSettings {
+    pub enabled: bool,
+    /// Markers and `/tf` per second of simulation time (at most one per
+    /// published tick).
+    pub rate_hz: f64,
+}
+
 /// The validated configuration, SI throughout.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Config {
     pub model: GearboxParams,
     pub integrator: IntegratorSettings,
     pub simulation: SimulationSettings,
+    pub markers: MarkerSettings,
 }
 
 /// Where the configuration comes from and what overrides it.
@@ -576,6 +586,7 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         }
     }
     c.check("simulation.vibration_sample_rate_hz", s.vibration_sample_rate_hz);
+    c.check("markers.rate_hz", r.markers.rate_hz);
 
     if !c.errors.is_empty() {
         return Err(ConfigError::Invalid(c.errors));
@@ -632,6 +643,10 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             real_time_factor: s.real_time_factor,
             publish_rate_hz: s.publish_rate_hz,
             vibration_sample_rate_hz: s.vibration_sample_rate_hz,
+        },
+        markers: MarkerSettings {
+            enabled: r.markers.enabled,
+            rate_hz: r.markers.rate_hz,
         },
     })
 }

@@ -406,6 +406,20 @@ const SINGLE: &[(&str, &str, Bound, &str, bool)] = &[
         "Housing accelerometer sample rate (published in batches).",
         false,
     ),
+    (
+        "markers.enabled",
+        "",
+        Bound::Any,
+        "Publish the gear-set visualization_msgs/MarkerArray (RViz, Foxglove).",
+        true,
+    ),
+    (
+        "markers.rate_hz",
+        "Hz",
+        Bound::Range(0.01, 1000.0),
+        "Rate of the markers and of /tf, in simulation time.",
+        true,
+    ),
 ];
 
 /// Every parameter of the configuration, in file order of the groups.

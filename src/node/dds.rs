@@ -5,6 +5,7 @@
 use super::env::DdsEnvironment;
 use super::health::{self, RecentWindow};
 use super::live_viz::LiveItem;
+use super::markers::{LiveMarkerSettings, SchematicTopics};
 use super::recorder::{RecordCounters, RecordItem};
 use super::{Control, Counters, Lateness, NodeError, TickOut};
 use crate::config::spec::{self, Bound};
@@ -101,6 +102,14 @@ fn clock_qos() -> QosProfile {
         .reliability_best_effort()
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth: 1 })
+}
+
+fn tf_qos() -> QosProfile {
+    // tf2_ros::DynamicBroadcasterQoS: reliable, volatile, keep last 100.
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 100 })
 }
 
 fn command_qos() -> QosProfile {
@@ -220,6 +229,8 @@ struct Topics {
     vibration: Publisher<Vibration>,
     clock: Publisher<Clock>,
     diagnostics: Publisher<DiagnosticArray>,
+    markers: Publisher<MarkerArray>,
+    tf: Publisher<TFMessage>,
 }
 
 struct Services {
@@ -291,6 +302,8 @@ pub(super) fn run(
     let action_started = started.clone();
     let action_controls = controls.clone();
     let action_aero = aero.clone();
+    let marker_settings = LiveMarkerSettings::new(&config.markers);
+    let action_markers = marker_settings.clone();
     options = options
         .parameter_validator(Box::new(move |name, value| {
             if !validator_started.load(Ordering::Relaxed) {
@@ -313,6 +326,14 @@ pub(super) fn run(
                     (tick_rate / as_f64(value).unwrap_or(tick_rate)).round() as u64,
                 )),
                 "gravity_enabled" => send(Control::Gravity(matches!(value, ParameterValue::Boolean(true)))),
+                "markers.enabled" => {
+                    action_markers.set_enabled(matches!(value, ParameterValue::Boolean(true)));
+                    Ok(())
+                }
+                "markers.rate_hz" => {
+                    action_markers.set_rate_hz(as_f64(value).unwrap_or(30.0));
+                    Ok(())
+                }
                 _ if name.starts_with("aero.") => {
                     let mut a = action_aero.lock().map_err(|_| "poisoned".to_string())?;
                     let f = as_f64(value);
@@ -386,6 +407,8 @@ pub(super) fn run(
         vibration: publisher!(Vibration, "vibration", "gearbox_msgs", "Vibration", q),
         clock: publisher!(Clock, "/clock", "rosgraph_msgs", "Clock", clock_qos()),
         diagnostics: publisher!(DiagnosticArray, "/diagnostics", "diagnostic_msgs", "DiagnosticArray", q),
+        markers: publisher!(MarkerArray, "gear_markers", "visualization_msgs", "MarkerArray", q),
+        tf: publisher!(TFMessage, "/tf", "tf2_msgs", "TFMessage", tf_qos()),
     };
     let torque_topic = node
         .create_topic(
@@ -438,6 +461,7 @@ pub(super) fn run(
         (0..m.dofs()).map(|i| m.layout().dof_name(i)).collect()
     };
     let mut msgs = TickMessages::new(names);
+    let mut schematic = SchematicTopics::new(&config.model, &settings.frame_id, marker_settings);
     let mut lateness = Lateness::default();
     let mut last_states: Vec<ContactState> = Vec::new();
     let mut last_diag = Instant::now();
@@ -483,6 +507,27 @@ pub(super) fn run(
                         &counters,
                     );
                     last_integrator = out.integrator.clone();
+                    if let Some(due) = schematic.tick(&msgs) {
+                        // Recorded as published (a full recorder queue drops them, counted).
+                        if recorder.is_some() {
+                            offer(
+                                recorder.as_ref(),
+                                RecordItem::Tf(due.t_ns, due.tf.clone()),
+                                &rec_counters.dropped,
+                            );
+                        }
+                        let _ = topics.tf.publish(due.tf);
+                        if let Some(m) = due.markers {
+                            if recorder.is_some() {
+                                offer(
+                                    recorder.as_ref(),
+                                    RecordItem::Markers(due.t_ns, m.clone()),
+                                    &rec_counters.dropped,
+                                );
+                            }
+                            let _ = topics.markers.publish(m);
+                        }
+                    }
                     if let Some(v) = &viz {
                         // A copy for the viewer (this thread may allocate; physics does not).
                         // The tick and its vibration batch go, or are dropped, together.

@@ -11,6 +11,7 @@ mod dds;
 pub mod env;
 mod health;
 mod live_viz;
+mod markers;
 mod physics;
 mod recorder;
 pub mod rt;
