@@ -101,3 +101,17 @@ pub fn ros2_python_command(script: impl AsRef<std::ffi::OsStr>) -> std::process:
     }
     c
 }
+
+/// Whether this is a CI run (`CI=true`): a missing reference then fails a
+/// test instead of skipping it.
+pub fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true")
+}
+
+/// The colcon install of msg/ if it exists (`ros2_ws()` panics without it).
+pub fn ros2_ws_if_built() -> Option<std::path::PathBuf> {
+    let ws: std::path::PathBuf = std::env::var_os("GEARBOX_ROS2_WS")
+        .map(Into::into)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/ros2-ws/install"));
+    ws.join("setup.bash").exists().then_some(ws)
+}

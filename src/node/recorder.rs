@@ -4,8 +4,8 @@
 //! dropped and counted, so a slow disk never stalls the node.
 
 use super::TickOut;
-use crate::record::{ChannelId, Qos, RecordError, TelemetryRecorder};
-use crate::ros::wire::{DiagnosticArray, Float64, Vibration, Wrench};
+use crate::record::{error_chain, ChannelId, Qos, RecordError, TelemetryRecorder};
+use crate::ros::wire::{DiagnosticArray, Float64, MarkerArray, TFMessage, Vibration, Wrench};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -21,6 +21,10 @@ pub enum RecordItem {
     Aero(u64, Wrench),
     /// A published `/diagnostics` message.
     Diagnostics(u64, DiagnosticArray),
+    /// A published `/tf` message, at its stamp (ns).
+    Tf(u64, TFMessage),
+    /// A published gear-set marker array, at its stamp (ns).
+    Markers(u64, MarkerArray),
 }
 
 /// Shared with the I/O thread (for /diagnostics).
@@ -38,6 +42,8 @@ struct Channels {
     torque: Option<ChannelId>,
     aero: Option<ChannelId>,
     diagnostics: Option<ChannelId>,
+    tf: Option<ChannelId>,
+    markers: Option<ChannelId>,
 }
 
 /// Runs until the channel closes, then finishes the bag. A write failure
@@ -59,6 +65,8 @@ pub fn run(
         torque: rec.add_topic::<Float64>("carrier_torque", Qos::DEFAULT)?,
         aero: rec.add_topic::<Wrench>("aero_load", Qos::DEFAULT)?,
         diagnostics: rec.add_topic::<DiagnosticArray>("/diagnostics", Qos::DEFAULT)?,
+        tf: rec.add_topic::<TFMessage>("/tf", Qos::TF)?,
+        markers: rec.add_topic::<MarkerArray>("gear_markers", Qos::DEFAULT)?,
     };
     let loss = rec.loss_counter();
     let mut failed = false;
@@ -90,13 +98,23 @@ pub fn run(
             RecordItem::Torque(t, m) => rec.write_message(ch.torque, t, &m),
             RecordItem::Aero(t, m) => rec.write_message(ch.aero, t, &m),
             RecordItem::Diagnostics(t, m) => rec.write_message(ch.diagnostics, t, &m),
+            RecordItem::Tf(t, m) => rec.write_message(ch.tf, t, &m),
+            RecordItem::Markers(t, m) => rec.write_message(ch.markers, t, &m),
         };
         counters.lost.store(loss.get(), Ordering::Relaxed);
-        if let Err(e) = r {
-            failed = true;
+        // The first failure is what the user sees: the writer's own text
+        // names the file and the OS cause (under `continue` it is the only trace).
+        let first = match &r {
+            Err(e) => Some(rec.writer().failure().map_or_else(|| error_chain(e), str::to_string)),
+            Ok(()) => rec.writer().failure().map(str::to_string),
+        };
+        if let Some(first) = first {
             if let Ok(mut f) = counters.failure.lock() {
-                *f = Some(format!("{e:#}"));
+                f.get_or_insert(first);
             }
+        }
+        if r.is_err() {
+            failed = true;
             if stop_on_error {
                 shutdown.store(true, Ordering::Relaxed);
             }
