@@ -22,6 +22,11 @@ pub enum Bound {
     Any,
 }
 
+/// A per-body or per-mesh entry: key suffix, unit, bound, description with `{}` for the body.
+type Template = (&'static str, &'static str, Bound, &'static str);
+/// Templates and the `(key prefix, name)` of each body or mesh they apply to.
+type Group = (&'static [Template], &'static [(&'static str, &'static str)]);
+
 /// One parameter (dotted ROS 2 name).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamSpec {
@@ -88,7 +93,7 @@ const fn s(
 }
 
 /// Fields of each central member (`carrier`, `ring`, `sun`).
-const CENTRAL: [(&str, &str, Bound, &str); 4] = [
+const CENTRAL: [Template; 4] = [
     s("mass_kg", "kg", Bound::Positive, "Mass of the {}."),
     s(
         "equivalent_mass_kg",
@@ -110,7 +115,7 @@ const CENTRAL: [(&str, &str, Bound, &str); 4] = [
     ),
 ];
 
-const MESH: [(&str, &str, Bound, &str); 6] = [
+const MESH: [Template; 6] = [
     s(
         "pressure_angle_deg",
         "deg",
@@ -436,7 +441,7 @@ pub fn parameters() -> &'static [ParamSpec] {
                 runtime,
             })
             .collect();
-        let groups: [(&[(&str, &str, Bound, &str)], &[(&str, &str)]); 3] = [
+        let groups: [Group; 3] = [
             (&CENTRAL, &[("carrier", "carrier"), ("ring", "ring"), ("sun", "sun")]),
             (&MESH, &[("sun_mesh", "sun-planet"), ("ring_mesh", "ring-planet")]),
             (

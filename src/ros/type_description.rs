@@ -329,13 +329,16 @@ pub fn service_type_hash(full_name: &str) -> Result<String, MsgDefError> {
     Ok(describe_service(full_name)?.type_hash())
 }
 
+/// One `.msg`/`.srv` source: type name, encoding, text.
+type TypeSourceEntry = (String, &'static str, String);
+
 /// The `type_description_interfaces/srv/GetTypeDescription` service of a
 /// node: the descriptions (and `.msg`/`.srv` sources) of the types its
 /// endpoints use, looked up by hash as rcl's does.
 #[derive(Debug, Clone, Default)]
 pub struct TypeRegistry {
     /// hash -> (type name, description, sources as `(type name, encoding, text)`).
-    types: BTreeMap<String, (String, TypeDescription, Vec<(String, &'static str, String)>)>,
+    types: BTreeMap<String, (String, TypeDescription, Vec<TypeSourceEntry>)>,
 }
 
 impl TypeRegistry {
