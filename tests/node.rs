@@ -744,11 +744,11 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
         .map(|e| e.unwrap().path())
         .find(|p| p.extension().is_some_and(|e| e == "mcap"))
         .unwrap();
-    let out = Command::new("python3")
+    let out = Command::new(common::test_python())
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/record_decode.py"))
         .args(["scan", file.to_str().unwrap()])
         .output()
-        .expect("python3 (with mcap, mcap-ros2-support)");
+        .expect("the test venv's python (with mcap, mcap-ros2-support)");
     let scan: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
     assert!(
         scan["error"].is_null(),

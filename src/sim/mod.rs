@@ -250,7 +250,13 @@ impl Simulation {
     pub fn advance_tick<H: StepHandler>(&mut self, handler: &mut H) -> Result<(), SimError> {
         // Tick times by multiplication: no accumulated drift.
         let t_next = (self.tick + 1) as f64 * self.tick_secs;
-        let period = handler.sample_period_secs();
+        // The exact stepper lands anywhere at no cost to accuracy, so it
+        // stops at every sample time; the generic steppers keep their own
+        // steps (a sampler then reads the first step end past each time).
+        let period = match self.engine {
+            Engine::Exact(_) => handler.sample_period_secs(),
+            Engine::Generic(_) => None,
+        };
         while self.engine.t() < t_next {
             // The next sample time of the handler, if it has one before the
             // tick (multiples of its period, as the sampler counts them).

@@ -1,6 +1,8 @@
 //! The housing accelerometer: ring acceleration in the fixed frame at a
-//! fixed sample rate, taken at integrator step ends, which the simulation
-//! lands on every sample time (`StepHandler::sample_period_secs`). Used by the
+//! fixed sample rate, taken at integrator step ends: with the exact stepper
+//! the simulation lands a step on every sample time
+//! (`StepHandler::sample_period_secs`); with the generic ones, on the first
+//! step end at or past it. Used by the
 //! node and by `simulate --output`, so both record the same signal.
 
 use super::StepHandler;
