@@ -165,11 +165,19 @@ class Peer:
             self.node.destroy_client(client)
 
     def wait_for_graph(self, timeout=30.0):
-        """Until the node is in the graph and publishes every topic."""
+        """Until the node is in the graph, publishes every topic and offers
+        every world-control service (discovery brings endpoints one by one)."""
         deadline = time.monotonic() + timeout
+        wanted = [f"{NS}/{s}" for s in ("pause", "step", "resume", "reset")] + [
+            f"{NS}/{NODE}/{s}_parameters" for s in ("list", "get", "set")
+        ]
         while time.monotonic() < deadline:
-            if (NODE, NS) in self.node.get_node_names_and_namespaces() and all(
-                self.node.get_publishers_info_by_topic(t) for t in TOPICS
+            if (
+                (NODE, NS) in self.node.get_node_names_and_namespaces()
+                and all(self.node.get_publishers_info_by_topic(t) for t in TOPICS)
+                and all(
+                    s in dict(self.node.get_service_names_and_types_by_node(NODE, NS)) for s in wanted
+                )
             ):
                 return
             time.sleep(0.1)
