@@ -594,7 +594,7 @@ impl PiecewiseExact {
         }
         // What is left is below the finest power: a 4th-order Taylor step of
         // the exact linear ODE, error ~ (w r)^5 / 120 (about 1e-7 at 2.8 kHz
-        // with the default finest power of 100 us / 16).
+        // with the default finest power of 100 us / 16; about 2e-5 at 3.9 kHz with 200 us / 16).
         let r = q * self.opts.substep_secs;
         if r > 0.0 {
             let (z_end, term, next) = (&mut self.z_end, &mut self.z_tmp, &mut self.z_tay);
