@@ -10,16 +10,29 @@ use std::process::Command;
 
 /// `share/` of the colcon install of msg/ and of the test venv.
 fn shares() -> Option<Vec<std::path::PathBuf>> {
+    // The venv's prefix (rclpy itself needs the colcon environment, which
+    // `ros2_python_command` sets up for the peer).
     let out = Command::new(common::test_python())
-        .args(["-c", "import sys, rclpy; print(sys.prefix)"])
+        .args(["-c", "import sys; print(sys.prefix)"])
         .output()
         .ok()?;
     if !out.status.success() {
         return None;
     }
     let venv = std::path::PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("share");
-    let ws = common::ros2_ws_if_built()?.join("share");
-    ws.join("gearbox_msgs").is_dir().then(|| vec![ws, venv])
+    // A merged install has one `share/`; colcon's default isolated one has
+    // one per package (gearbox_msgs, the test-only tf2_msgs, the node).
+    let ws = common::ros2_ws_if_built()?;
+    let mut shares: Vec<std::path::PathBuf> = std::fs::read_dir(&ws)
+        .ok()?
+        .filter_map(|e| Some(e.ok()?.path().join("share")))
+        .filter(|p| p.is_dir())
+        .collect();
+    shares.push(ws.join("share"));
+    shares.retain(|p| p.is_dir());
+    let found = shares.iter().any(|p| p.join("gearbox_msgs").is_dir());
+    shares.push(venv.clone());
+    (found && venv.join("std_msgs").is_dir()).then_some(shares)
 }
 
 #[test]

@@ -35,10 +35,19 @@ fn without_defaults(mut d: TypeDescription) -> TypeDescription {
 
 #[test]
 fn type_hashes_equal_what_rosidl_generates() {
-    let ws_share = common::ros2_ws_if_built().map(|w| w.join("share"));
+    // The share dirs of the colcon install: one when merged, one per package
+    // (gearbox_msgs, the test-only tf2_msgs) in colcon's default layout.
+    let ws_shares: Option<Vec<PathBuf>> = common::ros2_ws_if_built().map(|w| {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(&w)
+            .map(|d| d.filter_map(|e| Some(e.ok()?.path().join("share"))).collect())
+            .unwrap_or_default();
+        v.push(w.join("share"));
+        v.retain(|p| p.is_dir());
+        v
+    });
     let venv = venv_share();
-    let (ws_share, venv) = match (ws_share, venv) {
-        (Some(w), Some(v)) if w.join("gearbox_msgs/msg").is_dir() => (w, v),
+    let (ws_shares, venv) = match (ws_shares, venv) {
+        (Some(w), Some(v)) if w.iter().any(|p| p.join("gearbox_msgs/msg").is_dir()) => (w, v),
         (w, v) => {
             let why = format!(
                 "references missing: GEARBOX_ROS2_WS share {w:?} (needs gearbox_msgs/msg/*.json), test venv share {v:?} \
@@ -58,10 +67,12 @@ fn type_hashes_equal_what_rosidl_generates() {
         let (pkg, ty) = name.split_once('/').unwrap();
         let ros_name = format!("{pkg}/{kind}/{ty}");
         let rel = format!("{pkg}/{kind}/{ty}.json");
-        let file = [ws_share.join(&rel), venv.join(&rel)]
-            .into_iter()
+        let file = ws_shares
+            .iter()
+            .chain([&venv])
+            .map(|s| s.join(&rel))
             .find(|p| p.exists())
-            .unwrap_or_else(|| panic!("no rosidl reference {rel} in {ws_share:?} or {venv:?}"));
+            .unwrap_or_else(|| panic!("no rosidl reference {rel} in {ws_shares:?} or {venv:?}"));
         let text = std::fs::read_to_string(&file).unwrap();
         let json: serde_json::Value = serde_json::from_str(&text).unwrap();
         let reference: TypeDescription = serde_json::from_value(json["type_description_msg"].clone()).unwrap();
