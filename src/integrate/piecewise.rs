@@ -960,15 +960,7 @@ impl DipWindow {
         let s = self.s;
         let amp = |j: [f64; 3]| j[1].abs() * self.inv_omega + j[2].abs() * self.inv_omega_sq;
         let err = self.err_per_amplitude * amp(a).max(amp(b));
-        // Quintic Hermite in Bernstein form, degree 5.
-        let q = [
-            a[0],
-            a[0] + s * a[1] / 5.0,
-            a[0] + 2.0 * s * a[1] / 5.0 + s * s * a[2] / 20.0,
-            b[0] - 2.0 * s * b[1] / 5.0 + s * s * b[2] / 20.0,
-            b[0] - s * b[1] / 5.0,
-            b[0],
-        ];
+        let q = hermite_bernstein(a, b, s);
         // Raised to degree 6 each coefficient is a convex mix of two of
         // these, and the error bound t^3 (s-t)^3 s^6 / 720 is s^6 / 14400
         // times B_3^6: all positive and the middle one above the error
@@ -976,13 +968,7 @@ impl DipWindow {
         if q.iter().all(|&v| v >= 0.0) && 0.5 * (q[2] + q[3]) >= err {
             return None;
         }
-        let mut c = [0.0; 7];
-        c[0] = q[0];
-        c[6] = q[5];
-        for k in 1..6 {
-            let w = k as f64 / 6.0;
-            c[k] = w * q[k - 1] + (1.0 - w) * q[k];
-        }
+        let mut c = elevate(q);
         c[3] -= err;
         first_negative(c, 0.0, 1.0, 7)
     }
@@ -991,14 +977,7 @@ impl DipWindow {
 /// The first root in `(0, 1]` (as a fraction of `s`) of the quintic
 /// Hermite interpolant of jets `a` (value positive) and `b` (value not).
 fn quintic_first_root(a: [f64; 3], b: [f64; 3], s: f64) -> f64 {
-    let q = [
-        a[0],
-        a[0] + s * a[1] / 5.0,
-        a[0] + 2.0 * s * a[1] / 5.0 + s * s * a[2] / 20.0,
-        b[0] - 2.0 * s * b[1] / 5.0 + s * s * b[2] / 20.0,
-        b[0] - s * b[1] / 5.0,
-        b[0],
-    ];
+    let q = hermite_bernstein(a, b, s);
     let eval = |tau: f64| {
         let mut w = q;
         for level in 1..6 {
@@ -1010,14 +989,7 @@ fn quintic_first_root(a: [f64; 3], b: [f64; 3], s: f64) -> f64 {
     };
     // Raised to degree 6 for the shared subdivision search: no root can lie
     // before the first piece whose hull reaches zero.
-    let mut c = [0.0; 7];
-    c[0] = q[0];
-    c[6] = q[5];
-    for k in 1..6 {
-        let w = k as f64 / 6.0;
-        c[k] = w * q[k - 1] + (1.0 - w) * q[k];
-    }
-    let mut lo = first_negative(c, 0.0, 1.0, 7).unwrap_or(0.0);
+    let mut lo = first_negative(elevate(q), 0.0, 1.0, 7).unwrap_or(0.0);
     let mut hi = 1.0;
     if eval(lo) <= 0.0 {
         return lo;
@@ -1035,6 +1007,33 @@ fn quintic_first_root(a: [f64; 3], b: [f64; 3], s: f64) -> f64 {
         }
     }
     hi
+}
+
+/// The quintic Hermite interpolant of jets `a` at 0 and `b` at `s`, as its
+/// degree-5 Bernstein coefficients on `[0, s]`.
+#[inline]
+fn hermite_bernstein(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 6] {
+    [
+        a[0],
+        a[0] + s * a[1] / 5.0,
+        a[0] + 2.0 * s * a[1] / 5.0 + s * s * a[2] / 20.0,
+        b[0] - 2.0 * s * b[1] / 5.0 + s * s * b[2] / 20.0,
+        b[0] - s * b[1] / 5.0,
+        b[0],
+    ]
+}
+
+/// The same polynomial's degree-6 Bernstein coefficients.
+#[inline]
+fn elevate(q: [f64; 6]) -> [f64; 7] {
+    let mut c = [0.0; 7];
+    c[0] = q[0];
+    c[6] = q[5];
+    for k in 1..6 {
+        let w = k as f64 / 6.0;
+        c[k] = w * q[k - 1] + (1.0 - w) * q[k];
+    }
+    c
 }
 
 /// The earliest point of `[lo, hi]` where the Bernstein polynomial `c` may
