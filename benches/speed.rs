@@ -3,6 +3,7 @@
 //!
 //!     cargo bench --bench speed [-- --duration SECS] [--rows paper,aero,...]
 //!     cargo bench --bench speed -- --curve [--duration SECS]
+//!     cargo bench --bench speed -- --speed [--duration SECS] [--reps N] [--rows paper,...]
 //!
 //! Matrix (default): for every row, a tight-tolerance DOPRI5 reference run of
 //! the same code and a tighter one that says how long the reference holds,
@@ -11,6 +12,10 @@
 //! its guard check (what it costs, and what it misses).
 //! `--curve`: the speed/accuracy curve of each family's step setting on the
 //! paper example.
+//! `--speed`: stepping speed only (no reference), the default against the
+//! exact stepper without guards and the old default (100 us, no guards),
+//! interleaved over `--reps` rounds so the three share the machine's state;
+//! medians and ratios.
 //!
 //! Error: RMS and maximum over every tick (1 kHz) and every tooth force
 //! (drive and back, all meshes) of the difference to the reference, in % of
@@ -81,6 +86,8 @@ struct Run {
     rhs: u64,
     /// Exact stepper: events located and hidden events found.
     events: Option<(u64, u64)>,
+    /// Exact stepper: its statistics, as JSON.
+    pstats: String,
 }
 
 fn run_sim(mut sim: Simulation, cfg: &Config, duration: f64) -> Run {
@@ -101,7 +108,12 @@ fn run_sim(mut sim: Simulation, cfg: &Config, duration: f64) -> Run {
         Engine::Exact(e) => Some((e.piecewise_stats().events_located, e.piecewise_stats().hidden_events)),
         Engine::Generic(_) => None,
     };
+    let pstats = match sim.engine() {
+        Engine::Exact(e) => serde_json::to_string(e.piecewise_stats()).unwrap_or_default(),
+        Engine::Generic(_) => String::new(),
+    };
     Run {
+        pstats,
         forces,
         wall_secs,
         steps: sim.stats().accepted_steps,
@@ -394,8 +406,98 @@ fn main() {
     let duration = value("--duration").and_then(|v| v.parse().ok()).unwrap_or(4.0);
     if args.iter().any(|a| a == "--curve") {
         curve(duration);
+    } else if args.iter().any(|a| a == "--speed") {
+        let reps = value("--reps").and_then(|v| v.parse().ok()).unwrap_or(7);
+        let rows = value("--rows").map_or(vec!["paper".to_string()], |v| {
+            v.split(',').map(str::to_string).collect()
+        });
+        let only = value("--case").and_then(|v| v.parse().ok());
+        speed(duration, reps, &rows, only);
     } else {
         let rows = value("--rows").map(|v| v.split(',').map(str::to_string).collect());
         matrix(duration, rows);
+    }
+}
+
+fn speed(duration: f64, reps: usize, rows: &[String], only: Option<usize>) {
+    println!("speed: {duration} s simulated, {reps} interleaved rounds, median x real time (stepping and per-tick samples; set-up excluded)");
+    println!(
+        "{:<9} {:<22} {:>10} {:>10} {:>14}",
+        "row", "case", "x_realtime", "ratio", "events(hidden)"
+    );
+    for name in rows {
+        let (_, _, overrides) = ROWS
+            .iter()
+            .find(|(n, _, _)| n == name)
+            .unwrap_or_else(|| panic!("unknown row {name}"));
+        let base = ConfigSource {
+            overrides: overrides.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        }
+        .load()
+        .unwrap_or_else(|e| panic!("row {name}: {e}"));
+        let IntegratorSettings::Exact {
+            rel_tol,
+            abs_tol_m,
+            max_step_secs,
+            ..
+        } = base.integrator
+        else {
+            panic!("row {name}: the default method is not exact");
+        };
+        let noguard = PiecewiseOptions {
+            watch_guards: false,
+            ..Default::default()
+        };
+        let old = IntegratorSettings::Exact {
+            substep_secs: 1e-4,
+            rel_tol,
+            abs_tol_m,
+            max_step_secs,
+        };
+        let cases: [(&str, IntegratorSettings, PiecewiseOptions); 3] = [
+            ("default", base.integrator.clone(), PiecewiseOptions::default()),
+            ("no guards, same sub", base.integrator.clone(), noguard.clone()),
+            ("old default 100us", old, noguard),
+        ];
+        let mut walls = vec![Vec::new(); cases.len()];
+        let mut events = vec![None; cases.len()];
+        let mut pstats = vec![String::new(); cases.len()];
+        for _ in 0..reps {
+            for (i, (_, settings, opts)) in cases.iter().enumerate() {
+                if only.is_some_and(|o| o != i) {
+                    continue;
+                }
+                let mut cfg = base.clone();
+                cfg.integrator = settings.clone();
+                let r = run(&cfg, duration, opts.clone());
+                walls[i].push(r.wall_secs);
+                events[i] = r.events;
+                pstats[i] = r.pstats.clone();
+                black_box(&r.forces);
+            }
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let m: Vec<f64> = walls
+            .iter_mut()
+            .map(|w| if w.is_empty() { f64::NAN } else { median(w) })
+            .collect();
+        for (i, (label, _, _)) in cases.iter().enumerate() {
+            if only.is_some_and(|o| o != i) {
+                continue;
+            }
+            let ev = events[i].map_or("-".to_string(), |(e, h)| format!("{e}({h})"));
+            println!(
+                "{name:<9} {label:<22} {:>10.1} {:>10.3} {ev:>14}",
+                duration / m[i],
+                m[i] / m[0]
+            );
+            if !pstats[i].is_empty() {
+                println!("          {}", pstats[i]);
+            }
+        }
     }
 }

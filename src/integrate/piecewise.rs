@@ -149,6 +149,10 @@ pub struct PiecewiseStatistics {
     pub events_located: u64,
     pub fallback_steps: u64,
     pub matvecs: u64,
+    /// Calls of the propagator (full substeps, shorter windows, aiming).
+    pub propagations: u64,
+    /// Windows re-propagated to aim at a guard's crossing.
+    pub aims: u64,
     /// Windows shortened because a guard could dip to zero inside.
     pub window_splits: u64,
     /// Events found inside a substep whose ends share the regime (a contact
@@ -200,7 +204,7 @@ impl std::hash::Hasher for KeyHasher {
     }
 }
 
-type KeyMap = HashMap<u128, Regime, std::hash::BuildHasherDefault<KeyHasher>>;
+type KeyMap = HashMap<u128, usize, std::hash::BuildHasherDefault<KeyHasher>>;
 
 pub struct PiecewiseExact {
     opts: PiecewiseOptions,
@@ -218,7 +222,11 @@ pub struct PiecewiseExact {
     z_lo: Vec<f64>,
     z_end: Vec<f64>,
     z_tay: Vec<f64>,
+    /// Regimes built so far, found by key through `cache`; `cur` is the
+    /// one of `key` (looked up once per regime change, not per window).
+    regimes: Vec<Regime>,
     cache: KeyMap,
+    cur: usize,
     /// Bumped whenever the constant force `u` changes.
     u_gen: u64,
     forcing: HarmonicForcing,
@@ -227,8 +235,10 @@ pub struct PiecewiseExact {
     pstats: PiecewiseStatistics,
     k_scratch: Vec<f64>,
     c_scratch: Vec<f64>,
-    /// Column-major matrix-vector product, chosen once for this CPU.
+    /// Column-major matrix-vector products (one and two vectors), chosen
+    /// once for this CPU.
     kernel: MatVec,
+    kernel2: MatVec2,
     /// `z` holds the state (and `key` its regime) between steps.
     z_valid: bool,
     key: Option<u128>,
@@ -254,6 +264,8 @@ pub struct PiecewiseExact {
     /// `(g, g', g'')` of every guard at the window's start and end.
     jets0: Vec<[f64; 3]>,
     jets1: Vec<[f64; 3]>,
+    /// Guards the quick test of a window could not clear.
+    flagged: Vec<usize>,
     /// Every guard was still positive at the end of the last window (so
     /// the selection holds for the next one).
     guards_hold: bool,
@@ -292,6 +304,17 @@ fn matvec_generic(m: &[f64], v: &[f64], out: &mut [f64]) {
 #[inline(always)]
 fn matvec_blocks(m: &[f64], v: &[f64], out: &mut [f64]) {
     let stride = out.len();
+    // Whole columns at once where they fit in registers: fixed-size
+    // chunks, so the loop has no bounds checks.
+    match stride {
+        8 => return whole::<8>(m, v, out),
+        16 => return whole::<16>(m, v, out),
+        24 => return whole::<24>(m, v, out),
+        32 => return whole::<32>(m, v, out),
+        40 => return whole::<40>(m, v, out),
+        48 => return whole::<48>(m, v, out),
+        _ => {}
+    }
     let cols = m.len() / stride;
     let mut r = 0;
     while r < stride {
@@ -302,6 +325,48 @@ fn matvec_blocks(m: &[f64], v: &[f64], out: &mut [f64]) {
             24 => r += block::<24>(m, v, out, r, stride, cols),
             16 => r += block::<16>(m, v, out, r, stride, cols),
             _ => r += block::<8>(m, v, out, r, stride, cols),
+        }
+    }
+}
+
+#[inline(always)]
+fn whole<const B: usize>(m: &[f64], v: &[f64], out: &mut [f64]) {
+    let (cols, _) = m.as_chunks::<B>();
+    let mut acc = [0.0f64; B];
+    for (col, &vj) in cols.iter().zip(v) {
+        for i in 0..B {
+            acc[i] = col[i].mul_add(vj, acc[i]);
+        }
+    }
+    out[..B].copy_from_slice(&acc);
+}
+
+/// `(o1, o2) = (M v1, M v2)`: one pass over `M` for two vectors (the
+/// probe on positions and velocities).
+#[inline(always)]
+fn matvec2_whole<const B: usize>(m: &[f64], v1: &[f64], v2: &[f64], o1: &mut [f64], o2: &mut [f64]) {
+    let (cols, _) = m.as_chunks::<B>();
+    let (mut a1, mut a2) = ([0.0f64; B], [0.0f64; B]);
+    for ((col, &x), &y) in cols.iter().zip(v1).zip(v2) {
+        for i in 0..B {
+            a1[i] = col[i].mul_add(x, a1[i]);
+            a2[i] = col[i].mul_add(y, a2[i]);
+        }
+    }
+    o1[..B].copy_from_slice(&a1);
+    o2[..B].copy_from_slice(&a2);
+}
+
+#[inline(always)]
+fn matvec2_blocks(m: &[f64], v1: &[f64], v2: &[f64], o1: &mut [f64], o2: &mut [f64]) {
+    match o1.len() {
+        8 => matvec2_whole::<8>(m, v1, v2, o1, o2),
+        16 => matvec2_whole::<16>(m, v1, v2, o1, o2),
+        24 => matvec2_whole::<24>(m, v1, v2, o1, o2),
+        32 => matvec2_whole::<32>(m, v1, v2, o1, o2),
+        _ => {
+            matvec_blocks(m, v1, o1);
+            matvec_blocks(m, v2, o2);
         }
     }
 }
@@ -331,12 +396,32 @@ fn matvec_avx2_fma(m: &[f64], v: &[f64], out: &mut [f64]) {
     unsafe { matvec_avx2_fma_inner(m, v, out) }
 }
 
-fn select_kernel() -> MatVec {
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn matvec2_avx2_fma_inner(m: &[f64], v1: &[f64], v2: &[f64], o1: &mut [f64], o2: &mut [f64]) {
+    matvec2_blocks(m, v1, v2, o1, o2)
+}
+
+#[cfg(target_arch = "x86_64")]
+fn matvec2_avx2_fma(m: &[f64], v1: &[f64], v2: &[f64], o1: &mut [f64], o2: &mut [f64]) {
+    // SAFETY: only selected after `is_x86_feature_detected!` said yes.
+    unsafe { matvec2_avx2_fma_inner(m, v1, v2, o1, o2) }
+}
+
+fn matvec2_generic(m: &[f64], v1: &[f64], v2: &[f64], o1: &mut [f64], o2: &mut [f64]) {
+    matvec_generic(m, v1, o1);
+    matvec_generic(m, v2, o2);
+}
+
+/// `(o1, o2) = (M v1, M v2)`, `M` column-major with column stride `o1.len()`.
+type MatVec2 = fn(&[f64], &[f64], &[f64], &mut [f64], &mut [f64]);
+
+fn select_kernel() -> (MatVec, MatVec2) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        return matvec_avx2_fma;
+        return (matvec_avx2_fma, matvec2_avx2_fma);
     }
-    matvec_generic
+    (matvec_generic, matvec2_generic)
 }
 
 impl PiecewiseExact {
@@ -365,7 +450,9 @@ impl PiecewiseExact {
             z_tay: vec![0.0; stride],
             z_lo: vec![0.0; na],
             z_end: vec![0.0; na],
+            regimes: Vec::new(),
             cache: KeyMap::default(),
+            cur: 0,
             u_gen: 1,
             forcing: sys.forcing().clone(),
             fallback,
@@ -373,7 +460,8 @@ impl PiecewiseExact {
             pstats: PiecewiseStatistics::default(),
             k_scratch: vec![0.0; n * n],
             c_scratch: vec![0.0; n],
-            kernel: select_kernel(),
+            kernel: select_kernel().0,
+            kernel2: select_kernel().1,
             z_valid: false,
             key: None,
             segment_ready: false,
@@ -391,6 +479,7 @@ impl PiecewiseExact {
             guards: Vec::with_capacity(m),
             jets0: Vec::with_capacity(m),
             jets1: Vec::with_capacity(m),
+            flagged: Vec::with_capacity(m),
             guards_hold: false,
             omega_bound: sys.frequency_bound_rad_per_s().max(1.0),
         }
@@ -436,6 +525,7 @@ impl PiecewiseExact {
         );
         if !f.same_harmonics(&self.forcing) {
             self.cache.clear();
+            self.regimes.clear();
         }
         self.forcing = f.clone();
         self.fallback.invalidate();
@@ -470,22 +560,34 @@ impl PiecewiseExact {
             a[(s, c)] = h.multiple * w;
             a[(c, s)] = -h.multiple * w;
         }
-        // exp(A h_min) by Taylor (|A h_min| ~ 1e-5), then square up.
+        // exp(A h_min) by Taylor, then square up. The `u` rows of `A` are
+        // zero, so `A = [[A11, B], [0, 0]]` and `exp(A h) = [[E, F], [0, I]]`:
+        // only the top block row is formed (half the work of the full one).
         let l = self.opts.levels;
         let h_min = self.opts.substep_secs / (1u64 << l) as f64;
-        let ah = &a * h_min;
-        let mut e = DMatrix::<f64>::identity(na, na);
-        let mut term = DMatrix::<f64>::identity(na, na);
+        let a11 = a.view((0, 0), (rows, rows)) * h_min;
+        let bh = a.view((0, rows), (rows, n)) * h_min;
+        let mut e = DMatrix::<f64>::identity(rows, rows);
+        let mut f = DMatrix::<f64>::zeros(rows, n);
+        // term_k = term_{k-1} (A h) / k, top block row [t11, t12].
+        let mut t11 = DMatrix::<f64>::identity(rows, rows);
         for k in 1..=6 {
-            term = &term * &ah / k as f64;
-            e += &term;
+            let t12 = &t11 * &bh / k as f64;
+            t11 = &t11 * &a11 / k as f64;
+            e += &t11;
+            f += &t12;
         }
         let mut levels = vec![Vec::new(); l + 1];
+        let mut top = DMatrix::<f64>::zeros(rows, na);
         for k in (0..=l).rev() {
             if k < l {
+                // [[E, F], [0, I]]^2 = [[E^2, E F + F], [0, I]]
+                f = &e * &f + &f;
                 e = &e * &e;
             }
-            levels[k] = column_major_padded(&e, rows, stride);
+            top.view_mut((0, 0), (rows, rows)).copy_from(&e);
+            top.view_mut((0, rows), (rows, n)).copy_from(&f);
+            levels[k] = column_major_padded(&top, rows, stride);
         }
         let a_cm = column_major_padded(&a, rows, stride);
         self.pstats.regimes_built += 1;
@@ -515,18 +617,25 @@ impl PiecewiseExact {
         }
     }
 
+    /// Makes `key` the current regime, building it if new.
     fn ensure_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) {
-        if !self.cache.contains_key(&key) {
-            if self.cache.len() >= self.opts.max_cached_regimes {
-                self.cache.clear();
+        self.cur = match self.cache.get(&key) {
+            Some(&i) => i,
+            None => {
+                if self.regimes.len() >= self.opts.max_cached_regimes {
+                    self.cache.clear();
+                    self.regimes.clear();
+                }
+                let r = self.build_regime(sys, key);
+                self.regimes.push(r);
+                self.cache.insert(key, self.regimes.len() - 1);
+                self.regimes.len() - 1
             }
-            let r = self.build_regime(sys, key);
-            self.cache.insert(key, r);
-        }
+        };
     }
 
-    /// Loads `z` from `(t, y)` with the constant force of regime `key`.
-    fn load_z(&mut self, t: f64, key: u128) {
+    /// Loads `z` from `(t, y)` with the constant force of the current regime.
+    fn load_z(&mut self, t: f64) {
         let n = self.n;
         self.z[..2 * n].copy_from_slice(&self.y);
         let phi = self.forcing.phase_rate_rad_per_s * t + self.forcing.phase0_rad;
@@ -535,12 +644,13 @@ impl PiecewiseExact {
             self.z[2 * n + 2 * hi] = s;
             self.z[2 * n + 2 * hi + 1] = c;
         }
-        self.set_u(key);
+        self.set_u();
         self.z_valid = true;
     }
 
-    fn set_u(&mut self, key: u128) {
-        let c = &self.cache[&key].c;
+    /// The constant force of the current regime into `z`.
+    fn set_u(&mut self) {
+        let c = &self.regimes[self.cur].c;
         let rows = self.rows;
         let mut changed = false;
         let u_new = self.forcing.constant.iter().zip(c).map(|(k, c)| k + c);
@@ -557,10 +667,11 @@ impl PiecewiseExact {
     /// `z_end = exp(A s) src` for `0 < s <= substep` in regime `key`, with
     /// `src` = `z` or `z_lo`: the binary digits of `s / substep` pick the
     /// precomputed powers; what is left below the finest one is an Euler step.
-    fn propagate(&mut self, key: u128, s: f64, src_is_z: bool) {
+    fn propagate(&mut self, s: f64, src_is_z: bool) {
         let (rows, stride) = (self.rows, self.stride);
-        let regime = self.cache.get_mut(&key).expect("regime built before use");
+        let regime = &mut self.regimes[self.cur];
         let src = if src_is_z { &self.z } else { &self.z_lo };
+        self.pstats.propagations += 1;
         self.z_end.copy_from_slice(src);
         let u = &src[rows..];
         let kernel = self.kernel;
@@ -618,19 +729,19 @@ impl PiecewiseExact {
     /// Deflections, rates and accelerations at the window start (`z`), and
     /// the guards of `key` there.
     fn measure_start<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) {
-        let (n, k) = (self.n, self.kernel);
-        k(&self.probe, &self.z[..n], &mut self.d0);
-        k(&self.probe, &self.z[n..2 * n], &mut self.dv0);
-        self.accelerations(key, true);
+        let n = self.n;
+        let (x, v) = self.z[..2 * n].split_at(n);
+        (self.kernel2)(&self.probe, x, v, &mut self.d0, &mut self.dv0);
+        self.accelerations(true);
         self.select_guards(sys, key);
         self.start_valid = true;
     }
 
     /// The deflections' accelerations at `z` (start) or `z_end` into `da0`
     /// or `da1`: `(P A_v) z`, the constant-force part cached per regime.
-    fn accelerations(&mut self, key: u128, start: bool) {
+    fn accelerations(&mut self, start: bool) {
         let (rows, ms, u_gen, k) = (self.rows, self.m_stride, self.u_gen, self.kernel);
-        let regime = self.cache.get_mut(&key).expect("regime built before use");
+        let regime = &mut self.regimes[self.cur];
         let (z, out) = if start {
             (&self.z, &mut self.da0)
         } else {
@@ -661,11 +772,13 @@ impl PiecewiseExact {
         sys.regime_from_probe(&self.d1[..self.m])
     }
 
-    /// Rates and accelerations at `z_end` (after `regime_at_end`).
-    fn measure_end(&mut self, key: u128) {
-        let (n, k) = (self.n, self.kernel);
-        k(&self.probe, &self.z_end[n..2 * n], &mut self.dv1);
-        self.accelerations(key, false);
+    /// Deflections, rates and accelerations at `z_end`, and its regime.
+    fn measure_end<S: PiecewiseLinear>(&mut self, sys: &S) -> Option<u128> {
+        let n = self.n;
+        let (x, v) = self.z_end[..2 * n].split_at(n);
+        (self.kernel2)(&self.probe, x, v, &mut self.d1, &mut self.dv1);
+        self.accelerations(false);
+        sys.regime_from_probe(&self.d1[..self.m])
     }
 
     /// Computes the guards' jets at the window's end and returns, in
@@ -675,14 +788,23 @@ impl PiecewiseExact {
     /// interpolant's first root).
     fn scan_guards(&mut self, span: f64) -> (Option<f64>, Option<f64>) {
         let w = DipWindow::new(span, self.omega_bound, self.opts.guard_safety);
-        let (mut dip, mut cross) = (f64::INFINITY, f64::INFINITY);
         self.jets1.clear();
-        self.guards_hold = true;
-        for (g, &a) in self.guards.iter().zip(&self.jets0) {
+        self.flagged.clear();
+        // The common case first: every guard provably positive throughout.
+        // The others are looked at closer below.
+        for (i, (g, &a)) in self.guards.iter().zip(&self.jets0).enumerate() {
             let b = guard_jet(g, &self.d1, &self.dv1, &self.da1);
+            if !w.clearly_positive(a, b) {
+                self.flagged.push(i);
+            }
             self.jets1.push(b);
+        }
+        self.guards_hold = true;
+        let (mut dip, mut cross) = (f64::INFINITY, f64::INFINITY);
+        for &i in &self.flagged {
+            let (a, b) = (self.jets0[i], self.jets1[i]);
             if b[0] > 0.0 {
-                if let Some(f) = w.first_dip(a, b) {
+                if let Some(f) = w.dip_if_not_clear(a, b) {
                     dip = dip.min(f * span);
                 }
             } else {
@@ -703,13 +825,13 @@ impl PiecewiseExact {
         let mut half = span;
         for _ in 0..self.opts.event_bisections {
             half *= 0.5;
-            self.propagate(key, half, false);
+            self.propagate(half, false);
             if self.regime_at_end(sys) == Some(key) {
                 lo += half;
                 std::mem::swap(&mut self.z_lo, &mut self.z_end);
             }
         }
-        self.propagate(key, half, false);
+        self.propagate(half, false);
         lo + half
     }
 
@@ -747,7 +869,7 @@ impl PiecewiseExact {
             _ => match sys.regime(&self.y[..n]) {
                 Some(k) => {
                     self.ensure_regime(sys, k);
-                    self.load_z(self.t, k);
+                    self.load_z(self.t);
                     self.key = Some(k);
                     self.start_valid = false;
                     k
@@ -771,15 +893,15 @@ impl PiecewiseExact {
             let mut tries = 0;
             let changed = loop {
                 tries += 1;
-                self.propagate(key, span, true);
-                let changed = self.regime_at_end(sys) != Some(key);
+                self.propagate(span, true);
                 if !self.opts.watch_guards {
+                    let changed = self.regime_at_end(sys) != Some(key);
                     if changed {
                         span = self.bisect_event(sys, key, span);
                     }
                     break changed;
                 }
-                self.measure_end(key);
+                let changed = self.measure_end(sys) != Some(key);
                 let (dip, cross) = self.scan_guards(span);
                 // A possible dip before any crossing: look closer there.
                 if let Some(d) = dip.filter(|&d| d < cross.unwrap_or(f64::INFINITY)) {
@@ -794,7 +916,10 @@ impl PiecewiseExact {
                 match cross {
                     // Aim just past the first crossing until the window ends
                     // within `tol_t` of it.
-                    Some(r) if span - r > tol_t && tries < 64 => span = (r + 0.5 * tol_t).min(span),
+                    Some(r) if span - r > tol_t && tries < 64 => {
+                        self.pstats.aims += 1;
+                        span = (r + 0.5 * tol_t).min(span)
+                    }
                     // The window ends just past a crossing: an event, or a
                     // guard change that left the regime as it was.
                     Some(_) => break changed,
@@ -841,7 +966,7 @@ impl PiecewiseExact {
                     key = k;
                     self.key = Some(k);
                     self.ensure_regime(sys, key);
-                    self.set_u(key);
+                    self.set_u();
                 }
                 None => {
                     // Not linear from here: DOPRI5 for the rest of the step.
@@ -907,7 +1032,7 @@ impl PiecewiseExact {
 }
 
 /// `(g, g', g'')` of a guard from the deflections, rates and accelerations.
-#[inline]
+#[inline(always)]
 fn guard_jet(g: &Guard, d: &[f64], dv: &[f64], da: &[f64]) -> [f64; 3] {
     match *g {
         Guard::Linear { row, sign, offset_m } => [sign * (d[row] - offset_m), sign * dv[row], sign * da[row]],
@@ -937,7 +1062,9 @@ pub fn first_dip(a: [f64; 3], b: [f64; 3], s: f64, omega: f64, safety: f64) -> O
 
 /// The per-window constants of [`first_dip`].
 struct DipWindow {
-    s: f64,
+    /// `s / 5` and `s^2 / 20`, the Hermite-to-Bernstein weights.
+    c1: f64,
+    c2: f64,
     inv_omega: f64,
     inv_omega_sq: f64,
     /// `safety omega^6 s^6 / 14400`: the error term's Bernstein coefficient
@@ -948,27 +1075,51 @@ struct DipWindow {
 impl DipWindow {
     fn new(s: f64, omega: f64, safety: f64) -> Self {
         DipWindow {
-            s,
+            c1: s / 5.0,
+            c2: s * s / 20.0,
             inv_omega: 1.0 / omega,
             inv_omega_sq: 1.0 / (omega * omega),
             err_per_amplitude: safety * (omega * s).powi(6) / 14400.0,
         }
     }
 
+    /// The interpolation-error bound of the window for jets `a` and `b`.
+    #[inline(always)]
+    fn error_bound(&self, a: [f64; 3], b: [f64; 3]) -> f64 {
+        let amp = |j: [f64; 3]| j[1].abs() * self.inv_omega + j[2].abs() * self.inv_omega_sq;
+        self.err_per_amplitude * amp(a).max(amp(b))
+    }
+
+    /// Both values positive and the function provably so throughout: the
+    /// common case, decided without branches. Raised to degree 6 each
+    /// Bernstein coefficient is a convex mix of two of the quintic's, and
+    /// the error bound `t^3 (s-t)^3 s^6 / 720` is `s^6 / 14400` times
+    /// `B_3^6`: all positive and the middle one above the error suffices.
+    #[inline(always)]
+    fn clearly_positive(&self, a: [f64; 3], b: [f64; 3]) -> bool {
+        let err = self.error_bound(a, b);
+        let q = hermite_bernstein_with(a, b, self.c1, self.c2);
+        (q[0] >= 0.0)
+            & (q[1] >= 0.0)
+            & (q[2] >= 0.0)
+            & (q[3] >= 0.0)
+            & (q[4] >= 0.0)
+            & (q[5] > 0.0)
+            & (0.5 * (q[2] + q[3]) >= err)
+    }
+
     #[inline]
     fn first_dip(&self, a: [f64; 3], b: [f64; 3]) -> Option<f64> {
-        let s = self.s;
-        let amp = |j: [f64; 3]| j[1].abs() * self.inv_omega + j[2].abs() * self.inv_omega_sq;
-        let err = self.err_per_amplitude * amp(a).max(amp(b));
-        let q = hermite_bernstein(a, b, s);
-        // Raised to degree 6 each coefficient is a convex mix of two of
-        // these, and the error bound t^3 (s-t)^3 s^6 / 720 is s^6 / 14400
-        // times B_3^6: all positive and the middle one above the error
-        // means positive throughout (the common case, decided here).
-        if q.iter().all(|&v| v >= 0.0) && 0.5 * (q[2] + q[3]) >= err {
+        if self.clearly_positive(a, b) {
             return None;
         }
-        let mut c = elevate(q);
+        self.dip_if_not_clear(a, b)
+    }
+
+    /// `first_dip` for jets that `clearly_positive` did not clear.
+    fn dip_if_not_clear(&self, a: [f64; 3], b: [f64; 3]) -> Option<f64> {
+        let err = self.error_bound(a, b);
+        let mut c = elevate(hermite_bernstein_with(a, b, self.c1, self.c2));
         c[3] -= err;
         first_negative(c, 0.0, 1.0, 7)
     }
@@ -1011,14 +1162,21 @@ fn quintic_first_root(a: [f64; 3], b: [f64; 3], s: f64) -> f64 {
 
 /// The quintic Hermite interpolant of jets `a` at 0 and `b` at `s`, as its
 /// degree-5 Bernstein coefficients on `[0, s]`.
-#[inline]
+#[inline(always)]
 fn hermite_bernstein(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 6] {
+    hermite_bernstein_with(a, b, s / 5.0, s * s / 20.0)
+}
+
+/// As [`hermite_bernstein`], with `c1 = s / 5` and `c2 = s^2 / 20` given.
+#[inline(always)]
+fn hermite_bernstein_with(a: [f64; 3], b: [f64; 3], c1: f64, c2: f64) -> [f64; 6] {
+    let (q1, q4) = (a[0] + c1 * a[1], b[0] - c1 * b[1]);
     [
         a[0],
-        a[0] + s * a[1] / 5.0,
-        a[0] + 2.0 * s * a[1] / 5.0 + s * s * a[2] / 20.0,
-        b[0] - 2.0 * s * b[1] / 5.0 + s * s * b[2] / 20.0,
-        b[0] - s * b[1] / 5.0,
+        q1,
+        q1 + c1 * a[1] + c2 * a[2],
+        q4 - c1 * b[1] + c2 * b[2],
+        q4,
         b[0],
     ]
 }
