@@ -23,7 +23,8 @@
 
 use gearbox_sim::config::{Config, ConfigSource, IntegratorSettings};
 use gearbox_sim::integrate::{OdeSystem, PiecewiseOptions};
-use gearbox_sim::sim::{build_engine_with, Engine, NoHandler, Simulation};
+use gearbox_sim::sim::vibration::VibrationSampler;
+use gearbox_sim::sim::{build_engine_with, Engine, Simulation};
 use gearbox_sim::telemetry::Sample;
 use std::hint::black_box;
 use std::time::Instant;
@@ -90,13 +91,24 @@ struct Run {
     pstats: String,
 }
 
-fn run_sim(mut sim: Simulation, cfg: &Config, duration: f64) -> Run {
+fn run_sim(mut sim: Simulation, cfg: &Config, duration: f64, vibration_hz: Option<f64>) -> Run {
     let ticks = (duration * cfg.simulation.tick_rate_hz).round() as u64;
     let mut s = Sample::for_model(sim.model());
     let mut forces = Vec::with_capacity(ticks as usize * s.meshes.len() * 2);
+    let mut vib = vibration_hz.map(|hz| {
+        VibrationSampler::new(
+            sim.model(),
+            hz,
+            VibrationSampler::capacity_for(1.0 / cfg.simulation.tick_rate_hz, hz, 1),
+        )
+    });
     let start = Instant::now();
     for _ in 0..ticks {
-        sim.advance_tick(&mut NoHandler).expect("integration");
+        sim.advance_tick(&mut vib).expect("integration");
+        if let Some(v) = vib.as_mut() {
+            black_box(v.batch());
+            v.clear();
+        }
         sim.fill_sample(&mut s);
         for m in &s.meshes {
             forces.push(m.drive_n);
@@ -123,9 +135,14 @@ fn run_sim(mut sim: Simulation, cfg: &Config, duration: f64) -> Run {
 }
 
 fn run(cfg: &Config, duration: f64, exact: PiecewiseOptions) -> Run {
+    run_sampled(cfg, duration, exact, None)
+}
+
+/// As `run`, with the housing accelerometer sampling at `vibration_hz`.
+fn run_sampled(cfg: &Config, duration: f64, exact: PiecewiseOptions, vibration_hz: Option<f64>) -> Run {
     let sim = Simulation::with_engine(cfg, |m, y0| build_engine_with(&cfg.integrator, exact, m, 0.0, y0))
         .expect("initial state");
-    run_sim(sim, cfg, duration)
+    run_sim(sim, cfg, duration, vibration_hz)
 }
 
 /// (RMS, max) of the difference in % of `nominal`.
@@ -455,22 +472,34 @@ fn speed(duration: f64, reps: usize, rows: &[String], only: Option<usize>) {
             abs_tol_m,
             max_step_secs,
         };
-        let cases: [(&str, IntegratorSettings, PiecewiseOptions); 3] = [
-            ("default", base.integrator.clone(), PiecewiseOptions::default()),
-            ("no guards, same sub", base.integrator.clone(), noguard.clone()),
-            ("old default 100us", old, noguard),
+        let cases: [(&str, IntegratorSettings, PiecewiseOptions, Option<f64>); 5] = [
+            ("default", base.integrator.clone(), PiecewiseOptions::default(), None),
+            ("no guards, same sub", base.integrator.clone(), noguard.clone(), None),
+            ("old default 100us", old, noguard, None),
+            (
+                "default + 10 kHz accel",
+                base.integrator.clone(),
+                PiecewiseOptions::default(),
+                Some(10_000.0),
+            ),
+            (
+                "default + 51.2 kHz accel",
+                base.integrator.clone(),
+                PiecewiseOptions::default(),
+                Some(51_200.0),
+            ),
         ];
         let mut walls = vec![Vec::new(); cases.len()];
         let mut events = vec![None; cases.len()];
         let mut pstats = vec![String::new(); cases.len()];
         for _ in 0..reps {
-            for (i, (_, settings, opts)) in cases.iter().enumerate() {
+            for (i, (_, settings, opts, hz)) in cases.iter().enumerate() {
                 if only.is_some_and(|o| o != i) {
                     continue;
                 }
                 let mut cfg = base.clone();
                 cfg.integrator = settings.clone();
-                let r = run(&cfg, duration, opts.clone());
+                let r = run_sampled(&cfg, duration, opts.clone(), *hz);
                 walls[i].push(r.wall_secs);
                 events[i] = r.events;
                 pstats[i] = r.pstats.clone();
@@ -485,7 +514,7 @@ fn speed(duration: f64, reps: usize, rows: &[String], only: Option<usize>) {
             .iter_mut()
             .map(|w| if w.is_empty() { f64::NAN } else { median(w) })
             .collect();
-        for (i, (label, _, _)) in cases.iter().enumerate() {
+        for (i, (label, _, _, _)) in cases.iter().enumerate() {
             if only.is_some_and(|o| o != i) {
                 continue;
             }

@@ -4,6 +4,7 @@
 mod common;
 use gearbox_sim::integrate::OdeSystem;
 use gearbox_sim::sim::summary::SummaryAccumulator;
+use gearbox_sim::sim::vibration::VibrationSampler;
 use gearbox_sim::sim::Simulation;
 use gearbox_sim::telemetry::Sample;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -34,7 +35,11 @@ fn ticks_allocate_nothing() {
     for method in ["exact", "dopri5", "rk4"] {
         let cfg = common::config_with(&[&format!("integrator.method:={method}")]);
         let mut sim = Simulation::new(&cfg).unwrap();
-        let mut acc = SummaryAccumulator::new(sim.model());
+        let acc0 = SummaryAccumulator::new(sim.model());
+        // With the housing accelerometer at 51.2 kHz: samples inside steps
+        // go to preallocated buffers too.
+        let vib0 = VibrationSampler::new(sim.model(), 51_200.0, VibrationSampler::capacity_for(1e-3, 51_200.0, 1));
+        let (mut a, mut v) = (acc0, vib0);
         let mut sample = Sample::for_model(sim.model());
         let y = sim.state().to_vec();
         let mut dy = vec![0.0; y.len()];
@@ -42,11 +47,13 @@ fn ticks_allocate_nothing() {
         // first meets it; over one carrier cycle it meets them all.
         let warm_up = if method == "exact" { 2100 } else { 1 };
         for _ in 0..warm_up {
-            sim.advance_tick(&mut acc).unwrap();
+            sim.advance_tick(&mut (&mut a, &mut v)).unwrap();
+            v.clear();
         }
         let before = ALLOCS.load(Ordering::Relaxed);
         for _ in 0..300 {
-            sim.advance_tick(&mut acc).unwrap();
+            sim.advance_tick(&mut (&mut a, &mut v)).unwrap();
+            v.clear();
             sim.fill_sample(&mut sample);
             sim.model().rhs(0.1, &y, &mut dy);
         }

@@ -162,12 +162,20 @@ pub struct PiecewiseStatistics {
     pub unresolved_dips: u64,
     /// Steps handed to DOPRI5 after `max_events_per_step` events.
     pub event_cap_fallbacks: u64,
+    /// States produced at sample times inside steps (see
+    /// [`PiecewiseExact::set_sample_period`]).
+    pub samples: u64,
+    /// Sample times whose window started off the sample grid (one extra
+    /// propagation to the first sample).
+    pub off_grid_samples: u64,
 }
 
 /// Propagators of one regime: `exp(A h / 2^k)` for `k = 0..=L`, the rows
 /// of `[x, v, harmonics]` only (the `u` rows are the identity), stored
 /// column-major so the product vectorises; and `A` itself for remainders.
 struct Regime {
+    /// `levels[k]`, `k = 0..=L`; with sampling on, `levels[L + 1]` is
+    /// `exp(A p)` for the sample period `p`.
     levels: Vec<Vec<f64>>,
     a: Vec<f64>,
     c: Vec<f64>,
@@ -181,6 +189,11 @@ struct Regime {
     probe_accel: Vec<f64>,
     accel_forced: Vec<f64>,
     accel_gen: u64,
+    /// With sampling on: `A_v`, the acceleration rows of `A`, column-major
+    /// with stride `n` rounded up to 8, and its constant-force part.
+    accel: Vec<f64>,
+    accel_u: Vec<f64>,
+    accel_u_gen: u64,
 }
 
 /// Multiplicative hash for the `u128` regime keys (SipHash is needlessly
@@ -270,6 +283,147 @@ pub struct PiecewiseExact {
     /// the selection holds for the next one).
     guards_hold: bool,
     omega_bound: f64,
+    /// The substep asked for; `opts.substep_secs` is it rounded down to a
+    /// multiple of the sample period while sampling.
+    base_substep: f64,
+    sampling: Option<Sampling>,
+}
+
+/// States at the multiples of a sample period inside steps, collected
+/// into preallocated buffers during a step (taken with
+/// [`PiecewiseExact::samples`]).
+struct Sampling {
+    period_secs: f64,
+    /// Index `k` of the next sample time `k p` to produce.
+    next: u64,
+    times: Vec<f64>,
+    /// `2n` values per sample time.
+    states: Vec<f64>,
+    /// `n` accelerations per sample time.
+    accels: Vec<f64>,
+    /// One acceleration vector, padded.
+    a_tmp: Vec<f64>,
+    /// The fallback's right-hand side.
+    dy: Vec<f64>,
+    /// The chain's state (augmented).
+    z: Vec<f64>,
+}
+
+/// What a propagation needs besides the regime and the buffers.
+struct Propagator {
+    kernel: MatVec,
+    u_gen: u64,
+    rows: usize,
+    stride: usize,
+    substep_secs: f64,
+    levels: usize,
+}
+
+impl Propagator {
+    /// The constant-force response of level `k`, for the `u` of `z`.
+    fn forced<'r>(&self, regime: &'r mut Regime, k: usize, z: &[f64]) -> &'r [f64] {
+        let (rows, stride) = (self.rows, self.stride);
+        if regime.forced_gen[k] != self.u_gen {
+            (self.kernel)(&regime.levels[k][stride * rows..], &z[rows..], &mut regime.forced[k]);
+            regime.forced_gen[k] = self.u_gen;
+        }
+        &regime.forced[k]
+    }
+
+    /// `z = exp(A h_k) z` with the stored power `k`.
+    fn apply_level_in_place(&self, regime: &mut Regime, k: usize, z: &mut [f64], tmp: &mut [f64]) {
+        let (rows, stride) = (self.rows, self.stride);
+        (self.kernel)(&regime.levels[k][..stride * rows], &z[..rows], &mut tmp[..stride]);
+        let g = self.forced(regime, k, z);
+        for ((o, t), g) in z[..rows].iter_mut().zip(&tmp[..rows]).zip(g) {
+            *o = t + g;
+        }
+    }
+
+    /// `dst = exp(A h_k) src`.
+    fn apply_level(&self, regime: &mut Regime, k: usize, src: &[f64], dst: &mut [f64], tmp: &mut [f64]) {
+        dst.copy_from_slice(src);
+        self.apply_level_in_place(regime, k, dst, tmp);
+    }
+
+    /// `dst = exp(A s) src` for `0 < s <= substep`: the binary digits of
+    /// `s / substep` pick the stored powers; what is left below the finest
+    /// one is a Taylor step.
+    #[allow(clippy::too_many_arguments, reason = "disjoint buffers of the stepper")]
+    fn run(
+        &self,
+        regime: &mut Regime,
+        s: f64,
+        src: &[f64],
+        dst: &mut [f64],
+        tmp: &mut [f64],
+        tay: &mut [f64],
+        count: &mut u64,
+    ) {
+        let (rows, stride, kernel) = (self.rows, self.stride, self.kernel);
+        dst.copy_from_slice(src);
+        let mut q = s / self.substep_secs;
+        // A full substep up to rounding of `(t + h) - t`.
+        if q >= 1.0 - 1e-7 {
+            self.apply_level_in_place(regime, 0, dst, tmp);
+            *count += 1;
+            return;
+        }
+        let mut frac = 1.0;
+        for k in 1..=self.levels {
+            frac *= 0.5;
+            if q >= frac {
+                self.apply_level_in_place(regime, k, dst, tmp);
+                *count += 1;
+                q -= frac;
+            }
+        }
+        // What is left is below the finest power: a 4th-order Taylor step of
+        // the exact linear ODE, error ~ (w r)^5 / 120 (about 1e-7 at 2.8 kHz
+        // with the default finest power of 100 us / 16; about 2e-5 at 3.9 kHz with 200 us / 16).
+        let r = q * self.substep_secs;
+        if r > 0.0 {
+            let (mut term, mut next) = (tmp, tay);
+            kernel(&regime.a, &dst[..], &mut term[..stride]);
+            let mut coef = r;
+            for k in 2..=5 {
+                for i in 0..rows {
+                    dst[i] += coef * term[i];
+                }
+                if k == 5 {
+                    break;
+                }
+                // The u part of A^k z is zero for k >= 1 (u is constant).
+                kernel(&regime.a[..stride * rows], &term[..rows], &mut next[..stride]);
+                std::mem::swap(&mut term, &mut next);
+                coef *= r / k as f64;
+            }
+        }
+    }
+}
+
+/// `exp(A h)` by a degree-6 Taylor series, top block row only: the `u`
+/// rows of `A` are zero, so `A = [[A11, B], [0, 0]]` and
+/// `exp(A h) = [[E, F], [0, I]]`; returns `(E, F)`.
+fn taylor_top(a: &DMatrix<f64>, rows: usize, n: usize, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let a11 = a.view((0, 0), (rows, rows)) * h;
+    let bh = a.view((0, rows), (rows, n)) * h;
+    let mut e = DMatrix::<f64>::identity(rows, rows);
+    let mut f = DMatrix::<f64>::zeros(rows, n);
+    // term_k = term_{k-1} (A h) / k, top block row [t11, t12].
+    let mut t11 = DMatrix::<f64>::identity(rows, rows);
+    for k in 1..=6 {
+        let t12 = &t11 * &bh / k as f64;
+        t11 = &t11 * &a11 / k as f64;
+        e += &t11;
+        f += &t12;
+    }
+    (e, f)
+}
+
+/// `[[E, F], [0, I]]^2 = [[E^2, E F + F], [0, I]]`.
+fn square_top(e: &DMatrix<f64>, f: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    (e * e, e * f + f)
 }
 
 /// The first `rows` rows of `m`, column-major with column stride `stride`
@@ -426,6 +580,7 @@ fn select_kernel() -> (MatVec, MatVec2) {
 
 impl PiecewiseExact {
     pub fn new<S: PiecewiseLinear>(sys: &S, opts: PiecewiseOptions, fallback: Dopri5, t0: f64, y0: &[f64]) -> Self {
+        let opts_substep = opts.substep_secs;
         let n = sys.dofs();
         let h = sys.forcing().harmonics.len();
         let rows = 2 * n + 2 * h;
@@ -482,7 +637,53 @@ impl PiecewiseExact {
             flagged: Vec::with_capacity(m),
             guards_hold: false,
             omega_bound: sys.frequency_bound_rad_per_s().max(1.0),
+            base_substep: opts_substep,
+            sampling: None,
         }
+    }
+
+    /// States at every multiple of `period_secs` inside later steps
+    /// (`None`: off). Steps still end where they did; what lies inside
+    /// comes from the exact solution of each window (the sample-period
+    /// propagator `exp(A p)` chained from the window start), so a fast
+    /// sampler costs a product per sample, not a step. While on, the
+    /// substep is rounded down to a multiple of the period, so full
+    /// windows start on sample times. Regimes are rebuilt on a change.
+    pub fn set_sample_period(&mut self, period_secs: Option<f64>) {
+        let p = period_secs.filter(|p| p.is_finite() && *p > 0.0);
+        if p == self.sampling.as_ref().map(|s| s.period_secs) {
+            return;
+        }
+        self.cache.clear();
+        self.regimes.clear();
+        self.opts.substep_secs = self.base_substep;
+        self.sampling = p.map(|p| {
+            let per = (self.base_substep / p).floor();
+            if per >= 1.0 {
+                self.opts.substep_secs = per * p;
+            }
+            let cap = (self.opts.substep_secs / p).ceil() as usize + 2;
+            Sampling {
+                period_secs: p,
+                next: 0,
+                times: Vec::with_capacity(cap),
+                states: Vec::with_capacity(cap * 2 * self.n),
+                accels: Vec::with_capacity(cap * self.n),
+                a_tmp: vec![0.0; self.n.next_multiple_of(8)],
+                dy: vec![0.0; 2 * self.n],
+                z: vec![0.0; self.na],
+            }
+        });
+        self.z_valid = false;
+        self.start_valid = false;
+    }
+
+    /// Sample times in the last step `(t_prev, t]`, in order, with the
+    /// states there (`2n` per time, `[x, v]`) and the accelerations (`n`).
+    pub fn samples(&self) -> (&[f64], &[f64], &[f64]) {
+        self.sampling
+            .as_ref()
+            .map_or((&[], &[], &[]), |s| (&s.times[..], &s.states[..], &s.accels[..]))
     }
 
     pub fn t(&self) -> f64 {
@@ -565,33 +766,34 @@ impl PiecewiseExact {
         // only the top block row is formed (half the work of the full one).
         let l = self.opts.levels;
         let h_min = self.opts.substep_secs / (1u64 << l) as f64;
-        let a11 = a.view((0, 0), (rows, rows)) * h_min;
-        let bh = a.view((0, rows), (rows, n)) * h_min;
-        let mut e = DMatrix::<f64>::identity(rows, rows);
-        let mut f = DMatrix::<f64>::zeros(rows, n);
-        // term_k = term_{k-1} (A h) / k, top block row [t11, t12].
-        let mut t11 = DMatrix::<f64>::identity(rows, rows);
-        for k in 1..=6 {
-            let t12 = &t11 * &bh / k as f64;
-            t11 = &t11 * &a11 / k as f64;
-            e += &t11;
-            f += &t12;
-        }
+        let (mut e, mut f) = taylor_top(&a, rows, n, h_min);
         let mut levels = vec![Vec::new(); l + 1];
         let mut top = DMatrix::<f64>::zeros(rows, na);
         for k in (0..=l).rev() {
             if k < l {
-                // [[E, F], [0, I]]^2 = [[E^2, E F + F], [0, I]]
-                f = &e * &f + &f;
-                e = &e * &e;
+                (e, f) = square_top(&e, &f);
             }
             top.view_mut((0, 0), (rows, rows)).copy_from(&e);
             top.view_mut((0, rows), (rows, n)).copy_from(&f);
             levels[k] = column_major_padded(&top, rows, stride);
         }
+        if let Some(sp) = &self.sampling {
+            // exp(A p): Taylor where |A p / 2^q| is below the levels' own
+            // finest step, then q squarings.
+            let p = sp.period_secs;
+            let q = (p / h_min).log2().ceil().max(0.0) as u32;
+            let (mut e, mut f) = taylor_top(&a, rows, n, p / f64::from(1u32 << q));
+            for _ in 0..q {
+                (e, f) = square_top(&e, &f);
+            }
+            top.view_mut((0, 0), (rows, rows)).copy_from(&e);
+            top.view_mut((0, rows), (rows, n)).copy_from(&f);
+            levels.push(column_major_padded(&top, rows, stride));
+        }
         let a_cm = column_major_padded(&a, rows, stride);
         self.pstats.regimes_built += 1;
-        let forced = vec![vec![0.0; stride]; l + 1];
+        let count = levels.len();
+        let forced = vec![vec![0.0; stride]; count];
         // P A_v: the probe applied to the acceleration rows of A.
         let (m, ms) = (self.m, self.m_stride);
         let mut probe_accel = vec![0.0; ms * na];
@@ -605,12 +807,28 @@ impl PiecewiseExact {
                 }
             }
         }
+        // A_v for the samples' accelerations.
+        let accel = if self.sampling.is_some() {
+            let ns = n.next_multiple_of(8);
+            let mut av = vec![0.0; ns * na];
+            for j in 0..na {
+                for i in 0..n {
+                    av[j * ns + i] = a[(n + i, j)];
+                }
+            }
+            av
+        } else {
+            Vec::new()
+        };
         Regime {
+            accel_u: vec![0.0; if accel.is_empty() { 0 } else { n.next_multiple_of(8) }],
+            accel,
+            accel_u_gen: 0,
             levels,
             a: a_cm,
             c: self.c_scratch.clone(),
             forced,
-            forced_gen: vec![0; l + 1],
+            forced_gen: vec![0; count],
             probe_accel,
             accel_forced: vec![0.0; ms],
             accel_gen: 0,
@@ -668,61 +886,103 @@ impl PiecewiseExact {
     /// `src` = `z` or `z_lo`: the binary digits of `s / substep` pick the
     /// precomputed powers; what is left below the finest one is an Euler step.
     fn propagate(&mut self, s: f64, src_is_z: bool) {
-        let (rows, stride) = (self.rows, self.stride);
-        let regime = &mut self.regimes[self.cur];
         let src = if src_is_z { &self.z } else { &self.z_lo };
         self.pstats.propagations += 1;
-        self.z_end.copy_from_slice(src);
-        let u = &src[rows..];
-        let kernel = self.kernel;
-        let u_gen = self.u_gen;
-        let (z_end, z_tmp, count) = (&mut self.z_end, &mut self.z_tmp, &mut self.pstats.matvecs);
-        let mut apply = |k: usize| {
-            let m = &regime.levels[k];
-            if regime.forced_gen[k] != u_gen {
-                kernel(&m[stride * rows..], u, &mut regime.forced[k]);
-                regime.forced_gen[k] = u_gen;
-            }
-            kernel(&m[..stride * rows], &z_end[..rows], &mut z_tmp[..stride]);
-            for ((o, t), g) in z_end[..rows].iter_mut().zip(&z_tmp[..rows]).zip(&regime.forced[k]) {
-                *o = t + g;
-            }
-            *count += 1;
+        let p = Propagator {
+            kernel: self.kernel,
+            u_gen: self.u_gen,
+            rows: self.rows,
+            stride: self.stride,
+            substep_secs: self.opts.substep_secs,
+            levels: self.opts.levels,
         };
-        let mut q = s / self.opts.substep_secs;
-        // A full substep up to rounding of `(t + h) - t`.
-        if q >= 1.0 - 1e-7 {
-            apply(0);
+        p.run(
+            &mut self.regimes[self.cur],
+            s,
+            src,
+            &mut self.z_end,
+            &mut self.z_tmp,
+            &mut self.z_tay,
+            &mut self.pstats.matvecs,
+        );
+    }
+
+    /// With sampling on: the states at the sample times in the window
+    /// `(t0, t1]` accepted in the current regime (`z` at its start, `z_end`
+    /// at its end), after those of earlier windows.
+    fn emit_samples(&mut self, t0: f64, t1: f64) {
+        let Some(sp) = self.sampling.as_mut() else {
             return;
-        }
-        let mut frac = 1.0;
-        for k in 1..=self.opts.levels {
-            frac *= 0.5;
-            if q >= frac {
-                apply(k);
-                q -= frac;
+        };
+        let (p, n) = (sp.period_secs, self.n);
+        let eps = 1e-9 * p;
+        let prop = Propagator {
+            kernel: self.kernel,
+            u_gen: self.u_gen,
+            rows: self.rows,
+            stride: self.stride,
+            substep_secs: self.opts.substep_secs,
+            levels: self.opts.levels,
+        };
+        let s_level = self.opts.levels + 1;
+        let regime = &mut self.regimes[self.cur];
+        let mut first = true;
+        loop {
+            let tk = sp.next as f64 * p;
+            if tk > t1 + eps {
+                break;
             }
-        }
-        // What is left is below the finest power: a 4th-order Taylor step of
-        // the exact linear ODE, error ~ (w r)^5 / 120 (about 1e-7 at 2.8 kHz
-        // with the default finest power of 100 us / 16; about 2e-5 at 3.9 kHz with 200 us / 16).
-        let r = q * self.opts.substep_secs;
-        if r > 0.0 {
-            let (z_end, term, next) = (&mut self.z_end, &mut self.z_tmp, &mut self.z_tay);
-            kernel(&regime.a, &z_end[..], &mut term[..stride]);
-            let mut coef = r;
-            for k in 2..=5 {
-                for i in 0..rows {
-                    z_end[i] += coef * term[i];
-                }
-                if k == 5 {
-                    break;
-                }
-                // The u part of A^k z is zero for k >= 1 (u is constant).
-                kernel(&regime.a[..stride * rows], &term[..rows], &mut next[..stride]);
-                std::mem::swap(term, next);
-                coef *= r / k as f64;
+            sp.next += 1;
+            if tk <= t0 + eps {
+                continue;
             }
+            if sp.times.len() == sp.times.capacity() {
+                // Cannot happen with the capacity set for the substep; never grow.
+                continue;
+            }
+            let state: &[f64] = if tk >= t1 - eps {
+                &self.z_end
+            } else {
+                if first {
+                    let dt = tk - t0;
+                    if (dt - p).abs() <= eps {
+                        prop.apply_level(regime, s_level, &self.z, &mut sp.z, &mut self.z_tmp);
+                    } else {
+                        self.pstats.off_grid_samples += 1;
+                        prop.run(
+                            regime,
+                            dt,
+                            &self.z,
+                            &mut sp.z,
+                            &mut self.z_tmp,
+                            &mut self.z_tay,
+                            &mut self.pstats.matvecs,
+                        );
+                    }
+                    first = false;
+                } else {
+                    prop.apply_level_in_place(regime, s_level, &mut sp.z, &mut self.z_tmp);
+                }
+                &sp.z
+            };
+            // a = A_v z, the constant-force part cached per `u`.
+            let ns = sp.a_tmp.len();
+            if regime.accel_u_gen != self.u_gen {
+                (self.kernel)(
+                    &regime.accel[ns * self.rows..],
+                    &state[self.rows..],
+                    &mut regime.accel_u,
+                );
+                regime.accel_u_gen = self.u_gen;
+            }
+            (self.kernel)(&regime.accel[..ns * self.rows], &state[..self.rows], &mut sp.a_tmp);
+            for (a, u) in sp.a_tmp.iter_mut().zip(&regime.accel_u) {
+                *a += u;
+            }
+            sp.times.push(tk);
+            sp.states.extend_from_slice(&state[..2 * n]);
+            sp.accels.extend_from_slice(&sp.a_tmp[..n]);
+            self.pstats.samples += 1;
         }
     }
 
@@ -846,6 +1106,13 @@ impl PiecewiseExact {
         if t_stop == self.t {
             return Ok(StopReason::StopTimeReached);
         }
+        if let Some(sp) = self.sampling.as_mut() {
+            sp.times.clear();
+            sp.states.clear();
+            sp.accels.clear();
+            // The first sample time after `t` (one at `t` was the last step's end).
+            sp.next = (self.t / sp.period_secs + 1e-6).floor() as u64 + 1;
+        }
         // Substeps on a fixed grid of multiples of `substep` (so ticks and
         // full substeps coincide after a breakpoint), cut at breakpoints.
         let h = self.opts.substep_secs;
@@ -932,6 +1199,7 @@ impl PiecewiseExact {
                     None => break false,
                 }
             };
+            self.emit_samples(t, t + span);
             if !changed {
                 // A clean window: its end is the next window's start.
                 std::mem::swap(&mut self.z, &mut self.z_end);
@@ -1010,8 +1278,37 @@ impl PiecewiseExact {
         self.segment_ready = false;
         self.fallback.reset(self.t, &self.y);
         while self.fallback.t() < end {
-            self.fallback.step(sys, end)?;
+            // With sampling on, DOPRI5 lands on the sample times inside.
+            let (stop, sample) = match &self.sampling {
+                Some(sp) => {
+                    let tk = sp.next as f64 * sp.period_secs;
+                    if tk < end - 1e-9 * sp.period_secs {
+                        (tk, true)
+                    } else {
+                        (end, (tk - end).abs() <= 1e-9 * sp.period_secs)
+                    }
+                }
+                None => (end, false),
+            };
+            if stop <= self.fallback.t() {
+                if let Some(sp) = self.sampling.as_mut() {
+                    sp.next += 1;
+                }
+                continue;
+            }
+            let reason = self.fallback.step(sys, stop)?;
             self.pstats.fallback_steps += 1;
+            if let (Some(sp), StopReason::StopTimeReached, true) = (self.sampling.as_mut(), reason, sample) {
+                if sp.times.len() < sp.times.capacity() {
+                    let n = self.n;
+                    sys.rhs(stop, self.fallback.y(), &mut sp.dy);
+                    sp.times.push(stop);
+                    sp.states.extend_from_slice(self.fallback.y());
+                    sp.accels.extend_from_slice(&sp.dy[n..]);
+                    self.pstats.samples += 1;
+                }
+                sp.next += 1;
+            }
         }
         let f = self.fallback.stats();
         self.stats.rhs_evaluations = f.rhs_evaluations;

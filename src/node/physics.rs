@@ -82,7 +82,8 @@ fn run_inner(
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // One carrier cycle ahead and back: the first real-time cycle then
     // finds every regime propagator built.
-    sim.prewarm(config.model.carrier_period_secs().min(10.0))
+    let vib_period = Some(1.0 / opts.vibration_rate_hz);
+    sim.prewarm(config.model.carrier_period_secs().min(10.0), vib_period)
         .map_err(|e| Fault::Start(format!("{e:#}")))?;
     let tick_secs = sim.tick_secs();
     let mut vib = VibrationSampler::new(
@@ -149,7 +150,7 @@ fn run_inner(
                 Control::Step => steps_pending += 1,
                 Control::Reset => {
                     sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
-                    sim.prewarm(config.model.carrier_period_secs().min(10.0))
+                    sim.prewarm(config.model.carrier_period_secs().min(10.0), vib_period)
                         .map_err(|e| Fault::Start(format!("{e:#}")))?;
                     loads = sim.model().loads().clone();
                     vib.restart(0.0);

@@ -8,8 +8,8 @@ pub mod vibration;
 
 use crate::config::{Config, IntegratorSettings};
 use crate::integrate::{
-    AnyStepper, Dopri5, Dopri5Options, IntegrateError, PiecewiseExact, PiecewiseOptions, Rk4, Statistics, Stepper,
-    StopReason,
+    AnyStepper, Dopri5, Dopri5Options, IntegrateError, OdeSystem, PiecewiseExact, PiecewiseOptions, Rk4, Statistics,
+    Stepper, StopReason,
 };
 use crate::model::statics::{self, StaticOptions};
 use crate::model::{GearboxModel, Loads, ModelError};
@@ -33,11 +33,16 @@ pub enum SimError {
 pub trait StepHandler {
     /// After every accepted integrator step; `y` is the state at `t`.
     fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]);
-    /// A sampling period (s) whose multiples steps must land on, so that a
-    /// sampler reads the state at its exact sample times.
+    /// A sampling period (s): [`on_sample`](Self::on_sample) is called at
+    /// its multiples.
     fn sample_period_secs(&self) -> Option<f64> {
         None
     }
+    /// At every multiple `t` of the sampling period, in order, with the
+    /// state `y = [x, v]` and the accelerations `a` there. With the exact
+    /// stepper these are the exact values at `t`; with the generic ones,
+    /// those of the first step end at or past `t`.
+    fn on_sample(&mut self, _model: &GearboxModel, _t: f64, _y: &[f64], _a: &[f64]) {}
 }
 
 /// Both handlers see every step, in order.
@@ -47,10 +52,12 @@ impl<A: StepHandler, B: StepHandler> StepHandler for (&mut A, &mut B) {
         self.1.on_step(model, t_prev, t, y);
     }
     fn sample_period_secs(&self) -> Option<f64> {
-        match (self.0.sample_period_secs(), self.1.sample_period_secs()) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        }
+        // One sampling stream: the first handler's, else the second's.
+        self.0.sample_period_secs().or(self.1.sample_period_secs())
+    }
+    fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
+        self.0.on_sample(model, t, y, a);
+        self.1.on_sample(model, t, y, a);
     }
 }
 
@@ -63,6 +70,20 @@ impl<H: StepHandler> StepHandler for Option<H> {
     }
     fn sample_period_secs(&self) -> Option<f64> {
         self.as_ref().and_then(|h| h.sample_period_secs())
+    }
+    fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
+        if let Some(h) = self {
+            h.on_sample(model, t, y, a);
+        }
+    }
+}
+
+/// Ignores every step but asks for a sampling period (prewarming).
+struct PeriodOnly(Option<f64>);
+impl StepHandler for PeriodOnly {
+    fn on_step(&mut self, _: &GearboxModel, _: f64, _: f64, _: &[f64]) {}
+    fn sample_period_secs(&self) -> Option<f64> {
+        self.0
     }
 }
 
@@ -196,6 +217,10 @@ pub struct Simulation {
     engine: Engine,
     tick_secs: f64,
     tick: u64,
+    /// Generic steppers: index of the next sample time, and a right-hand
+    /// side buffer for the accelerations there.
+    next_sample: u64,
+    dy: Vec<f64>,
 }
 
 impl Simulation {
@@ -210,11 +235,14 @@ impl Simulation {
         let model = GearboxModel::new(config.model.clone());
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
         let engine = build(&model, &y0);
+        let dy = vec![0.0; 2 * model.dofs()];
         Ok(Simulation {
             model,
             engine,
             tick_secs: 1.0 / config.simulation.tick_rate_hz,
             tick: 0,
+            next_sample: 1,
+            dy,
         })
     }
 
@@ -250,40 +278,45 @@ impl Simulation {
     pub fn advance_tick<H: StepHandler>(&mut self, handler: &mut H) -> Result<(), SimError> {
         // Tick times by multiplication: no accumulated drift.
         let t_next = (self.tick + 1) as f64 * self.tick_secs;
-        // The exact stepper lands anywhere at no cost to accuracy, so it
-        // stops at every sample time; the generic steppers keep their own
-        // steps (a sampler then reads the first step end past each time).
-        let period = match self.engine {
-            Engine::Exact(_) => handler.sample_period_secs(),
-            Engine::Generic(_) => None,
-        };
-        while self.engine.t() < t_next {
-            // The next sample time of the handler, if it has one before the
-            // tick (multiples of its period, as the sampler counts them).
-            let stop = match period {
-                Some(p) => {
-                    let due = ((self.engine.t() / p + 1e-6).floor() + 1.0) * p;
-                    if due < t_next - 1e-6 * p {
-                        due
-                    } else {
-                        t_next
+        // The exact stepper gives the state at every sample time of the
+        // handler inside its steps, from the exact solution (reported as
+        // steps ending there); the generic steppers keep their own steps (a
+        // sampler then reads the first step end past each time).
+        let period = handler.sample_period_secs();
+        if let Engine::Exact(e) = &mut self.engine {
+            e.set_sample_period(period);
+        }
+        let n = self.model.dofs();
+        loop {
+            let t_prev = self.engine.t();
+            let reason = self
+                .engine
+                .step(&mut self.model, t_next)
+                .map_err(|source| SimError::Integrate {
+                    tick: self.tick,
+                    source,
+                })?;
+            handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
+            match (&self.engine, period) {
+                (Engine::Exact(e), _) => {
+                    let (times, states, accels) = e.samples();
+                    for ((&t, y), a) in times.iter().zip(states.chunks_exact(2 * n)).zip(accels.chunks_exact(n)) {
+                        handler.on_sample(&self.model, t, y, a);
                     }
                 }
-                None => t_next,
-            };
-            loop {
-                let t_prev = self.engine.t();
-                let reason = self
-                    .engine
-                    .step(&mut self.model, stop)
-                    .map_err(|source| SimError::Integrate {
-                        tick: self.tick,
-                        source,
-                    })?;
-                handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
-                if reason == StopReason::StopTimeReached {
-                    break;
+                (Engine::Generic(g), Some(p)) => {
+                    // The first step end at or past each sample time.
+                    let t = g.t();
+                    if t + 1e-9 * p >= self.next_sample as f64 * p {
+                        self.next_sample = (t / p + 1e-6).floor() as u64 + 1;
+                        self.model.rhs(t, g.y(), &mut self.dy);
+                        handler.on_sample(&self.model, t, g.y(), &self.dy[n..]);
+                    }
                 }
+                (Engine::Generic(_), None) => {}
+            }
+            if reason == StopReason::StopTimeReached {
+                break;
             }
         }
         self.tick += 1;
@@ -294,20 +327,23 @@ impl Simulation {
     /// what the engine learnt (the exact stepper's regime propagators), so a
     /// real-time run does not pay for building them on its first cycle.
     /// A no-op for the generic steppers.
-    pub fn prewarm(&mut self, secs: f64) -> Result<(), SimError> {
+    /// `sample_period_secs`: that of the handler the run will use (the
+    /// exact stepper's propagators depend on it).
+    pub fn prewarm(&mut self, secs: f64, sample_period_secs: Option<f64>) -> Result<(), SimError> {
         if !matches!(self.engine, Engine::Exact(_)) {
             return Ok(());
         }
         let (t, y, tick) = (self.t_secs(), self.state().to_vec(), self.tick);
         let ticks = (secs / self.tick_secs).round() as u64;
         for _ in 0..ticks {
-            self.advance_tick(&mut NoHandler)?;
+            self.advance_tick(&mut PeriodOnly(sample_period_secs))?;
         }
         self.engine.reset(t, &y);
         if let Engine::Exact(e) = &mut self.engine {
             e.reset_statistics();
         }
         self.tick = tick;
+        self.next_sample = sample_period_secs.map_or(1, |p| (t / p + 1e-6).floor() as u64 + 1);
         Ok(())
     }
 

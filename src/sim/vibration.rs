@@ -1,20 +1,16 @@
 //! The housing accelerometer: ring acceleration in the fixed frame at a
-//! fixed sample rate, taken at integrator step ends: with the exact stepper
-//! the simulation lands a step on every sample time
-//! (`StepHandler::sample_period_secs`); with the generic ones, on the first
-//! step end at or past it. Used by the
-//! node and by `simulate --output`, so both record the same signal.
+//! fixed sample rate, read at the sample times the simulation reports
+//! (`StepHandler::on_sample`): exact with the exact stepper, the first step
+//! end at or past each time with the generic ones. Used by the node and by
+//! `simulate --output`, so both record the same signal.
 
 use super::StepHandler;
-use crate::integrate::OdeSystem;
 use crate::model::GearboxModel;
 
 /// Collects one batch of samples between [`clear`](Self::clear) calls into
 /// preallocated buffers; samples beyond the capacity are counted, not kept.
 pub struct VibrationSampler {
     period_secs: f64,
-    next_index: u64,
-    dy: Vec<f64>,
     ring: usize,
     /// Carrier speed (rad/s), for the frame change.
     omega: f64,
@@ -29,8 +25,6 @@ impl VibrationSampler {
     pub fn new(model: &GearboxModel, rate_hz: f64, capacity: usize) -> Self {
         VibrationSampler {
             period_secs: 1.0 / rate_hz,
-            next_index: 1,
-            dy: vec![0.0; 2 * model.dofs()],
             ring: model.layout().ring(),
             omega: model.params().carrier_speed_rad_per_s(),
             x: Vec::with_capacity(capacity),
@@ -49,9 +43,8 @@ impl VibrationSampler {
         1.0 / self.period_secs
     }
 
-    /// Starts over at simulation time `t` (after a reset), batch emptied.
-    pub fn restart(&mut self, t: f64) {
-        self.next_index = (t / self.period_secs).round() as u64 + 1;
+    /// Starts over (after a reset), batch emptied.
+    pub fn restart(&mut self, _t: f64) {
         self.clear();
     }
 
@@ -77,23 +70,18 @@ impl VibrationSampler {
 }
 
 impl StepHandler for VibrationSampler {
+    fn on_step(&mut self, _: &GearboxModel, _: f64, _: f64, _: &[f64]) {}
+
     fn sample_period_secs(&self) -> Option<f64> {
         Some(self.period_secs)
     }
 
-    fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, y: &[f64]) {
-        let due = self.next_index as f64 * self.period_secs;
-        // Sample at the first step end at or past the due time.
-        if t + 1e-9 * self.period_secs < due {
-            return;
-        }
-        self.next_index = (t / self.period_secs + 1e-6).floor() as u64 + 1;
-        model.rhs(t, y, &mut self.dy);
+    fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
         let n = model.dofs();
         let r = self.ring;
         let (x, yy) = (y[r], y[r + 1]);
         let (vx, vy) = (y[n + r], y[n + r + 1]);
-        let (ax, ay) = (self.dy[n + r], self.dy[n + r + 1]);
+        let (ax, ay) = (a[r], a[r + 1]);
         // Carrier-frame coordinates to the fixed frame: a = R(phi) (a_c + 2 W x v_c - W^2 r_c).
         let w = self.omega;
         let (cx, cy) = (ax - 2.0 * w * vy - w * w * x, ay + 2.0 * w * vx - w * w * yy);
