@@ -5,9 +5,9 @@
 //!
 //!     cargo bench --bench replay            (GEARBOX_BENCH_SECS=S to change the 60 s simulated)
 
-use gearbox_sim::record::{self, RecordOptions, RunInfo, SinkOptions, TelemetryRecorder};
-use gearbox_sim::ros::wire::Vibration;
-use gearbox_sim::sim::vibration::VibrationSampler;
+use gearbox_sim::record::{self, RecordOptions, RunInfo, SensorTopics, SinkOptions, TelemetryRecorder};
+use gearbox_sim::ros::wire::SensorMessages;
+use gearbox_sim::sensors::Sensors;
 use gearbox_sim::sim::Simulation;
 use gearbox_sim::telemetry::Sample;
 use gearbox_sim::viz::{self, LoggerOptions, Sink};
@@ -40,21 +40,15 @@ fn main() {
     .unwrap();
     let ticks = (sim_secs * cfg.simulation.tick_rate_hz).round() as u64;
     // The housing accelerometer too (10 kHz, a batch per tick), as `simulate --output` and `run` record it.
-    let rate = cfg.simulation.vibration_sample_rate_hz;
-    let mut vib = VibrationSampler::new(
-        sim.model(),
-        rate,
-        VibrationSampler::capacity_for(sim.tick_secs(), rate, 1),
-    );
-    let vib_ch = rec.add_topic::<Vibration>("vibration", record::Qos::DEFAULT).unwrap();
-    let mut msg = Vibration::default();
+    let mut vib = Sensors::new(&cfg.sensors, sim.model(), sim.tick_secs());
+    let mut msgs = SensorMessages::new(&cfg.sensors, cfg.model.carrier_speed_rad_per_s());
+    let topics = SensorTopics::add(&mut rec, &msgs).unwrap();
     for _ in 0..ticks {
         sim.advance_tick(&mut vib).unwrap();
         sim.fill_sample(&mut s);
         rec.record(&s).unwrap();
-        let (x, y) = vib.batch();
-        msg.set_batch(vib.batch_start_secs(), rate, x, y);
-        rec.write_message(vib_ch, (vib.batch_start_secs() * 1e9).round() as u64, &msg)
+        topics
+            .write(&mut rec, &mut msgs, s.t_secs, s.carrier_angle_rad, vib.batch())
             .unwrap();
         vib.clear();
     }

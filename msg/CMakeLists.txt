@@ -11,6 +11,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MeshStates.msg"
   "msg/GearboxState.msg"
   "msg/Vibration.msg"
+  "msg/Accelerometers.msg"
+  "msg/Tacho.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -16,6 +16,7 @@ pub mod node;
 pub mod record;
 pub mod ros;
 pub mod schematic;
+pub mod sensors;
 pub mod sim;
 pub mod telemetry;
 pub mod viz;

@@ -81,6 +81,8 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("gearbox_msgs/MeshStates", include_str!("../msg/msg/MeshStates.msg")),
     ("gearbox_msgs/GearboxState", include_str!("../msg/msg/GearboxState.msg")),
     ("gearbox_msgs/Vibration", include_str!("../msg/msg/Vibration.msg")),
+    ("gearbox_msgs/Accelerometers", include_str!("../msg/msg/Accelerometers.msg")),
+    ("gearbox_msgs/Tacho", include_str!("../msg/msg/Tacho.msg")),
     // Standard interfaces (field lists as in ROS 2 Humble/Jazzy).
     ("builtin_interfaces/Time", "# Time since the epoch (ROS time).\nint32 sec\nuint32 nanosec\n"),
     ("std_msgs/Header", "# Standard metadata for higher-level stamped data types.\nbuiltin_interfaces/Time stamp\nstring frame_id\n"),

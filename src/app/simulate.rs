@@ -5,8 +5,10 @@ use super::start_recording;
 use crate::cli::RecordArgs;
 use crate::config::Config;
 use crate::model::GearboxModel;
+use crate::record::SensorTopics;
+use crate::ros::wire::SensorMessages;
+use crate::sensors::Sensors;
 use crate::sim::batch::{simulate_with, SimulateReport};
-use crate::sim::vibration::VibrationSampler;
 use crate::telemetry::Sample;
 use anyhow::{Context, Result};
 use std::io::Write;
@@ -34,42 +36,38 @@ pub(super) fn simulate(
         }
         None => None,
     };
-    // The housing accelerometer, recorded in batches with each recorded tick.
+    // The sensors, recorded in batches with each recorded tick.
     let every = recorder.as_ref().map_or(1, |r| r.options().every_ticks);
-    let rate_hz = cfg.simulation.vibration_sample_rate_hz;
-    let mut vib = recorder.as_ref().map(|_| {
-        VibrationSampler::new(
+    let mut sensors = recorder.as_ref().map(|_| {
+        Sensors::new(
+            &cfg.sensors,
             &GearboxModel::new(cfg.model.clone()),
-            rate_hz,
-            VibrationSampler::capacity_for(1.0 / cfg.simulation.tick_rate_hz, rate_hz, every),
+            Sensors::batch_secs_for(1.0 / cfg.simulation.tick_rate_hz, every),
         )
     });
-    let vib_ch = match recorder.as_mut() {
-        Some(r) => r.add_topic::<crate::ros::wire::Vibration>("vibration", crate::record::Qos::DEFAULT)?,
+    let mut sensor_msgs = SensorMessages::new(&cfg.sensors, cfg.model.carrier_speed_rad_per_s());
+    let channels = match recorder.as_mut() {
+        Some(r) => Some(SensorTopics::add(r, &sensor_msgs)?),
         None => None,
     };
-    let mut vib_msg = crate::ros::wire::Vibration::default();
-    let on_tick = |s: &Sample, vib: &mut Option<VibrationSampler>| -> Result<()> {
+    let on_tick = |s: &Sample, sensors: &mut Option<Sensors>| -> Result<()> {
         if let Some(w) = writer.as_mut() {
             csv_row(w, s)?;
         }
-        if let (Some(r), Some(v)) = (recorder.as_mut(), vib.as_mut()) {
-            let recorded = match r.record(s) {
-                Ok(recorded) => recorded,
-                Err(e) => {
-                    record_error = Some(e);
-                    anyhow::bail!("recording failed");
-                }
-            };
-            if recorded {
-                let (x, y) = v.batch();
-                if !x.is_empty() {
-                    vib_msg.set_batch(v.batch_start_secs(), rate_hz, x, y);
-                    if let Err(e) = r.write_message(vib_ch, (v.batch_start_secs() * 1e9).round() as u64, &vib_msg) {
-                        record_error = Some(e);
-                        anyhow::bail!("recording failed");
+        if let (Some(r), Some(v), Some(ch)) = (recorder.as_mut(), sensors.as_mut(), channels.as_ref()) {
+            let recorded = r
+                .record(s)
+                .and_then(|recorded| {
+                    if recorded {
+                        ch.write(r, &mut sensor_msgs, s.t_secs, s.carrier_angle_rad, v.batch())?;
                     }
-                }
+                    Ok(recorded)
+                })
+                .map_err(|e| {
+                    record_error = Some(e);
+                    anyhow::anyhow!("recording failed")
+                })?;
+            if recorded {
                 v.clear();
             }
         }
@@ -88,7 +86,7 @@ pub(super) fn simulate(
             b.finish_and_clear();
         }
     };
-    let report = simulate_with(cfg, duration, &mut vib, on_tick, progress);
+    let report = simulate_with(cfg, duration, &mut sensors, on_tick, progress);
     // Finalize the bag whatever happened, then report.
     let go_on = record.is_some_and(|(_, a)| matches!(a.on_write_error, crate::cli::OnWriteErrorArg::Continue));
     if let Some(r) = recorder {

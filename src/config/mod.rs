@@ -4,6 +4,7 @@
 //! parameter (dotted ROS 2 name) and the constraint it breaks.
 
 pub mod raw;
+mod sensors;
 pub mod spec;
 
 use crate::model::{
@@ -21,6 +22,10 @@ use thiserror::Error;
 /// The paper's example, shipped as `launch_configs/paper_example.yaml`
 /// and embedded as the default configuration.
 pub const PAPER_EXAMPLE_YAML: &str = include_str!("../../launch_configs/paper_example.yaml");
+
+/// Every key of the `sensors:` section, as a file to layer on the paper
+/// example (`--params-file launch_configs/sensors_example.yaml`).
+pub const SENSORS_EXAMPLE_YAML: &str = include_str!("../../launch_configs/sensors_example.yaml");
 
 /// The node name whose parameters are read from a params file.
 pub const DEFAULT_NODE_NAME: &str = "gearbox_sim";
@@ -109,6 +114,9 @@ pub struct Config {
     pub integrator: IntegratorSettings,
     pub simulation: SimulationSettings,
     pub markers: MarkerSettings,
+    /// Accelerometers and tacho (`sensors:`); its sample rate is also
+    /// `simulation.vibration_sample_rate_hz`.
+    pub sensors: crate::sensors::SensorSettings,
 }
 
 /// Where the configuration comes from and what overrides it.
@@ -587,6 +595,15 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     }
     c.check("simulation.vibration_sample_rate_hz", s.vibration_sample_rate_hz);
     c.check("markers.rate_hz", r.markers.rate_hz);
+    let sensors = sensors::validate(
+        &mut c,
+        r.sensors.as_ref(),
+        s.vibration_sample_rate_hz,
+        &sensors::Defaults {
+            planets: n,
+            ring_mass_kg: r.ring.mass_kg,
+        },
+    );
 
     if !c.errors.is_empty() {
         return Err(ConfigError::Invalid(c.errors));
@@ -648,5 +665,6 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             enabled: r.markers.enabled,
             rate_hz: r.markers.rate_hz,
         },
+        sensors,
     })
 }

@@ -3,6 +3,7 @@
 //! unknown keys are errors, so a typo never silently falls back to a default.
 
 use serde::Deserialize;
+use std::collections::BTreeMap;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -29,6 +30,9 @@ pub struct RawConfig {
     pub integrator: RawIntegrator,
     pub simulation: RawSimulation,
     pub markers: RawMarkers,
+    /// Optional: absent = the ring accelerometer on `vibration` only.
+    #[serde(default)]
+    pub sensors: Option<RawSensors>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -169,4 +173,60 @@ pub struct RawMarkers {
     pub enabled: bool,
     /// `run`: markers and `/tf` per second of simulation time.
     pub rate_hz: f64,
+}
+
+/// `sensors:`. Unlike the rest, its keys may be left out (they have
+/// documented defaults, src/config/spec.rs); unknown keys are still errors,
+/// so a typo is never taken for a default.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSensors {
+    #[serde(default)]
+    pub sample_rate_hz: Option<f64>,
+    #[serde(default)]
+    pub noise_seed: Option<i64>,
+    /// Named entries (a ROS 2 parameters file holds no list of maps).
+    #[serde(default)]
+    pub accelerometers: BTreeMap<String, RawAccelerometer>,
+    #[serde(default)]
+    pub tacho: Option<RawTacho>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawAccelerometer {
+    pub angle_deg: f64,
+    #[serde(default)]
+    pub direction: Option<String>,
+    #[serde(default)]
+    pub window: Option<String>,
+    #[serde(default)]
+    pub window_width_deg: Option<f64>,
+    #[serde(default)]
+    pub rigid_body_gain: Option<f64>,
+    #[serde(default)]
+    pub ring_path_gain_m_per_s2_per_n: Option<f64>,
+    #[serde(default)]
+    pub sun_path_gain_m_per_s2_per_n: Option<f64>,
+    #[serde(default)]
+    pub noise_rms_m_per_s2: Option<f64>,
+    #[serde(default)]
+    pub range_m_per_s2: Option<f64>,
+    #[serde(default)]
+    pub sensitivity_v_per_m_per_s2: Option<f64>,
+    #[serde(default)]
+    pub adc_bits: Option<i64>,
+    #[serde(default)]
+    pub adc_full_scale: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTacho {
+    #[serde(default)]
+    pub enabled: Option<bool>,
+    #[serde(default)]
+    pub carrier_mark_deg: Option<f64>,
+    #[serde(default)]
+    pub sun_pulses: Option<bool>,
 }

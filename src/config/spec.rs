@@ -408,7 +408,7 @@ const SINGLE: &[(&str, &str, Bound, &str, bool)] = &[
         "simulation.vibration_sample_rate_hz",
         "Hz",
         Bound::Range(1.0, 1e6),
-        "Housing accelerometer sample rate (published in batches).",
+        "Sample rate of the ring accelerometer (vibration topic) and of every sensors.accelerometers channel (published in batches); sensors.sample_rate_hz, if given, must equal it.",
         false,
     ),
     (
@@ -427,12 +427,138 @@ const SINGLE: &[(&str, &str, Bound, &str, bool)] = &[
     ),
 ];
 
+/// The optional `sensors:` section (docs/MODEL.md, Sensors). `*` stands
+/// for an accelerometer's name: the entries are named, as ROS 2 parameter
+/// files hold maps, not lists of maps.
+const SENSORS: &[(&str, &str, Bound, &str, bool)] = &[
+    (
+        "sensors.sample_rate_hz",
+        "Hz",
+        Bound::Range(1.0, 1e6),
+        "Sample rate of every accelerometer channel and of the vibration topic; omitted = simulation.vibration_sample_rate_hz.",
+        false,
+    ),
+    (
+        "sensors.noise_seed",
+        "",
+        Bound::Range(0.0, 9.007_199_254_740_992e15),
+        "Seed of the sensor noise (one stream per channel); omitted = 0.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.angle_deg",
+        "deg",
+        Bound::Finite,
+        "Mount angle on the housing, fixed frame, from +x counter-clockwise (+y up).",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.direction",
+        "",
+        Bound::OneOf(&["radial", "tangential"]),
+        "Sensor axis; omitted = radial.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.window",
+        "",
+        Bound::OneOf(&["hann", "gaussian"]),
+        "Shape of the transmission-path weight as a planet passes; omitted = hann.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.window_width_deg",
+        "deg",
+        Bound::Range(1.0, 360.0),
+        "Full width of the window (hann: at zero, gaussian: at half maximum); omitted = 360 / planets.count.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.rigid_body_gain",
+        "",
+        Bound::Finite,
+        "Weight of the ring's rigid-body acceleration; omitted = 1, 0 = transmission paths only.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.ring_path_gain_m_per_s2_per_n",
+        "(m/s^2)/N",
+        Bound::NonNegative,
+        "Ring-planet mesh force fluctuation to acceleration with the planet under the sensor; omitted = 1 / ring.mass_kg.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.sun_path_gain_m_per_s2_per_n",
+        "(m/s^2)/N",
+        Bound::NonNegative,
+        "Sun-planet mesh force fluctuation to acceleration (via planet and ring); omitted = 0.25 x the ring path gain.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.noise_rms_m_per_s2",
+        "m/s^2",
+        Bound::NonNegative,
+        "Input-referred white noise, standard deviation; omitted = 0.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.range_m_per_s2",
+        "m/s^2",
+        Bound::Positive,
+        "The sensor saturates at plus or minus this acceleration; omitted = never.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.sensitivity_v_per_m_per_s2",
+        "V/(m/s^2)",
+        Bound::Positive,
+        "Output volts per m/s^2 (the channel is then in V); omitted = output in m/s^2.",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.adc_bits",
+        "",
+        Bound::Range(2.0, 32.0),
+        "ADC resolution; omitted = no quantisation (needs adc_full_scale).",
+        false,
+    ),
+    (
+        "sensors.accelerometers.*.adc_full_scale",
+        "",
+        Bound::Positive,
+        "ADC input range, plus or minus, in the channel's unit (m/s^2, or V with a sensitivity).",
+        false,
+    ),
+    (
+        "sensors.tacho.enabled",
+        "",
+        Bound::Any,
+        "Publish the tacho (pulse times and carrier angle); omitted = true when sensors.tacho is given.",
+        false,
+    ),
+    (
+        "sensors.tacho.carrier_mark_deg",
+        "deg",
+        Bound::Finite,
+        "Carrier angle at which the once-per-revolution pulse fires; omitted = 0.",
+        false,
+    ),
+    (
+        "sensors.tacho.sun_pulses",
+        "",
+        Bound::Any,
+        "Also a pulse once per sun revolution (nominal kinematics, fixed ring); omitted = false.",
+        false,
+    ),
+];
+
 /// Every parameter of the configuration, in file order of the groups.
 pub fn parameters() -> &'static [ParamSpec] {
     static ALL: OnceLock<Vec<ParamSpec>> = OnceLock::new();
     ALL.get_or_init(|| {
         let mut all: Vec<ParamSpec> = SINGLE
             .iter()
+            .chain(SENSORS)
             .map(|&(name, unit, bound, description, runtime)| ParamSpec {
                 name: name.into(),
                 description: description.into(),
@@ -470,9 +596,17 @@ pub fn parameters() -> &'static [ParamSpec] {
     })
 }
 
-/// The spec of dotted parameter `name`.
+/// The spec of dotted parameter `name`; a `*` segment of a table entry
+/// matches any one segment (a named entry).
 pub fn spec(name: &str) -> Option<&'static ParamSpec> {
-    parameters().iter().find(|p| p.name == name)
+    let all = parameters();
+    all.iter().find(|p| p.name == name).or_else(|| {
+        all.iter().find(|p| {
+            p.name.contains('*')
+                && p.name.split('.').count() == name.split('.').count()
+                && p.name.split('.').zip(name.split('.')).all(|(a, b)| a == "*" || a == b)
+        })
+    })
 }
 
 #[cfg(test)]
@@ -488,6 +622,22 @@ mod tests {
         super::super::flatten("", &params, &mut flat);
         let mut from_file: Vec<&str> = flat.iter().map(|(n, _)| n.as_str()).collect();
         from_file.push("planets.angles_deg");
+        // The optional sensors section, every key of it in the sensors example.
+        let sensors = super::super::params_of(super::super::SENSORS_EXAMPLE_YAML, "sensors_example").unwrap();
+        let mut sensor_flat = Vec::new();
+        super::super::flatten("", &sensors, &mut sensor_flat);
+        let mut sensor_keys: Vec<String> = sensor_flat
+            .iter()
+            .filter(|(n, _)| n.starts_with("sensors."))
+            .map(|(n, _)| match n.strip_prefix("sensors.accelerometers.") {
+                Some(rest) => format!("sensors.accelerometers.*.{}", rest.split_once('.').unwrap().1),
+                None => n.clone(),
+            })
+            .collect();
+        sensor_keys.sort();
+        sensor_keys.dedup();
+        from_file.retain(|n| !n.starts_with("sensors."));
+        from_file.extend(sensor_keys.iter().map(String::as_str));
         from_file.sort();
         let mut table: Vec<&str> = parameters().iter().map(|p| p.name.as_str()).collect();
         table.sort();

@@ -227,6 +227,9 @@ struct Topics {
     mesh_states: Publisher<MeshStates>,
     state: Publisher<GearboxState>,
     vibration: Publisher<Vibration>,
+    /// Only with accelerometer channels, resp. a tacho, configured.
+    accelerometers: Option<Publisher<Accelerometers>>,
+    tacho: Option<Publisher<Tacho>>,
     clock: Publisher<Clock>,
     diagnostics: Publisher<DiagnosticArray>,
     markers: Publisher<MarkerArray>,
@@ -405,6 +408,20 @@ pub(super) fn run(
         mesh_states: publisher!(MeshStates, "mesh_states", "gearbox_msgs", "MeshStates", q),
         state: publisher!(GearboxState, "state", "gearbox_msgs", "GearboxState", q),
         vibration: publisher!(Vibration, "vibration", "gearbox_msgs", "Vibration", q),
+        accelerometers: match config.sensors.accelerometers.is_empty() {
+            true => None,
+            false => Some(publisher!(
+                Accelerometers,
+                "accelerometers",
+                "gearbox_msgs",
+                "Accelerometers",
+                q
+            )),
+        },
+        tacho: match config.sensors.tacho {
+            None => None,
+            Some(_) => Some(publisher!(Tacho, "tacho", "gearbox_msgs", "Tacho", q)),
+        },
         clock: publisher!(Clock, "/clock", "rosgraph_msgs", "Clock", clock_qos()),
         diagnostics: publisher!(DiagnosticArray, "/diagnostics", "diagnostic_msgs", "DiagnosticArray", q),
         markers: publisher!(MarkerArray, "gear_markers", "visualization_msgs", "MarkerArray", q),
@@ -472,7 +489,7 @@ pub(super) fn run(
     let mut suppressed_warnings = 0u64;
     let status_line = settings.status_line && std::io::stderr().is_terminal();
     let mut last_integrator = crate::integrate::Statistics::default();
-    let vibration_rate = config.simulation.vibration_sample_rate_hz;
+    let mut sensor_msgs = SensorMessages::new(&config.sensors, config.model.carrier_speed_rad_per_s());
     let mut paused = settings.start_paused;
     let mut fault_sent = false;
     let logger = Logger {
@@ -497,12 +514,12 @@ pub(super) fn run(
                 let mut next = Some(first);
                 while let Some(out) = next {
                     lateness.record(out.lateness_ns);
-                    publish_tick(
+                    let sensors_due = publish_tick(
                         &topics,
                         &mut msgs,
+                        &mut sensor_msgs,
                         &out,
                         &settings.frame_id,
-                        vibration_rate,
                         &mut last_states,
                         &counters,
                     );
@@ -531,14 +548,7 @@ pub(super) fn run(
                     if let Some(v) = &viz {
                         // A copy for the viewer (this thread may allocate; physics does not).
                         // The tick and its vibration batch go, or are dropped, together.
-                        let vib = (!out.vibration_x.is_empty()).then(|| {
-                            Vibration::batch(
-                                out.vibration_start_secs,
-                                vibration_rate,
-                                &out.vibration_x,
-                                &out.vibration_y,
-                            )
-                        });
+                        let vib = sensors_due.vibration.then(|| sensor_msgs.vibration.clone());
                         offer(
                             Some(v),
                             LiveItem::Tick(Box::new(out.sample.clone()), vib),
@@ -700,15 +710,16 @@ pub(super) fn run(
     }
 }
 
+/// Publishes a tick's messages; says which sensor messages it filled.
 fn publish_tick(
     topics: &Topics,
     msgs: &mut TickMessages,
+    sensors: &mut SensorMessages,
     out: &TickOut,
     frame_id: &str,
-    vibration_rate_hz: f64,
     last_states: &mut Vec<ContactState>,
     counters: &Counters,
-) {
+) -> SensorsDue {
     let s = &out.sample;
     msgs.fill(s, frame_id);
     // Wedging onsets (for diagnostics and the status line).
@@ -728,14 +739,17 @@ fn publish_tick(
     let _ = topics.bearing_loads.publish(msgs.bearing_loads.clone());
     let _ = topics.mesh_states.publish(msgs.mesh_states.clone());
     let _ = topics.state.publish(msgs.state.clone());
-    if !out.vibration_x.is_empty() {
-        let _ = topics.vibration.publish(Vibration::batch(
-            out.vibration_start_secs,
-            vibration_rate_hz,
-            &out.vibration_x,
-            &out.vibration_y,
-        ));
+    let due = sensors.fill(s.t_secs, s.carrier_angle_rad, &out.sensors);
+    if due.vibration {
+        let _ = topics.vibration.publish(sensors.vibration.clone());
     }
+    if let (true, Some(p), Some(m)) = (due.accelerometers, &topics.accelerometers, &sensors.accelerometers) {
+        let _ = p.publish(m.clone());
+    }
+    if let (true, Some(p), Some(m)) = (due.tacho, &topics.tacho, &sensors.tacho) {
+        let _ = p.publish(m.clone());
+    }
+    due
 }
 
 fn type_description_response(types: &TypeRegistry, req: &GetTypeDescriptionRequest) -> GetTypeDescriptionResponse {

@@ -70,14 +70,13 @@ pub enum Control {
     Reset,
 }
 
-/// One published tick: the sample, the vibration batch since the last one,
+/// One published tick: the sample, the sensor batch since the last one,
 /// and timing. Buffers are reused through the pool.
 #[derive(Debug, Clone)]
 pub struct TickOut {
     pub sample: Sample,
-    pub vibration_start_secs: f64,
-    pub vibration_x: Vec<f64>,
-    pub vibration_y: Vec<f64>,
+    /// Accelerometers, the ring's acceleration (`vibration`) and tacho pulses.
+    pub sensors: crate::sensors::SensorBatch,
     pub integrator: Statistics,
     /// Wall-clock lateness of this tick against its deadline (ns).
     pub lateness_ns: u64,
@@ -92,7 +91,8 @@ pub struct Counters {
     pub sim_time_ns: AtomicU64,
     pub overruns: AtomicU64,
     pub dropped_samples: AtomicU64,
-    /// Vibration samples beyond the preallocated batch (publish rate lowered at run time).
+    /// Sensor samples (and tacho pulses) beyond the preallocated batch
+    /// (publish rate lowered at run time).
     pub dropped_vibration_samples: AtomicU64,
     pub rejected_commands: AtomicU64,
     pub accepted_commands: AtomicU64,
@@ -193,12 +193,18 @@ pub fn run(
         let per_batch = ((opts.vibration_rate_hz / config.simulation.tick_rate_hz).ceil() as usize + 2)
             * opts.publish_every_ticks as usize
             * 4;
+        let channels = config.sensors.accelerometers.len();
+        let batch_secs = opts.publish_every_ticks as f64 / config.simulation.tick_rate_hz;
+        let pulses = 4 * crate::sensors::Sensors::pulse_capacity_for(&config.model, batch_secs);
         for _ in 0..96 {
             let _ = pool_tx.try_send(TickOut {
                 sample: Sample::for_model(&model),
-                vibration_start_secs: 0.0,
-                vibration_x: Vec::with_capacity(per_batch),
-                vibration_y: Vec::with_capacity(per_batch),
+                sensors: crate::sensors::SensorBatch::with_capacity(
+                    opts.vibration_rate_hz,
+                    channels,
+                    per_batch,
+                    pulses,
+                ),
                 integrator: Statistics::default(),
                 lateness_ns: 0,
                 due_wall: Instant::now(),
@@ -212,10 +218,11 @@ pub fn run(
         Some(r) => {
             let (tx, rx) = crossbeam_channel::bounded::<recorder::RecordItem>(256);
             let (pool_tx, counters, shutdown) = (pool_tx.clone(), rec_counters.clone(), shutdown.clone());
-            let rate = opts.vibration_rate_hz;
+            let sensors =
+                crate::ros::wire::SensorMessages::new(&config.sensors, config.model.carrier_speed_rad_per_s());
             let handle = std::thread::Builder::new()
                 .name("recorder".into())
-                .spawn(move || recorder::run(r.recorder, rx, pool_tx, counters, shutdown, r.stop_on_error, rate))
+                .spawn(move || recorder::run(r.recorder, rx, pool_tx, counters, shutdown, r.stop_on_error, sensors))
                 .expect("spawn recorder thread");
             (Some(tx), Some(handle))
         }

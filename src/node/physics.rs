@@ -5,7 +5,7 @@
 
 use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
-use crate::sim::vibration::VibrationSampler;
+use crate::sensors::Sensors;
 use crate::sim::{SimError, Simulation};
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -21,7 +21,8 @@ pub struct PhysicsOptions {
     pub real_time_factor: f64,
     /// Samples are published every this many ticks.
     pub publish_every_ticks: u64,
-    /// Housing accelerometer sample rate (Hz).
+    /// Sample rate of the sensors (Hz): `config.sensors.sample_rate_hz`,
+    /// for sizing the buffers.
     pub vibration_rate_hz: f64,
     /// Displacement beyond which the state counts as blown up (m).
     pub blowup_displacement_m: f64,
@@ -85,10 +86,10 @@ fn run_inner(
     sim.prewarm(config.model.carrier_period_secs().min(10.0))
         .map_err(|e| Fault::Start(format!("{e:#}")))?;
     let tick_secs = sim.tick_secs();
-    let mut vib = VibrationSampler::new(
+    let mut vib = Sensors::new(
+        &config.sensors,
         sim.model(),
-        opts.vibration_rate_hz,
-        VibrationSampler::capacity_for(tick_secs, opts.vibration_rate_hz, opts.publish_every_ticks),
+        Sensors::batch_secs_for(tick_secs, opts.publish_every_ticks),
     );
     let mut rtf = opts.real_time_factor;
     let mut publish_every = opts.publish_every_ticks.max(1);
@@ -225,12 +226,7 @@ fn run_inner(
                     sim.fill_sample(&mut buf.sample);
                     buf.lateness_ns = lateness_ns;
                     buf.due_wall = Instant::now();
-                    buf.vibration_start_secs = vib.batch_start_secs();
-                    let (vx, vy) = vib.batch();
-                    buf.vibration_x.clear();
-                    buf.vibration_x.extend_from_slice(vx);
-                    buf.vibration_y.clear();
-                    buf.vibration_y.extend_from_slice(vy);
+                    buf.sensors.copy_from(vib.batch());
                     buf.integrator = sim.stats().clone();
                     vib.clear();
                     if let Err(TrySendError::Full(b)) | Err(TrySendError::Disconnected(b)) = out.try_send(buf) {

@@ -4,8 +4,8 @@
 //! dropped and counted, so a slow disk never stalls the node.
 
 use super::TickOut;
-use crate::record::{error_chain, ChannelId, Qos, RecordError, TelemetryRecorder};
-use crate::ros::wire::{DiagnosticArray, Float64, MarkerArray, TFMessage, Vibration, Wrench};
+use crate::record::{error_chain, ChannelId, Qos, RecordError, SensorTopics, TelemetryRecorder};
+use crate::ros::wire::{DiagnosticArray, Float64, MarkerArray, SensorMessages, TFMessage, Wrench};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -38,7 +38,7 @@ pub struct RecordCounters {
 }
 
 struct Channels {
-    vibration: Option<ChannelId>,
+    sensors: SensorTopics,
     torque: Option<ChannelId>,
     aero: Option<ChannelId>,
     diagnostics: Option<ChannelId>,
@@ -58,10 +58,10 @@ pub fn run(
     counters: Arc<RecordCounters>,
     shutdown: Arc<AtomicBool>,
     stop_on_error: bool,
-    vibration_rate_hz: f64,
+    mut sensors: SensorMessages,
 ) -> Result<crate::record::BagSummary, RecordError> {
     let ch = Channels {
-        vibration: rec.add_topic::<Vibration>("vibration", Qos::DEFAULT)?,
+        sensors: SensorTopics::add(&mut rec, &sensors)?,
         torque: rec.add_topic::<Float64>("carrier_torque", Qos::DEFAULT)?,
         aero: rec.add_topic::<Wrench>("aero_load", Qos::DEFAULT)?,
         diagnostics: rec.add_topic::<DiagnosticArray>("/diagnostics", Qos::DEFAULT)?,
@@ -70,7 +70,6 @@ pub fn run(
     };
     let loss = rec.loss_counter();
     let mut failed = false;
-    let mut vib = Vibration::default();
     for item in items.iter() {
         if failed {
             if let RecordItem::Tick(out) = item {
@@ -80,17 +79,10 @@ pub fn run(
         }
         let r = match item {
             RecordItem::Tick(out) => {
-                let r = rec.record(&out.sample).map(|_| ()).and_then(|_| {
-                    if out.vibration_x.is_empty() {
-                        return Ok(());
-                    }
-                    vib.set_batch(
-                        out.vibration_start_secs,
-                        vibration_rate_hz,
-                        &out.vibration_x,
-                        &out.vibration_y,
-                    );
-                    rec.write_message(ch.vibration, (out.vibration_start_secs * 1e9).round() as u64, &vib)
+                let r = rec.record(&out.sample).and_then(|_| {
+                    let s = &out.sample;
+                    ch.sensors
+                        .write(&mut rec, &mut sensors, s.t_secs, s.carrier_angle_rad, &out.sensors)
                 });
                 let _ = pool.try_send(out);
                 r

@@ -37,6 +37,7 @@
 mod disk;
 mod metadata;
 pub(crate) mod read;
+mod sensors;
 mod sink;
 mod writer;
 
@@ -44,6 +45,7 @@ pub use metadata::{Durability, History, Qos, Reliability};
 pub use read::{
     bag_files, decode_cdr, info, repair, BagInfo, FileInfo, RepairReport, RepairedFile, TopicInfo, WedgingEvents,
 };
+pub use sensors::SensorTopics;
 pub use sink::{dof_names, SinkOptions, TelemetryRecorder, TELEMETRY_TOPICS};
 pub use writer::{BagSummary, BagWriter, ChannelId, LossCounter, OnWriteError, RecordOptions, RunInfo};
 

@@ -313,6 +313,8 @@ mod tests {
         check::<MeshStates>();
         check::<GearboxState>();
         check::<Vibration>();
+        check::<Accelerometers>();
+        check::<Tacho>();
         check::<Header>();
         check::<Float64>();
         check::<Wrench>();

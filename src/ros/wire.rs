@@ -145,6 +145,74 @@ impl Vibration {
     }
 }
 
+/// `gearbox_msgs/Accelerometers`: one batch of every accelerometer channel.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Accelerometers {
+    pub header: Header,
+    pub sample_rate_hz: f64,
+    pub first_sample_index: u64,
+    pub channel_names: Vec<String>,
+    pub channel_angles_rad: Vec<f64>,
+    pub channel_directions: Vec<String>,
+    pub data: Vec<f64>,
+}
+
+impl Accelerometers {
+    /// The channel description of `sensors` (once per run; batches then
+    /// only refill the header, index and data).
+    pub fn for_settings(sensors: &crate::sensors::SensorSettings) -> Self {
+        Accelerometers {
+            header: Header::at(0.0, HOUSING_FRAME_ID),
+            sample_rate_hz: sensors.sample_rate_hz,
+            channel_names: sensors.channel_names(),
+            channel_angles_rad: sensors.accelerometers.iter().map(|a| a.angle_rad).collect(),
+            channel_directions: sensors
+                .accelerometers
+                .iter()
+                .map(|a| a.direction.as_str().to_string())
+                .collect(),
+            ..Default::default()
+        }
+    }
+
+    /// Refills the batch part (buffers reused): the stamp is the first
+    /// sample's due time `first_sample_index / sample_rate_hz`.
+    pub fn set_batch(&mut self, b: &crate::sensors::SensorBatch) {
+        self.header.stamp = Time::from_secs(b.first_sample_index as f64 / b.sample_rate_hz);
+        self.sample_rate_hz = b.sample_rate_hz;
+        self.first_sample_index = b.first_sample_index;
+        self.data.clear();
+        self.data.extend_from_slice(&b.data);
+    }
+}
+
+/// `gearbox_msgs/Tacho`: pulses since the previous message and the carrier angle.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Tacho {
+    pub header: Header,
+    pub carrier_angle_rad: f64,
+    pub carrier_speed_rad_per_s: f64,
+    pub carrier_revolutions: u64,
+    pub carrier_pulse_times_s: Vec<f64>,
+    pub sun_pulse_times_s: Vec<f64>,
+}
+
+impl Tacho {
+    /// Refills `self` (buffers reused) for the tick at `t_secs` with carrier
+    /// angle `carrier_angle_rad` (unwrapped) and the pulses of `b`.
+    pub fn set(&mut self, t_secs: f64, carrier_angle_rad: f64, speed_rad_per_s: f64, b: &crate::sensors::SensorBatch) {
+        self.header = Header::at(t_secs, HOUSING_FRAME_ID);
+        self.carrier_angle_rad = carrier_angle_rad.rem_euclid(std::f64::consts::TAU);
+        self.carrier_speed_rad_per_s = speed_rad_per_s;
+        self.carrier_revolutions = b.carrier_revolutions;
+        self.carrier_pulse_times_s.clear();
+        self.carrier_pulse_times_s
+            .extend_from_slice(&b.carrier_pulse_times_secs);
+        self.sun_pulse_times_s.clear();
+        self.sun_pulse_times_s.extend_from_slice(&b.sun_pulse_times_secs);
+    }
+}
+
 /// `std_msgs/Float64` (the carrier torque command).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Float64 {
@@ -435,6 +503,31 @@ message!(
         accel_y_m_per_s2: vec![0.0],
     }
 );
+message!(
+    Accelerometers,
+    "gearbox_msgs/msg/Accelerometers",
+    Accelerometers {
+        header: h(),
+        sample_rate_hz: 51.2e3,
+        first_sample_index: 1,
+        channel_names: vec!["top_m_per_s2".into()],
+        channel_angles_rad: vec![0.0],
+        channel_directions: vec!["radial".into()],
+        data: vec![0.0],
+    }
+);
+message!(
+    Tacho,
+    "gearbox_msgs/msg/Tacho",
+    Tacho {
+        header: h(),
+        carrier_angle_rad: 0.0,
+        carrier_speed_rad_per_s: 1.0,
+        carrier_revolutions: 1,
+        carrier_pulse_times_s: vec![1.0],
+        sun_pulse_times_s: vec![1.0],
+    }
+);
 message!(Float64, "std_msgs/msg/Float64", Float64 { data: 1.0 });
 message!(Wrench, "geometry_msgs/msg/Wrench", Wrench::default());
 message!(Clock, "rosgraph_msgs/msg/Clock", Clock::default());
@@ -541,6 +634,72 @@ impl TickMessages {
         refill(&mut st.position_m, s.x_m.iter().copied());
         refill(&mut st.velocity_m_per_s, s.v_m_per_s.iter().copied());
         st.carrier_angle_rad = s.carrier_angle_rad;
+    }
+}
+
+/// The sensor messages of one batch, filled in place: `vibration` (the
+/// ring's acceleration), `accelerometers` (when channels are configured)
+/// and `tacho` (when configured).
+#[derive(Debug, Clone)]
+pub struct SensorMessages {
+    pub vibration: Vibration,
+    pub accelerometers: Option<Accelerometers>,
+    pub tacho: Option<Tacho>,
+    carrier_speed_rad_per_s: f64,
+}
+
+/// Which of [`SensorMessages`] a batch filled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SensorsDue {
+    pub vibration: bool,
+    pub accelerometers: bool,
+    pub tacho: bool,
+}
+
+impl SensorMessages {
+    pub fn new(sensors: &crate::sensors::SensorSettings, carrier_speed_rad_per_s: f64) -> Self {
+        SensorMessages {
+            vibration: Vibration::default(),
+            accelerometers: (!sensors.accelerometers.is_empty()).then(|| Accelerometers::for_settings(sensors)),
+            tacho: sensors.tacho.as_ref().map(|_| Tacho::default()),
+            carrier_speed_rad_per_s,
+        }
+    }
+
+    /// Refills from batch `b` ending at the tick at `t_secs` with carrier
+    /// angle `carrier_angle_rad`; batches without samples fill no
+    /// vibration or accelerometers, the tacho is due every batch.
+    pub fn fill(&mut self, t_secs: f64, carrier_angle_rad: f64, b: &crate::sensors::SensorBatch) -> SensorsDue {
+        let samples = b.samples() > 0;
+        if samples {
+            self.vibration
+                .set_batch(b.start_secs, b.sample_rate_hz, &b.ring_x_m_per_s2, &b.ring_y_m_per_s2);
+        }
+        let accelerometers = match &mut self.accelerometers {
+            Some(a) if samples => {
+                a.set_batch(b);
+                true
+            }
+            _ => false,
+        };
+        let tacho = match &mut self.tacho {
+            Some(t) => {
+                t.set(t_secs, carrier_angle_rad, self.carrier_speed_rad_per_s, b);
+                true
+            }
+            None => false,
+        };
+        SensorsDue {
+            vibration: samples,
+            accelerometers,
+            tacho,
+        }
+    }
+
+    /// Record time (ns) of the batch's sample messages: the stamp of
+    /// `vibration`, as before the accelerometers existed.
+    pub fn samples_time_ns(&self) -> u64 {
+        self.vibration.header.stamp.as_nanos().max(0) as u64
     }
 }
 
@@ -705,6 +864,8 @@ ros2_message!(
     MeshStates,
     GearboxState,
     Vibration,
+    Accelerometers,
+    Tacho,
     Float64,
     Vector3,
     Wrench,

@@ -4,7 +4,6 @@
 
 pub mod batch;
 pub mod summary;
-pub mod vibration;
 
 use crate::config::{Config, IntegratorSettings};
 use crate::integrate::{

@@ -1,0 +1,185 @@
+//! The sensor set as a step handler: samples every accelerometer at its
+//! exact sample times `k / rate` into a preallocated batch, and collects the
+//! tacho pulses, between two calls to [`Sensors::clear`]. Shared by `run`
+//! (the node's physics thread) and `simulate --output`.
+//!
+//! A sample needs only the time, the state at that time and the model
+//! ([`Sensors::sample`]): with the exact stepper the simulation lands a step
+//! on every sample time (`StepHandler::sample_period_secs`) and
+//! `on_step` samples there; a stepper with dense output could call
+//! `sample` itself. With the generic steppers a sample is taken at the first
+//! step end at or past its time (not exact; their steps are not moved).
+
+use super::accelerometer::{ring_acceleration, steady_mesh_load_n, Accelerometer};
+use super::batch::SensorBatch;
+use super::conditioning::{NoiseStream, SignalChain};
+use super::settings::SensorSettings;
+use super::tacho::Tacho;
+use crate::integrate::OdeSystem;
+use crate::model::{GearboxModel, MeshForce};
+use crate::sim::StepHandler;
+
+/// Every sensor of a run, with its batch.
+pub struct Sensors {
+    period_secs: f64,
+    /// Index of the next sample due (`next_index * period`).
+    next_index: u64,
+    seed: u64,
+    accelerometers: Vec<Accelerometer>,
+    chains: Vec<SignalChain>,
+    noise: Vec<NoiseStream>,
+    tacho: Option<Tacho>,
+    dy: Vec<f64>,
+    meshes: Vec<MeshForce>,
+    batch: SensorBatch,
+    sample_capacity: usize,
+    overflow: u64,
+}
+
+impl Sensors {
+    /// Sensors for `model` with batches of up to `batch_secs` of simulated
+    /// time (more is counted as overflow, not kept).
+    pub fn new(settings: &SensorSettings, model: &GearboxModel, batch_secs: f64) -> Self {
+        let rate = settings.sample_rate_hz;
+        let sample_capacity = (batch_secs * rate).ceil() as usize + 4;
+        let params = model.params();
+        let accelerometers: Vec<Accelerometer> = settings
+            .accelerometers
+            .iter()
+            .map(|a| Accelerometer::new(a, params))
+            .collect();
+        let pulse_capacity = Self::pulse_capacity_for(params, batch_secs);
+        Sensors {
+            period_secs: 1.0 / rate,
+            next_index: 1,
+            seed: settings.noise_seed,
+            chains: settings.accelerometers.iter().map(SignalChain::new).collect(),
+            noise: (0..accelerometers.len())
+                .map(|c| NoiseStream::new(settings.noise_seed, c as u64))
+                .collect(),
+            tacho: settings.tacho.as_ref().map(|t| Tacho::new(t, params)),
+            dy: vec![0.0; 2 * model.dofs()],
+            meshes: vec![MeshForce::default(); 2 * params.planet_count()],
+            batch: SensorBatch::with_capacity(rate, accelerometers.len(), sample_capacity, pulse_capacity),
+            accelerometers,
+            sample_capacity,
+            overflow: 0,
+        }
+    }
+
+    /// Simulated time a batch spans when it holds `ticks` ticks of `tick_secs`.
+    pub fn batch_secs_for(tick_secs: f64, ticks: u64) -> f64 {
+        tick_secs * ticks.max(1) as f64
+    }
+
+    /// Tacho pulses of one kind a batch of `batch_secs` can hold (the sun
+    /// turns fastest).
+    pub fn pulse_capacity_for(params: &crate::model::GearboxParams, batch_secs: f64) -> usize {
+        let g = &params.geometry;
+        let sun_rev_per_s =
+            params.carrier_speed_rad_per_s() / std::f64::consts::TAU * (1.0 + g.ring_teeth as f64 / g.sun_teeth as f64);
+        (batch_secs * sun_rev_per_s).ceil() as usize + 4
+    }
+
+    pub fn sample_rate_hz(&self) -> f64 {
+        1.0 / self.period_secs
+    }
+
+    /// Accelerometer channels.
+    pub fn channels(&self) -> usize {
+        self.accelerometers.len()
+    }
+
+    pub fn has_tacho(&self) -> bool {
+        self.tacho.is_some()
+    }
+
+    /// Starts over at simulation time `t` (after a reset): batch emptied,
+    /// noise streams and pulse count from the start, as in a new run.
+    pub fn restart(&mut self, t: f64) {
+        self.next_index = (t / self.period_secs).round() as u64 + 1;
+        for (c, n) in self.noise.iter_mut().enumerate() {
+            *n = NoiseStream::new(self.seed, c as u64);
+        }
+        if let Some(tacho) = &mut self.tacho {
+            tacho.restart(t);
+        }
+        self.clear();
+    }
+
+    /// Time of the next sample due (s).
+    pub fn next_due_secs(&self) -> f64 {
+        self.next_index as f64 * self.period_secs
+    }
+
+    /// Takes sample `index` from the state `y` at time `t` (the sample's
+    /// time, for exact sampling) and moves the clock past it.
+    pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, y: &[f64]) {
+        self.next_index = index + 1;
+        if self.batch.samples() == 0 {
+            self.batch.first_sample_index = index;
+            self.batch.start_secs = t;
+        }
+        if self.batch.samples() >= self.sample_capacity {
+            // Keep each noise stream on its sample index.
+            for n in &mut self.noise {
+                n.next_standard_normal();
+            }
+            self.overflow += 1;
+            return;
+        }
+        model.rhs(t, y, &mut self.dy);
+        let ring = ring_acceleration(model, t, y, &self.dy);
+        self.batch.ring_x_m_per_s2.push(ring.x_m_per_s2);
+        self.batch.ring_y_m_per_s2.push(ring.y_m_per_s2);
+        if self.accelerometers.is_empty() {
+            return;
+        }
+        // The stiffness the step into `t` used, as `rhs` does.
+        model.mesh_forces_frozen(&y[..model.dofs()], &mut self.meshes);
+        let steady = steady_mesh_load_n(model);
+        let phi = model.carrier_angle_rad(t);
+        for ((a, chain), noise) in self.accelerometers.iter().zip(&self.chains).zip(&mut self.noise) {
+            let true_accel = a.acceleration(phi, &ring, &self.meshes, steady);
+            self.batch
+                .data
+                .push(chain.output(true_accel, noise.next_standard_normal()));
+        }
+    }
+
+    /// The samples and pulses since the last clear.
+    pub fn batch(&self) -> &SensorBatch {
+        &self.batch
+    }
+
+    /// Empties the batch (the pulse count goes on).
+    pub fn clear(&mut self) {
+        self.batch.clear();
+    }
+
+    /// Samples and pulses dropped for want of capacity since the last call.
+    pub fn take_overflow(&mut self) -> u64 {
+        std::mem::take(&mut self.overflow)
+    }
+}
+
+impl StepHandler for Sensors {
+    fn sample_period_secs(&self) -> Option<f64> {
+        Some(self.period_secs)
+    }
+
+    fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, y: &[f64]) {
+        if let Some(tacho) = &mut self.tacho {
+            let b = &mut self.batch;
+            self.overflow += tacho.advance(t, &mut b.carrier_pulse_times_secs, &mut b.sun_pulse_times_secs);
+            b.carrier_revolutions = tacho.carrier_revolutions();
+        }
+        let p = self.period_secs;
+        if t + 1e-9 * p < self.next_due_secs() {
+            return;
+        }
+        // The latest sample due at or before `t`: the one landed on, with the exact stepper.
+        let index = (t / p + 1e-6).floor() as u64;
+        self.sample(model, index, t, y);
+    }
+}
