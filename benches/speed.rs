@@ -23,7 +23,7 @@
 
 use gearbox_sim::config::{Config, ConfigSource, IntegratorSettings};
 use gearbox_sim::integrate::{OdeSystem, PiecewiseOptions};
-use gearbox_sim::sim::vibration::VibrationSampler;
+use gearbox_sim::sensors::Sensors;
 use gearbox_sim::sim::{build_engine_with, Engine, Simulation};
 use gearbox_sim::telemetry::Sample;
 use std::hint::black_box;
@@ -91,15 +91,15 @@ struct Run {
     pstats: String,
 }
 
-fn run_sim(mut sim: Simulation, cfg: &Config, duration: f64, vibration_hz: Option<f64>) -> Run {
+fn run_sim(mut sim: Simulation, cfg: &Config, duration: f64, sensors: bool) -> Run {
     let ticks = (duration * cfg.simulation.tick_rate_hz).round() as u64;
     let mut s = Sample::for_model(sim.model());
     let mut forces = Vec::with_capacity(ticks as usize * s.meshes.len() * 2);
-    let mut vib = vibration_hz.map(|hz| {
-        VibrationSampler::new(
+    let mut vib = sensors.then(|| {
+        Sensors::new(
+            &cfg.sensors,
             sim.model(),
-            hz,
-            VibrationSampler::capacity_for(1.0 / cfg.simulation.tick_rate_hz, hz, 1),
+            Sensors::batch_secs_for(1.0 / cfg.simulation.tick_rate_hz, 1),
         )
     });
     let start = Instant::now();
@@ -135,14 +135,14 @@ fn run_sim(mut sim: Simulation, cfg: &Config, duration: f64, vibration_hz: Optio
 }
 
 fn run(cfg: &Config, duration: f64, exact: PiecewiseOptions) -> Run {
-    run_sampled(cfg, duration, exact, None)
+    run_sampled(cfg, duration, exact, false)
 }
 
-/// As `run`, with the housing accelerometer sampling at `vibration_hz`.
-fn run_sampled(cfg: &Config, duration: f64, exact: PiecewiseOptions, vibration_hz: Option<f64>) -> Run {
+/// As `run`, with the configuration's sensors sampling (`sensors`).
+fn run_sampled(cfg: &Config, duration: f64, exact: PiecewiseOptions, sensors: bool) -> Run {
     let sim = Simulation::with_engine(cfg, |m, y0| build_engine_with(&cfg.integrator, exact, m, 0.0, y0))
         .expect("initial state");
-    run_sim(sim, cfg, duration, vibration_hz)
+    run_sim(sim, cfg, duration, sensors)
 }
 
 /// (RMS, max) of the difference in % of `nominal`.
@@ -472,34 +472,54 @@ fn speed(duration: f64, reps: usize, rows: &[String], only: Option<usize>) {
             abs_tol_m,
             max_step_secs,
         };
-        let cases: [(&str, IntegratorSettings, PiecewiseOptions, Option<f64>); 5] = [
-            ("default", base.integrator.clone(), PiecewiseOptions::default(), None),
-            ("no guards, same sub", base.integrator.clone(), noguard.clone(), None),
-            ("old default 100us", old, noguard, None),
+        // Sensors: one accelerometer and the tacho, on top of the row.
+        let with_sensors = |rate: &str| {
+            let mut o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+            o.push(format!("simulation.vibration_sample_rate_hz:={rate}"));
+            o.push("sensors.accelerometers.top.angle_deg:=90.0".into());
+            o.push("sensors.tacho.enabled:=true".into());
+            ConfigSource {
+                overrides: o,
+                ..Default::default()
+            }
+            .load()
+            .unwrap_or_else(|e| panic!("row {name} with sensors: {e}"))
+        };
+        let cfgs = [
+            base.clone(),
+            base.clone(),
+            base.clone(),
+            with_sensors("10000.0"),
+            with_sensors("51200.0"),
+        ];
+        let cases: [(&str, IntegratorSettings, PiecewiseOptions, bool); 5] = [
+            ("default", base.integrator.clone(), PiecewiseOptions::default(), false),
+            ("no guards, same sub", base.integrator.clone(), noguard.clone(), false),
+            ("old default 100us", old, noguard, false),
             (
-                "default + 10 kHz accel",
+                "default + 10 kHz accel+tacho",
                 base.integrator.clone(),
                 PiecewiseOptions::default(),
-                Some(10_000.0),
+                true,
             ),
             (
-                "default + 51.2 kHz accel",
+                "default + 51.2 kHz accel+tacho",
                 base.integrator.clone(),
                 PiecewiseOptions::default(),
-                Some(51_200.0),
+                true,
             ),
         ];
         let mut walls = vec![Vec::new(); cases.len()];
         let mut events = vec![None; cases.len()];
         let mut pstats = vec![String::new(); cases.len()];
         for _ in 0..reps {
-            for (i, (_, settings, opts, hz)) in cases.iter().enumerate() {
+            for (i, (_, settings, opts, sensors)) in cases.iter().enumerate() {
                 if only.is_some_and(|o| o != i) {
                     continue;
                 }
-                let mut cfg = base.clone();
+                let mut cfg = cfgs[i].clone();
                 cfg.integrator = settings.clone();
-                let r = run_sampled(&cfg, duration, opts.clone(), *hz);
+                let r = run_sampled(&cfg, duration, opts.clone(), *sensors);
                 walls[i].push(r.wall_secs);
                 events[i] = r.events;
                 pstats[i] = r.pstats.clone();

@@ -3,8 +3,8 @@
 
 mod common;
 use gearbox_sim::integrate::OdeSystem;
+use gearbox_sim::sensors::Sensors;
 use gearbox_sim::sim::summary::SummaryAccumulator;
-use gearbox_sim::sim::vibration::VibrationSampler;
 use gearbox_sim::sim::Simulation;
 use gearbox_sim::telemetry::Sample;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -33,12 +33,17 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn ticks_allocate_nothing() {
     for method in ["exact", "dopri5", "rk4"] {
-        let cfg = common::config_with(&[&format!("integrator.method:={method}")]);
+        let cfg = common::config_with(&[
+            &format!("integrator.method:={method}"),
+            "simulation.vibration_sample_rate_hz:=51200.0",
+            "sensors.accelerometers.top.angle_deg:=90.0",
+            "sensors.tacho.enabled:=true",
+        ]);
         let mut sim = Simulation::new(&cfg).unwrap();
         let acc0 = SummaryAccumulator::new(sim.model());
         // With the housing accelerometer at 51.2 kHz: samples inside steps
         // go to preallocated buffers too.
-        let vib0 = VibrationSampler::new(sim.model(), 51_200.0, VibrationSampler::capacity_for(1e-3, 51_200.0, 1));
+        let vib0 = Sensors::new(&cfg.sensors, sim.model(), Sensors::batch_secs_for(1e-3, 1));
         let (mut a, mut v) = (acc0, vib0);
         let mut sample = Sample::for_model(sim.model());
         let y = sim.state().to_vec();
