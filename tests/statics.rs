@@ -141,7 +141,7 @@ fn jacobian_matches_finite_differences() {
     let n = model.dofs();
     let mut k = vec![0.0; n * n];
     model.tangent_stiffness(&sol.x, 0.0, StiffnessMode::Mean, &mut k);
-    let mut kd = vec![0.0; model.elements().meshes.len()];
+    let mut kd = vec![gearbox_sim::model::Drive::default(); model.elements().meshes.len()];
     let (mut rp, mut rm) = (vec![0.0; n], vec![0.0; n]);
     let h = 1e-10;
     for j in 0..n {

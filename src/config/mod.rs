@@ -7,8 +7,8 @@ pub mod raw;
 pub mod spec;
 
 use crate::model::{
-    AeroLoads, BearingParams, CentralMember, ContactLaw, GearboxParams, Geometry, MeshParams, PlanetBody,
-    StiffnessVariation,
+    AeroLoads, BearingParams, CentralMember, ContactLaw, Fault, FaultKind, GearRef, GearboxParams, Geometry,
+    MeshParams, MeshRef, PlanetBody, StiffnessVariation,
 };
 use raw::*;
 use serde::Serialize;
@@ -109,6 +109,8 @@ pub struct Config {
     pub integrator: IntegratorSettings,
     pub simulation: SimulationSettings,
     pub markers: MarkerSettings,
+    /// Faults from the `faults:` section, in name order.
+    pub faults: Vec<Fault>,
 }
 
 /// Where the configuration comes from and what overrides it.
@@ -635,7 +637,12 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
         },
         modal_damping_ratio: r.damping.modal_damping_ratio,
     };
+    let faults = faults_of(&mut c, &r.faults, &model);
+    if !c.errors.is_empty() {
+        return Err(ConfigError::Invalid(c.errors));
+    }
     Ok(Config {
+        faults,
         model,
         integrator,
         simulation: SimulationSettings {
@@ -648,5 +655,173 @@ pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
             enabled: r.markers.enabled,
             rate_hz: r.markers.rate_hz,
         },
+    })
+}
+
+/// The `faults:` entries as model faults, each checked against the model.
+fn faults_of(c: &mut Checker, raw: &std::collections::BTreeMap<String, RawFault>, model: &GearboxParams) -> Vec<Fault> {
+    let mut out = Vec::new();
+    for (name, f) in raw {
+        if let Some(fault) = fault_of(c, name, f) {
+            match fault.validate(model) {
+                Ok(()) => out.push(fault),
+                Err(e) => {
+                    let field = e.field().map(config_field).unwrap_or("kind");
+                    c.fail(&format!("faults.{name}.{field}"), fault_value(f, field), &e.to_string());
+                }
+            }
+        }
+    }
+    if let Err(e) = crate::model::faults::check_levels(&out, model) {
+        c.fail("faults", format!("{} entries", out.len()), &e.to_string());
+    }
+    out
+}
+
+/// The config spelling of a fault field (lengths in mm).
+fn config_field(model_field: &'static str) -> &'static str {
+    match model_field {
+        "depth_m" => "depth_mm",
+        "clearance_m" => "clearance_mm",
+        "tangential_m" => "tangential_mm",
+        "radial_m" => "radial_mm",
+        "gap_m" => "gap_mm",
+        other => other,
+    }
+}
+
+fn fault_value(f: &RawFault, field: &str) -> String {
+    let opt = |v: Option<f64>| v.map_or("(absent)".to_string(), |v| v.to_string());
+    match field {
+        "severity" => f.severity.to_string(),
+        "onset_s" => opt(f.onset_s),
+        "tooth" => f.tooth.map_or("(absent)".into(), |v| v.to_string()),
+        "planet" => f.planet.map_or("(absent)".into(), |v| v.to_string()),
+        "depth_mm" => opt(f.depth_mm),
+        "length_fraction" => opt(f.length_fraction),
+        "clearance_mm" => opt(f.clearance_mm),
+        "tangential_mm" => opt(f.tangential_mm),
+        "radial_mm" => opt(f.radial_mm),
+        "gap_mm" => opt(f.gap_mm),
+        _ => f.kind.clone(),
+    }
+}
+
+/// One entry as a model fault: the fields its kind needs, none it does not.
+fn fault_of(c: &mut Checker, name: &str, f: &RawFault) -> Option<Fault> {
+    let field = |k: &str| format!("faults.{name}.{k}");
+    let before = c.errors.len();
+    let kind = f.kind.as_str();
+    let uses = |k: &str| -> bool {
+        match k {
+            "gear" | "tooth" => matches!(kind, "crack" | "spall"),
+            "planet" => {
+                matches!(kind, "planet_bearing_wear" | "pin_error" | "radial_gap")
+                    || (matches!(kind, "crack" | "spall") && f.gear.as_deref() == Some("planet"))
+            }
+            "depth_mm" | "length_fraction" => kind == "spall",
+            "clearance_mm" => matches!(kind, "planet_bearing_wear" | "carrier_ring_clearance"),
+            "tangential_mm" | "radial_mm" => kind == "pin_error",
+            "mesh" | "gap_mm" => kind == "radial_gap",
+            _ => true,
+        }
+    };
+    if !FaultKind::NAMES.contains(&kind) {
+        c.fail(
+            &field("kind"),
+            kind,
+            &format!("must be one of {}", FaultKind::NAMES.join(", ")),
+        );
+        return None;
+    }
+    let present = [
+        ("gear", f.gear.is_some()),
+        ("planet", f.planet.is_some()),
+        ("tooth", f.tooth.is_some()),
+        ("depth_mm", f.depth_mm.is_some()),
+        ("length_fraction", f.length_fraction.is_some()),
+        ("clearance_mm", f.clearance_mm.is_some()),
+        ("tangential_mm", f.tangential_mm.is_some()),
+        ("radial_mm", f.radial_mm.is_some()),
+        ("mesh", f.mesh.is_some()),
+        ("gap_mm", f.gap_mm.is_some()),
+    ];
+    for (k, is) in present {
+        if is && !uses(k) {
+            c.fail(
+                &field(k),
+                "(given)",
+                &format!("does not apply to a fault of kind `{kind}`"),
+            );
+        } else if !is && uses(k) {
+            c.fail(
+                &field(k),
+                "(absent)",
+                &format!("is required for a fault of kind `{kind}`"),
+            );
+        }
+    }
+    let index = |c: &mut Checker, k: &str, v: Option<i64>| -> usize {
+        match v {
+            Some(v) if v >= 0 => v as usize,
+            Some(v) => {
+                c.fail(&field(k), v, "must be >= 0 (0-based index)");
+                0
+            }
+            None => 0,
+        }
+    };
+    let planet = index(c, "planet", f.planet);
+    let tooth = index(c, "tooth", f.tooth);
+    let mm = |v: Option<f64>| v.unwrap_or(0.0) * MM;
+    let gear = match f.gear.as_deref() {
+        Some("sun") | None => GearRef::Sun,
+        Some("ring") => GearRef::Ring,
+        Some("planet") => GearRef::Planet(planet),
+        Some(other) => {
+            c.fail(&field("gear"), other, "must be `sun`, `planet` or `ring`");
+            GearRef::Sun
+        }
+    };
+    let kind = match kind {
+        "crack" => FaultKind::Crack { gear, tooth },
+        "spall" => FaultKind::Spall {
+            gear,
+            tooth,
+            depth_m: mm(f.depth_mm),
+            length_fraction: f.length_fraction.unwrap_or(1.0),
+        },
+        "planet_bearing_wear" => FaultKind::PlanetBearingWear {
+            planet,
+            clearance_m: mm(f.clearance_mm),
+        },
+        "carrier_ring_clearance" => FaultKind::CarrierRingClearance {
+            clearance_m: mm(f.clearance_mm),
+        },
+        "pin_error" => FaultKind::PinError {
+            planet,
+            tangential_m: mm(f.tangential_mm),
+            radial_m: mm(f.radial_mm),
+        },
+        _ => FaultKind::RadialGap {
+            mesh: match f.mesh.as_deref() {
+                Some("ring") => MeshRef::Ring(planet),
+                Some("sun") | None => MeshRef::Sun(planet),
+                Some(other) => {
+                    c.fail(&field("mesh"), other, "must be `sun` or `ring`");
+                    MeshRef::Sun(planet)
+                }
+            },
+            gap_m: mm(f.gap_mm),
+        },
+    };
+    if c.errors.len() > before {
+        return None;
+    }
+    Some(Fault {
+        name: name.to_string(),
+        kind,
+        severity: f.severity,
+        onset_secs: f.onset_s.unwrap_or(0.0),
     })
 }

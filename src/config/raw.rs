@@ -3,6 +3,7 @@
 //! unknown keys are errors, so a typo never silently falls back to a default.
 
 use serde::Deserialize;
+use std::collections::BTreeMap;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -29,6 +30,45 @@ pub struct RawConfig {
     pub integrator: RawIntegrator,
     pub simulation: RawSimulation,
     pub markers: RawMarkers,
+    /// Named fault entries (ROS 2 params files hold no list of maps);
+    /// absent = no faults.
+    #[serde(default)]
+    pub faults: BTreeMap<String, RawFault>,
+}
+
+/// One fault entry. Which fields apply depends on `kind`; `validate`
+/// refuses a missing one and one that does not apply.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFault {
+    /// `crack`, `spall`, `planet_bearing_wear`, `carrier_ring_clearance`,
+    /// `pin_error` or `radial_gap`.
+    pub kind: String,
+    pub severity: f64,
+    #[serde(default)]
+    pub onset_s: Option<f64>,
+    /// `sun`, `planet` or `ring` (tooth faults).
+    #[serde(default)]
+    pub gear: Option<String>,
+    #[serde(default)]
+    pub planet: Option<i64>,
+    #[serde(default)]
+    pub tooth: Option<i64>,
+    #[serde(default)]
+    pub depth_mm: Option<f64>,
+    #[serde(default)]
+    pub length_fraction: Option<f64>,
+    #[serde(default)]
+    pub clearance_mm: Option<f64>,
+    #[serde(default)]
+    pub tangential_mm: Option<f64>,
+    #[serde(default)]
+    pub radial_mm: Option<f64>,
+    /// `sun` or `ring` (radial gap: which mesh of `planet`).
+    #[serde(default)]
+    pub mesh: Option<String>,
+    #[serde(default)]
+    pub gap_mm: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

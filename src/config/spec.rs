@@ -470,8 +470,72 @@ pub fn parameters() -> &'static [ParamSpec] {
     })
 }
 
-/// The spec of dotted parameter `name`.
+/// Fields of a `faults.<name>` entry (which apply depends on `kind`).
+const FAULT: &[(&str, &str, Bound, &str)] = &[
+    s(
+        "kind",
+        "",
+        Bound::OneOf(&crate::model::FaultKind::NAMES),
+        "Fault kind.",
+    ),
+    s(
+        "severity",
+        "",
+        Bound::Range(0.0, 1.0),
+        "Tooth faults: fractional stiffness loss of the tooth's pairs, in [0, 1); others: the label a detector is scored against.",
+    ),
+    s("onset_s", "s", Bound::NonNegative, "Simulation time the fault begins; absent = 0."),
+    s("gear", "", Bound::OneOf(&["sun", "planet", "ring"]), "Crack/spall: the gear of the faulted tooth."),
+    s("planet", "", Bound::NonNegative, "The planet (0-based) of a planet tooth, bearing, pin or mesh."),
+    s("tooth", "", Bound::NonNegative, "Crack/spall: tooth index, 0-based (docs/MODEL.md, Faults)."),
+    s("depth_mm", "mm", Bound::NonNegative, "Spall: profile loss (a deflection offset)."),
+    s(
+        "length_fraction",
+        "",
+        Bound::Range(0.0, 1.0),
+        "Spall: the middle fraction of the tooth's contact interval the spall spans.",
+    ),
+    s(
+        "clearance_mm",
+        "mm",
+        Bound::NonNegative,
+        "Planet-bearing wear / carrier-ring clearance: the radial clearance from onset on.",
+    ),
+    s("tangential_mm", "mm", Bound::Finite, "Pin error: offset of the pin along the carrier rotation."),
+    s("radial_mm", "mm", Bound::Finite, "Pin error: offset of the pin outwards."),
+    s("mesh", "", Bound::OneOf(&["sun", "ring"]), "Radial gap: the sun or ring mesh of `planet`."),
+    s("gap_mm", "mm", Bound::NonNegative, "Radial gap: the tooth radial gap from onset on."),
+];
+
+/// The fields of fault entries, as `faults.<name>.<field>` specs.
+pub fn fault_parameters() -> &'static [ParamSpec] {
+    static ALL: OnceLock<Vec<ParamSpec>> = OnceLock::new();
+    ALL.get_or_init(|| {
+        FAULT
+            .iter()
+            .map(|&(field, unit, bound, description)| ParamSpec {
+                name: format!("faults.<name>.{field}"),
+                description: description.into(),
+                unit,
+                bound,
+                runtime: false,
+            })
+            .collect()
+    })
+}
+
+/// The spec of dotted parameter `name` (`faults.<any name>.<field>` for
+/// fault entries).
 pub fn spec(name: &str) -> Option<&'static ParamSpec> {
+    if let Some(rest) = name.strip_prefix("faults.") {
+        let (entry, field) = rest.rsplit_once('.')?;
+        if entry.is_empty() || entry.contains('.') {
+            return None;
+        }
+        return fault_parameters()
+            .iter()
+            .find(|p| p.name.rsplit('.').next() == Some(field));
+    }
     parameters().iter().find(|p| p.name == name)
 }
 

@@ -443,6 +443,18 @@ impl PiecewiseExact {
         self.z_valid = false;
     }
 
+    /// The system's structure changed (probe rows, the regime systems a key
+    /// stands for; e.g. a fault changed a bearing clearance): starts afresh
+    /// at the current state with the same options, keeping the statistics.
+    /// Allocates; not for every step.
+    pub fn rebuild<S: PiecewiseLinear>(&mut self, sys: &S) {
+        let mut fresh = Self::new(sys, self.opts.clone(), self.fallback.clone(), self.t, &self.y);
+        fresh.fallback.invalidate();
+        fresh.stats = std::mem::take(&mut self.stats);
+        fresh.pstats = std::mem::take(&mut self.pstats);
+        *self = fresh;
+    }
+
     fn build_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) -> Regime {
         let (n, na, rows, stride) = (self.n, self.na, self.rows, self.stride);
         sys.regime_system(key, &mut self.k_scratch, &mut self.c_scratch);

@@ -123,6 +123,80 @@ impl Law {
     }
 }
 
+/// The drive-flank force law of one mesh over one interval between
+/// stiffness switches: `f_d = k <dd - e> + k2 <dd - e2>`. A healthy mesh
+/// has one term (`e = 0`, `k2 = 0`); a spalled tooth pair gets its own term
+/// with its profile loss as the offset (docs/MODEL.md, "Faults").
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Drive {
+    pub k_n_per_m: f64,
+    pub offset_m: f64,
+    pub k2_n_per_m: f64,
+    pub offset2_m: f64,
+}
+
+impl Drive {
+    /// One term, no offset: the healthy wave's level `k`.
+    pub const fn healthy(k: f64) -> Self {
+        Drive {
+            k_n_per_m: k,
+            offset_m: 0.0,
+            k2_n_per_m: 0.0,
+            offset2_m: 0.0,
+        }
+    }
+    /// Total stiffness with every term touching (N/m).
+    pub fn total_n_per_m(&self) -> f64 {
+        self.k_n_per_m + self.k2_n_per_m
+    }
+    /// Same force law, bit for bit (the regime key identifies levels by it).
+    pub(crate) fn same(&self, o: &Drive) -> bool {
+        self.k_n_per_m.to_bits() == o.k_n_per_m.to_bits()
+            && self.offset_m.to_bits() == o.offset_m.to_bits()
+            && self.k2_n_per_m.to_bits() == o.k2_n_per_m.to_bits()
+            && self.offset2_m.to_bits() == o.offset2_m.to_bits()
+    }
+    #[inline(always)]
+    fn force(&self, law: Law, dd: f64) -> f64 {
+        // `dd - 0.0` is `dd` exactly, so the healthy law is unchanged.
+        let mut f = self.k_n_per_m * law.value(dd - self.offset_m);
+        if self.k2_n_per_m != 0.0 {
+            f += self.k2_n_per_m * law.value(dd - self.offset2_m);
+        }
+        f
+    }
+    /// `d f_d / d dd`.
+    #[inline(always)]
+    fn slope(&self, law: Law, dd: f64) -> f64 {
+        // Exact law: count z = 0 as in contact, so that a start from zero is not singular.
+        let s = |z: f64| match law {
+            Law::Exact => {
+                if z >= 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            _ => law.value_slope(z).1,
+        };
+        let mut k = self.k_n_per_m * s(dd - self.offset_m);
+        if self.k2_n_per_m != 0.0 {
+            k += self.k2_n_per_m * s(dd - self.offset2_m);
+        }
+        k
+    }
+}
+
+/// Regime bits of one mesh (8 per mesh in the model's key): bits 0-3 the
+/// drive level (index into the model's level table: 0 healthy one pair, 1
+/// healthy two pairs, 2.. faulted), bit 4 drive term 1 touching, bit 5 drive
+/// term 2 touching, bits 6-7 back flank (0 open, 1 touching with the
+/// backlash threshold, 2 touching with the wedged threshold).
+pub(crate) const MESH_KEY_BITS: u32 = 8;
+const DRIVE1_BIT: u8 = 1 << 4;
+const DRIVE2_BIT: u8 = 1 << 5;
+const BACK_SHIFT: u8 = 6;
+
 /// One sun-planet or ring-planet tooth mesh: drive flank, back flank and
 /// the radial approach that decides wedging.
 ///
@@ -148,6 +222,7 @@ pub struct ToothMesh {
     pub(crate) radial_gap_m: f64,
     /// Back-side threshold once wedged: `2 Delta sin a`.
     pub(crate) wedged_threshold_m: f64,
+    pub(crate) sin_pressure_angle: f64,
 }
 
 /// Forces and deflections of one mesh at one instant.
@@ -227,7 +302,14 @@ impl ToothMesh {
             backlash_m: mesh.backlash_m,
             radial_gap_m: mesh.radial_gap_m,
             wedged_threshold_m: 2.0 * mesh.radial_gap_m * sa,
+            sin_pressure_angle: sa,
         }
+    }
+
+    /// A new tooth radial gap (fault): the wedging rule's thresholds.
+    pub(crate) fn set_radial_gap(&mut self, gap_m: f64) {
+        self.radial_gap_m = gap_m;
+        self.wedged_threshold_m = 2.0 * gap_m * self.sin_pressure_angle;
     }
 
     /// Drive-side stiffness at mesh phase `mesh_cycles = f_m t` (rectangular wave).
@@ -267,11 +349,11 @@ impl ToothMesh {
 
     /// Drive and back forces, plus the wedge indicator, at displacement `x`.
     #[inline(always)]
-    pub(crate) fn forces(&self, law: Law, k_drive: f64, x: &[f64]) -> (f64, f64, f64, f64, f64, f64) {
+    pub(crate) fn forces(&self, law: Law, drive: &Drive, x: &[f64]) -> (f64, f64, f64, f64, f64, f64) {
         let dd = self.dot(&self.grad_drive, x);
         let db = self.dot(&self.grad_back, x);
         let dr = self.dot(&self.grad_radial, x);
-        let f_d = k_drive * law.value(dd);
+        let f_d = drive.force(law, dd);
         let (w, _) = law.indicator(dr - self.radial_gap_m);
         let kb = self.mean_stiffness_n_per_m;
         let f_b = kb * ((1.0 - w) * law.value(db - self.backlash_m) + w * law.value(db - self.wedged_threshold_m));
@@ -280,28 +362,23 @@ impl ToothMesh {
 
     /// Subtracts `f_d g_d + f_b g_b` (this mesh's internal force) from `out`.
     #[inline(always)]
-    pub(crate) fn subtract_force(&self, law: Law, k_drive: f64, x: &[f64], out: &mut [f64]) {
-        let (f_d, f_b, ..) = self.forces(law, k_drive, x);
+    pub(crate) fn subtract_force(&self, law: Law, drive: &Drive, x: &[f64], out: &mut [f64]) {
+        let (f_d, f_b, ..) = self.forces(law, drive, x);
         for i in 0..6 {
             out[self.dofs[i]] -= f_d * self.grad_drive[i] + f_b * self.grad_back[i];
         }
     }
 
     /// Adds the tangent stiffness of this mesh into `k` (dense, row-major, n x n).
-    pub(crate) fn add_jacobian(&self, law: Law, k_drive: f64, x: &[f64], k: &mut [f64], n: usize) {
+    pub(crate) fn add_jacobian(&self, law: Law, drive: &Drive, x: &[f64], k: &mut [f64], n: usize) {
         let dd = self.dot(&self.grad_drive, x);
         let db = self.dot(&self.grad_back, x);
         let dr = self.dot(&self.grad_radial, x);
-        // Exact law: count z = 0 as in contact, so that a start from zero is not singular.
-        let (_, sd) = match law {
-            Law::Exact => (0.0, if dd >= 0.0 { 1.0 } else { 0.0 }),
-            _ => law.value_slope(dd),
-        };
         let (w, dw) = law.indicator(dr - self.radial_gap_m);
         let (v1, s1) = law.value_slope(db - self.backlash_m);
         let (v2, s2) = law.value_slope(db - self.wedged_threshold_m);
         let kb = self.mean_stiffness_n_per_m;
-        let cd = k_drive * sd;
+        let cd = drive.slope(law, dd);
         let cb = kb * ((1.0 - w) * s1 + w * s2);
         let cbr = kb * dw * (v2 - v1); // d f_b / d dR
         for a in 0..6 {
@@ -315,8 +392,8 @@ impl ToothMesh {
     }
 
     /// Full evaluation for outputs.
-    pub(crate) fn evaluate(&self, law: Law, k_drive: f64, x: &[f64], threshold_n: f64) -> MeshForce {
-        let (f_d, f_b, w, dd, db, dr) = self.forces(law, k_drive, x);
+    pub(crate) fn evaluate(&self, law: Law, drive: &Drive, x: &[f64], threshold_n: f64) -> MeshForce {
+        let (f_d, f_b, w, dd, db, dr) = self.forces(law, drive, x);
         MeshForce {
             drive_n: f_d,
             back_n: f_b,
@@ -329,12 +406,17 @@ impl ToothMesh {
         }
     }
 
-    /// Regime bits under the exact law: bit 0 two-pair stiffness, bit 1
-    /// drive flank touching, bits 2-3 back flank: 0 open, 1 touching with
-    /// the backlash threshold, 2 touching with the wedged threshold.
+    /// Regime bits under the exact law (see [`MESH_KEY_BITS`]) for drive
+    /// level `level` (its index in the level table) at deflections `(dd, db, dR)`.
     #[inline]
-    pub(crate) fn regime_bits_from(&self, k_drive: f64, dd: f64, db: f64, dr: f64) -> u8 {
-        let mut bits = (k_drive > self.mean_stiffness_n_per_m) as u8 | (((dd > 0.0) as u8) << 1);
+    pub(crate) fn regime_bits_from(&self, level: u8, drive: &Drive, dd: f64, db: f64, dr: f64) -> u8 {
+        let mut bits = level;
+        if drive.k_n_per_m != 0.0 && dd > drive.offset_m {
+            bits |= DRIVE1_BIT;
+        }
+        if drive.k2_n_per_m != 0.0 && dd > drive.offset2_m {
+            bits |= DRIVE2_BIT;
+        }
         let wedged = dr > self.radial_gap_m;
         let thr = if wedged {
             self.wedged_threshold_m
@@ -342,20 +424,36 @@ impl ToothMesh {
             self.backlash_m
         };
         if db > thr {
-            bits |= if wedged { 2 << 2 } else { 1 << 2 };
+            bits |= (if wedged { 2 } else { 1 }) << BACK_SHIFT;
         }
         bits
     }
 
     /// The guards of this mesh in regime `bits` at deflections `(dd, db, dR)`
-    /// (probe rows `row0`, `row0 + 1`, `row0 + 2`): linear functions of the
-    /// deflections that stay positive while the bits hold. Pushes 1 to 3.
-    pub(crate) fn push_guards(&self, bits: u8, row0: usize, db: f64, dr: f64, out: &mut Vec<Guard>) {
+    /// (probe rows `row0`, `row0 + 1`, `row0 + 2`, and `row2` for a second
+    /// drive term: a copy of the `dd` row): linear functions of the
+    /// deflections that stay positive while the bits hold. Pushes 1 to 4.
+    pub(crate) fn push_guards(
+        &self,
+        bits: u8,
+        drive: &Drive,
+        rows: (usize, usize),
+        db: f64,
+        dr: f64,
+        out: &mut Vec<Guard>,
+    ) {
+        let (row0, row2) = rows;
         let (b, t2, gap) = (self.backlash_m, self.wedged_threshold_m, self.radial_gap_m);
         let lin = |row: usize, sign: f64, offset_m: f64| Guard::Linear { row, sign, offset_m };
-        // Drive flank: in contact iff dd > 0.
-        out.push(lin(row0, if bits & 2 != 0 { 1.0 } else { -1.0 }, 0.0));
-        match (bits >> 2) & 3 {
+        let side = |bit: u8| if bits & bit != 0 { 1.0 } else { -1.0 };
+        // Drive flank: term 1 touches iff dd > e (term 2: dd > e2).
+        if drive.k_n_per_m != 0.0 {
+            out.push(lin(row0, side(DRIVE1_BIT), drive.offset_m));
+        }
+        if drive.k2_n_per_m != 0.0 {
+            out.push(lin(row2, side(DRIVE2_BIT), drive.offset2_m));
+        }
+        match (bits >> BACK_SHIFT) & 3 {
             // Touching through the backlash: db > b and not wedged (dR <= Delta).
             1 => {
                 out.push(lin(row0 + 1, 1.0, b));
@@ -382,28 +480,33 @@ impl ToothMesh {
     }
 
     /// Adds the linear system of a regime: `K += k g g^T` for each touching
-    /// flank, `c += k_b thr g_b` for a touching back flank (internal force
-    /// `k_b (g_b x - thr) g_b = K x - c`).
-    pub(crate) fn add_regime_system(&self, bits: u8, constant_stiffness: bool, k: &mut [f64], c: &mut [f64], n: usize) {
-        let kd = if constant_stiffness {
-            self.mean_stiffness_n_per_m
-        } else if bits & 1 != 0 {
-            self.k_two_pair
-        } else {
-            self.k_one_pair
-        };
+    /// drive term and back flank, `c += k e g` per touching term with
+    /// offset `e` (internal force `k (g x - e) g = K x - c`). `drive` is the
+    /// level the key's level bits name.
+    pub(crate) fn add_regime_system(&self, bits: u8, drive: &Drive, k: &mut [f64], c: &mut [f64], n: usize) {
+        let kd = if bits & DRIVE1_BIT != 0 { drive.k_n_per_m } else { 0.0 };
+        let kd2 = if bits & DRIVE2_BIT != 0 { drive.k2_n_per_m } else { 0.0 };
         let kb = self.mean_stiffness_n_per_m;
-        let back = (bits >> 2) & 3;
+        let back = (bits >> BACK_SHIFT) & 3;
         for a in 0..6 {
             for b in 0..6 {
                 let mut v = 0.0;
-                if bits & 2 != 0 {
+                if bits & DRIVE1_BIT != 0 {
                     v += kd * self.grad_drive[a] * self.grad_drive[b];
+                }
+                if bits & DRIVE2_BIT != 0 {
+                    v += kd2 * self.grad_drive[a] * self.grad_drive[b];
                 }
                 if back != 0 {
                     v += kb * self.grad_back[a] * self.grad_back[b];
                 }
                 k[self.dofs[a] * n + self.dofs[b]] += v;
+            }
+        }
+        let c_drive = kd * drive.offset_m + kd2 * drive.offset2_m;
+        if c_drive != 0.0 {
+            for a in 0..6 {
+                c[self.dofs[a]] += c_drive * self.grad_drive[a];
             }
         }
         if back != 0 {
@@ -419,8 +522,10 @@ impl ToothMesh {
     }
 
     /// Potential energy (exact law), for energy checks.
-    pub(crate) fn potential(&self, k_drive: f64, x: &[f64]) -> f64 {
-        let dd = self.dot(&self.grad_drive, x).max(0.0);
+    pub(crate) fn potential(&self, drive: &Drive, x: &[f64]) -> f64 {
+        let dd = self.dot(&self.grad_drive, x);
+        let z1 = (dd - drive.offset_m).max(0.0);
+        let z2 = (dd - drive.offset2_m).max(0.0);
         let db = self.dot(&self.grad_back, x);
         let dr = self.dot(&self.grad_radial, x);
         let thr = if dr > self.radial_gap_m {
@@ -429,7 +534,7 @@ impl ToothMesh {
             self.backlash_m
         };
         let zb = (db - thr).max(0.0);
-        0.5 * k_drive * dd * dd + 0.5 * self.mean_stiffness_n_per_m * zb * zb
+        0.5 * drive.k_n_per_m * z1 * z1 + 0.5 * drive.k2_n_per_m * z2 * z2 + 0.5 * self.mean_stiffness_n_per_m * zb * zb
     }
 }
 
@@ -443,6 +548,10 @@ pub struct ClearanceBearing {
     pub(crate) grad_q: [f64; 6],
     pub(crate) stiffness_n_per_m: f64,
     pub(crate) clearance_m: f64,
+    /// Rest position of the outer body's seat (a pin error): the force acts
+    /// on `(p + offset_p, q + offset_q)` (m). Zero unless a fault sets it.
+    pub(crate) offset_p_m: f64,
+    pub(crate) offset_q_m: f64,
 }
 
 /// Force of one bearing at one instant.
@@ -473,6 +582,8 @@ impl ClearanceBearing {
             grad_q: [-s, c, 1.0, 0.0, -1.0, 0.0],
             stiffness_n_per_m: b.stiffness_n_per_m,
             clearance_m: b.clearance_m,
+            offset_p_m: 0.0,
+            offset_q_m: 0.0,
         }
     }
 
@@ -485,6 +596,8 @@ impl ClearanceBearing {
             grad_q: [0.0, 1.0, 0.0, 0.0, -1.0, 0.0],
             stiffness_n_per_m: b.stiffness_n_per_m,
             clearance_m: b.clearance_m,
+            offset_p_m: 0.0,
+            offset_q_m: 0.0,
         }
     }
 
@@ -497,7 +610,16 @@ impl ClearanceBearing {
             p += self.grad_p[i] * x[d[i]];
             q += self.grad_q[i] * x[d[i]];
         }
+        // Branch, not `+ 0.0`: the healthy sums stay exactly as they were.
+        if self.has_offset() {
+            p += self.offset_p_m;
+            q += self.offset_q_m;
+        }
         (p, q)
+    }
+
+    pub(crate) fn has_offset(&self) -> bool {
+        self.offset_p_m != 0.0 || self.offset_q_m != 0.0
     }
 
     /// `(f_p, f_q)`: components of the force along p and q.
@@ -558,6 +680,18 @@ impl ClearanceBearing {
                 let v = gi.0 * (a * gj.0 + b * gj.1) + gi.1 * (b * gj.0 + c * gj.1);
                 k[self.dofs[i] * n + self.dofs[j]] += v;
             }
+        }
+    }
+
+    /// The constant part of a closed zero-clearance bearing's force with a
+    /// seat offset: internal force `K x - c` with `c -= k (e_p g_p + e_q g_q)`.
+    pub(crate) fn add_offset_force(&self, c: &mut [f64]) {
+        if !self.has_offset() {
+            return;
+        }
+        let k = self.stiffness_n_per_m;
+        for i in 0..6 {
+            c[self.dofs[i]] -= k * (self.offset_p_m * self.grad_p[i] + self.offset_q_m * self.grad_q[i]);
         }
     }
 

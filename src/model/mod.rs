@@ -4,19 +4,22 @@
 //! the right-hand side.
 
 pub mod elements;
+pub mod faults;
 pub mod layout;
 pub mod modal;
 pub mod params;
 pub mod statics;
 
-pub use elements::{BearingForce, ContactState, Gear, MeshForce};
+pub use elements::{BearingForce, ContactState, Drive, Gear, MeshForce};
+pub use faults::{Fault, FaultError, FaultKind, GearRef, MeshRef, MeshTeeth, ToothContacts, ToothPair};
 pub use layout::Layout;
 pub use modal::{ModeKind, Modes};
 pub use params::*;
 
 use crate::integrate::piecewise::{Guard, Harmonic, HarmonicForcing, PiecewiseLinear};
 use crate::integrate::OdeSystem;
-use elements::{Elements, Law};
+use elements::{Elements, Law, MESH_KEY_BITS};
+use faults::ToothFaults;
 use thiserror::Error;
 
 /// Errors of the model area.
@@ -85,9 +88,21 @@ pub struct GearboxModel {
     damping_over_mass: Vec<f64>,
     modes: Modes,
     loads: Loads,
-    /// Drive-side stiffness per mesh, frozen over the current integration
-    /// interval (the stepper never crosses a switching instant).
-    k_drive: Vec<f64>,
+    /// Drive-side force law per mesh, frozen over the current integration
+    /// interval (the stepper never crosses a switching instant), and its
+    /// index in the mesh's level table (`u8::MAX`: not in it).
+    drive: Vec<Drive>,
+    drive_level: Vec<u8>,
+    /// The elements as built from the parameters; distributed faults are
+    /// applied to a copy of these.
+    baseline: Elements,
+    faults: Vec<Fault>,
+    teeth: Vec<MeshTeeth>,
+    tooth_faults: ToothFaults,
+    /// Time the distributed faults were last brought to (s), and how many
+    /// had begun then.
+    structure_secs: f64,
+    structure_applied: usize,
     carrier_speed_rad_per_s: f64,
     /// `F(t)` as constant plus harmonics, rebuilt whenever the loads change.
     forcing: HarmonicForcing,
@@ -104,27 +119,46 @@ pub struct GearboxModel {
 #[derive(Debug, Clone)]
 struct RegimeProbe {
     rows: usize,
-    meshes: usize,
     matrix: Vec<f64>,
+    /// Per mesh, the row of a copy of its `dd` (for a second drive term,
+    /// a spalled pair), or `usize::MAX`.
+    second_drive_row: Vec<usize>,
+    /// First bearing row.
+    bearing_row0: usize,
     /// (index into the element bearings, clearance) of clearance bearings.
     bearings: Vec<(usize, f64)>,
+    /// A clearance bearing has a seat offset: its open region is a disc off
+    /// the origin, which the stepper's radial guard cannot express; such
+    /// states go to the fallback integrator.
+    offset_clearance: bool,
 }
 
 impl RegimeProbe {
     const MAX_ROWS: usize = 128;
 
-    fn new(elements: &Elements, law: Law, n: usize) -> Option<Self> {
-        if !matches!(law, Law::Exact) || elements.meshes.len() > 32 {
+    fn new(elements: &Elements, law: Law, n: usize, tooth_faults: &ToothFaults) -> Option<Self> {
+        // The key holds MESH_KEY_BITS per mesh.
+        if !matches!(law, Law::Exact) || elements.meshes.len() > (128 / MESH_KEY_BITS) as usize {
             return None;
         }
-        let bearings: Vec<(usize, f64)> = elements
+        let clearance: Vec<_> = elements
             .bearings()
             .enumerate()
             .filter(|(_, b)| b.stiffness_n_per_m > 0.0 && b.clearance_m > 0.0)
-            .map(|(i, b)| (i, b.clearance_m))
             .collect();
+        let offset_clearance = clearance.iter().any(|(_, b)| b.has_offset());
+        let bearings: Vec<(usize, f64)> = clearance.iter().map(|&(i, b)| (i, b.clearance_m)).collect();
         let meshes = elements.meshes.len();
-        let rows = 3 * meshes + 2 * bearings.len();
+        let mut second_drive_row = vec![usize::MAX; meshes];
+        let mut next = 3 * meshes;
+        for (e, mf) in tooth_faults.meshes.iter().enumerate() {
+            if mf.has_spall {
+                second_drive_row[e] = next;
+                next += 1;
+            }
+        }
+        let bearing_row0 = next;
+        let rows = bearing_row0 + 2 * bearings.len();
         if rows > Self::MAX_ROWS {
             return None;
         }
@@ -135,20 +169,25 @@ impl RegimeProbe {
                     matrix[dof * rows + 3 * e + r] += g[a];
                 }
             }
+            if second_drive_row[e] != usize::MAX {
+                for (a, &dof) in m.dofs.iter().enumerate() {
+                    matrix[dof * rows + second_drive_row[e]] += m.grad_drive[a];
+                }
+            }
         }
-        let all: Vec<_> = elements.bearings().collect();
-        for (i, &(bi, _)) in bearings.iter().enumerate() {
-            let b = all[bi];
+        for (i, (_, b)) in clearance.iter().enumerate() {
             for (a, &dof) in b.dofs.iter().enumerate() {
-                matrix[dof * rows + 3 * meshes + 2 * i] += b.grad_p[a];
-                matrix[dof * rows + 3 * meshes + 2 * i + 1] += b.grad_q[a];
+                matrix[dof * rows + bearing_row0 + 2 * i] += b.grad_p[a];
+                matrix[dof * rows + bearing_row0 + 2 * i + 1] += b.grad_q[a];
             }
         }
         Some(RegimeProbe {
             rows,
-            meshes,
             matrix,
+            second_drive_row,
+            bearing_row0,
             bearings,
+            offset_clearance,
         })
     }
 }
@@ -176,21 +215,34 @@ impl GearboxModel {
             mass[b + 2] = params.planet.equivalent_mass_kg;
         }
         let inv_mass = mass.iter().map(|m| 1.0 / m).collect();
-        let k_drive = elements.meshes.iter().map(|m| m.mean_stiffness_n_per_m).collect();
+        let drive: Vec<Drive> = elements
+            .meshes
+            .iter()
+            .map(|m| Drive::healthy(m.mean_stiffness_n_per_m))
+            .collect();
+        let teeth = MeshTeeth::for_model(&params, &elements);
+        let tooth_faults = ToothFaults::compile(&[], &params, &elements, &teeth).expect("no faults compile");
         let mut model = GearboxModel {
             law: Law::new(&params.contact),
             loads: Loads::from_params(&params),
             carrier_speed_rad_per_s: params.carrier_speed_rad_per_s(),
             forcing: Self::build_forcing(&params, &Loads::from_params(&params), &layout),
-            regime_probe: RegimeProbe::new(&elements, Law::new(&params.contact), n),
+            regime_probe: RegimeProbe::new(&elements, Law::new(&params.contact), n, &tooth_faults),
             params,
             layout,
+            baseline: elements.clone(),
             elements,
             mass,
             inv_mass,
             damping_over_mass: Vec::new(),
             modes: Modes::default(),
-            k_drive,
+            drive_level: vec![0; drive.len()],
+            drive,
+            faults: Vec::new(),
+            teeth,
+            tooth_faults,
+            structure_secs: 0.0,
+            structure_applied: 0,
             frequency_bound_rad_per_s: 0.0,
         };
         model.frequency_bound_rad_per_s = modal::stiffest_omega_rad_per_s(&model);
@@ -239,15 +291,102 @@ impl GearboxModel {
         self.carrier_speed_rad_per_s * t + self.params.initial_carrier_angle_rad
     }
 
-    /// Drive stiffness of mesh `e` at time `t`.
+    /// Drive stiffness of mesh `e` at time `t` (every drive term touching).
     pub fn mesh_stiffness_at(&self, e: usize, t: f64, mode: StiffnessMode) -> f64 {
+        self.mesh_drive_at(e, t, mode).total_n_per_m()
+    }
+
+    /// Drive-flank force law of mesh `e` at time `t`: the rectangular wave
+    /// with the tooth faults' per-pair changes.
+    pub fn mesh_drive_at(&self, e: usize, t: f64, mode: StiffnessMode) -> Drive {
         let m = &self.elements.meshes[e];
         match (mode, self.params.stiffness_variation) {
             (StiffnessMode::TimeVarying, StiffnessVariation::Rectangular) => {
-                m.stiffness_at(self.params.mesh_frequency_hz * t)
+                let s = self.params.mesh_frequency_hz * t;
+                self.tooth_faults.drive_at(e, m.stiffness_at(s), &self.teeth[e], t, s)
             }
-            _ => m.mean_stiffness_n_per_m,
+            _ => Drive::healthy(m.mean_stiffness_n_per_m),
         }
+    }
+
+    /// The faults in effect (as last given to `set_faults`).
+    pub fn faults(&self) -> &[Fault] {
+        &self.faults
+    }
+
+    /// Replaces every fault, all or nothing: on error nothing changes.
+    /// Tooth faults act from their onset through the stiffness wave (time
+    /// breakpoints); distributed faults that have begun by the model's
+    /// structure time (see [`Self::set_structure_time`]) are applied now.
+    /// Steppers must be told (`Engine::rebuild`): the probe may change.
+    pub fn set_faults(&mut self, faults: &[Fault]) -> Result<(), FaultError> {
+        faults::validate_all(faults, &self.params)?;
+        let compiled = ToothFaults::compile(faults, &self.params, &self.baseline, &self.teeth)?;
+        self.faults = faults.to_vec();
+        self.tooth_faults = compiled;
+        self.structure_applied = usize::MAX;
+        self.set_structure_time(self.structure_secs);
+        Ok(())
+    }
+
+    /// Ground truth: the tooth pairs in contact at mesh `mesh` (`2 j` sun,
+    /// `2 j + 1` ring mesh of planet `j`) at time `t`.
+    pub fn teeth_in_contact(&self, mesh: usize, t: f64) -> ToothContacts {
+        self.teeth[mesh].contacts(mesh, self.params.mesh_frequency_hz * t)
+    }
+
+    /// Tooth indexing of every mesh.
+    pub fn mesh_teeth(&self) -> &[MeshTeeth] {
+        &self.teeth
+    }
+
+    /// Brings the distributed faults (bearing clearances, pin errors, radial
+    /// gaps) to time `t`: those with onset `<= t` set their elements, in
+    /// onset order, on top of the healthy elements. Returns whether the
+    /// elements changed (the engine must then be rebuilt). Works backwards
+    /// too (a rewind).
+    pub fn set_structure_time(&mut self, t: f64) -> bool {
+        self.structure_secs = t;
+        let due = |f: &&Fault| !f.kind.is_tooth_fault() && f.onset_secs <= t;
+        let count = self.faults.iter().filter(due).count();
+        if count == self.structure_applied {
+            return false;
+        }
+        self.structure_applied = count;
+        let mut active: Vec<&Fault> = self.faults.iter().filter(due).collect();
+        active.sort_by(|a, b| a.onset_secs.total_cmp(&b.onset_secs));
+        let mut el = self.baseline.clone();
+        for f in active {
+            match f.kind {
+                FaultKind::PlanetBearingWear { planet, clearance_m } => {
+                    el.planet_bearings[planet].clearance_m = clearance_m;
+                }
+                FaultKind::CarrierRingClearance { clearance_m } => el.carrier_ring.clearance_m = clearance_m,
+                FaultKind::PinError {
+                    planet,
+                    tangential_m,
+                    radial_m,
+                } => {
+                    el.planet_bearings[planet].offset_p_m = radial_m;
+                    el.planet_bearings[planet].offset_q_m = tangential_m;
+                }
+                FaultKind::RadialGap { mesh, gap_m } => el.meshes[mesh.index()].set_radial_gap(gap_m),
+                FaultKind::Crack { .. } | FaultKind::Spall { .. } => {}
+            }
+        }
+        self.elements = el;
+        self.regime_probe = RegimeProbe::new(&self.elements, self.law, self.dofs(), &self.tooth_faults);
+        true
+    }
+
+    /// The next onset of a distributed fault after the structure time
+    /// (`INFINITY`: none).
+    pub fn next_structure_change_secs(&self) -> f64 {
+        self.faults
+            .iter()
+            .filter(|f| !f.kind.is_tooth_fault() && f.onset_secs > self.structure_secs)
+            .map(|f| f.onset_secs)
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// External generalised forces `F(t)` into `f` (overwrites).
@@ -323,13 +462,13 @@ impl GearboxModel {
 
     /// Internal (elastic) forces `sum_e f_e g_e + K_support x`, subtracted from `out`.
     #[inline]
-    pub(crate) fn subtract_internal(&self, k_drive: &[f64], x: &[f64], out: &mut [f64]) {
+    pub(crate) fn subtract_internal(&self, drive: &[Drive], x: &[f64], out: &mut [f64]) {
         for (i, k) in self.elements.support_diag.iter().enumerate() {
             out[i] -= k * x[i];
         }
         let law = self.law;
-        for (m, &k) in self.elements.meshes.iter().zip(k_drive) {
-            m.subtract_force(law, k, x, out);
+        for (m, d) in self.elements.meshes.iter().zip(drive) {
+            m.subtract_force(law, d, x, out);
         }
         for b in self.elements.bearings() {
             b.subtract_force(law, x, out);
@@ -344,7 +483,7 @@ impl GearboxModel {
             k[i * n + i] += s;
         }
         for (e, m) in self.elements.meshes.iter().enumerate() {
-            m.add_jacobian(self.law, self.mesh_stiffness_at(e, t, mode), x, k, n);
+            m.add_jacobian(self.law, &self.mesh_drive_at(e, t, mode), x, k, n);
         }
         for b in self.elements.bearings() {
             b.add_jacobian(self.law, x, k, n);
@@ -373,12 +512,12 @@ impl GearboxModel {
     }
 
     /// Residual of static equilibrium `F(t) - internal(x)` into `r`.
-    pub fn static_residual(&self, x: &[f64], t: f64, mode: StiffnessMode, k_drive: &mut [f64], r: &mut [f64]) {
-        for (e, k) in k_drive.iter_mut().enumerate() {
-            *k = self.mesh_stiffness_at(e, t, mode);
+    pub fn static_residual(&self, x: &[f64], t: f64, mode: StiffnessMode, drive: &mut [Drive], r: &mut [f64]) {
+        for (e, d) in drive.iter_mut().enumerate() {
+            *d = self.mesh_drive_at(e, t, mode);
         }
         self.external_forces(t, r);
-        self.subtract_internal(k_drive, x, r);
+        self.subtract_internal(drive, x, r);
     }
 
     /// Every mesh's forces and state at time `t`, displacement `x`.
@@ -388,7 +527,7 @@ impl GearboxModel {
 
     /// Mesh forces with the stiffness taken as `mode` says.
     pub fn mesh_forces_with_mode(&self, t: f64, x: &[f64], mode: StiffnessMode, out: &mut [MeshForce]) {
-        self.mesh_forces_with(x, out, |e| self.mesh_stiffness_at(e, t, mode));
+        self.mesh_forces_with(x, out, |e| self.mesh_drive_at(e, t, mode));
     }
 
     /// Mesh forces with the stiffness frozen for the current interval (what
@@ -403,14 +542,14 @@ impl GearboxModel {
     }
 
     pub fn mesh_forces_frozen(&self, x: &[f64], out: &mut [MeshForce]) {
-        self.mesh_forces_with(x, out, |e| self.k_drive[e]);
+        self.mesh_forces_with(x, out, |e| self.drive[e]);
     }
 
-    fn mesh_forces_with(&self, x: &[f64], out: &mut [MeshForce], k: impl Fn(usize) -> f64) {
+    fn mesh_forces_with(&self, x: &[f64], out: &mut [MeshForce], k: impl Fn(usize) -> Drive) {
         for (e, (m, o)) in self.elements.meshes.iter().zip(out.iter_mut()).enumerate() {
             // Anything above a micronewton-per-stiffness-unit counts as touching.
             let threshold = m.mean_stiffness_n_per_m * 1e-12;
-            *o = m.evaluate(self.law, k(e), x, threshold);
+            *o = m.evaluate(self.law, &k(e), x, threshold);
         }
     }
 
@@ -433,7 +572,7 @@ impl GearboxModel {
             e += 0.5 * self.mass[i] * v[i] * v[i] + 0.5 * self.elements.support_diag[i] * x[i] * x[i];
         }
         for (i, m) in self.elements.meshes.iter().enumerate() {
-            e += m.potential(self.mesh_stiffness_at(i, t, StiffnessMode::TimeVarying), x);
+            e += m.potential(&self.mesh_drive_at(i, t, StiffnessMode::TimeVarying), x);
         }
         for b in self.elements.bearings() {
             e += b.potential(x);
@@ -462,7 +601,7 @@ impl OdeSystem for GearboxModel {
         let (dx, dv) = dy.split_at_mut(n);
         dx.copy_from_slice(v);
         self.external_forces(t, dv);
-        self.subtract_internal(&self.k_drive, x, dv);
+        self.subtract_internal(&self.drive, x, dv);
         for (a, im) in dv.iter_mut().zip(&self.inv_mass) {
             *a *= im;
         }
@@ -478,28 +617,45 @@ impl OdeSystem for GearboxModel {
     }
 
     fn next_breakpoint(&self, t: f64) -> f64 {
+        // Distributed faults change the elements at their onset.
+        let next = self
+            .faults
+            .iter()
+            .filter(|f| !f.kind.is_tooth_fault() && f.onset_secs > t)
+            .map(|f| f.onset_secs)
+            .fold(f64::INFINITY, f64::min);
         if self.params.stiffness_variation == StiffnessVariation::Constant {
-            return f64::INFINITY;
+            return next;
         }
         let fm = self.params.mesh_frequency_hz;
         let s = fm * t;
-        let next = self
+        let wave = self
             .elements
             .meshes
             .iter()
             .map(|m| m.next_switch_cycles(s))
             .fold(f64::INFINITY, f64::min);
-        next / fm
+        let tooth = self.tooth_faults.next_switch_secs(t, fm, &self.teeth);
+        (wave / fm).min(next).min(tooth)
     }
 
     fn prepare_interval(&mut self, t0: f64, t1: f64) {
         // The stepper guarantees no stiffness switch inside (t0, t1), so the
         // midpoint gives the value for the whole interval unambiguously.
         let tm = 0.5 * (t0 + t1);
-        for e in 0..self.k_drive.len() {
-            self.k_drive[e] = self.mesh_stiffness_at(e, tm, StiffnessMode::TimeVarying);
+        for e in 0..self.drive.len() {
+            let d = self.mesh_drive_at(e, tm, StiffnessMode::TimeVarying);
+            let levels = &self.tooth_faults.meshes[e].levels;
+            self.drive_level[e] = levels.iter().position(|l| l.same(&d)).map_or(u8::MAX, |i| i as u8);
+            self.drive[e] = d;
         }
     }
+}
+
+/// The regime bits of mesh `e` in key `key`.
+#[inline]
+fn mesh_bits(key: u128, e: usize) -> u8 {
+    ((key >> (MESH_KEY_BITS as usize * e)) & 0xff) as u8
 }
 
 impl PiecewiseLinear for GearboxModel {
@@ -507,9 +663,9 @@ impl PiecewiseLinear for GearboxModel {
         self.layout.dim()
     }
 
-    /// Four bits per mesh: stiffness level, drive flank touching, back
-    /// flank touching (with the normal or the wedged threshold); `None`
-    /// with the smoothed law or a clearance bearing in contact.
+    /// Eight bits per mesh (`elements::MESH_KEY_BITS`): drive level, drive
+    /// terms touching, back flank touching (with the normal or the wedged
+    /// threshold); `None` with the smoothed law or a clearance bearing in contact.
     fn regime(&self, x: &[f64]) -> Option<u128> {
         let probe = self.regime_probe.as_ref()?;
         // All deflections at once: one column sweep over the dense probe.
@@ -533,15 +689,23 @@ impl PiecewiseLinear for GearboxModel {
 
     fn regime_from_probe(&self, d: &[f64]) -> Option<u128> {
         let probe = self.regime_probe.as_ref()?;
+        if probe.offset_clearance {
+            return None;
+        }
         for (i, &(_, clearance)) in probe.bearings.iter().enumerate() {
-            let (p, q) = (d[3 * probe.meshes + 2 * i], d[3 * probe.meshes + 2 * i + 1]);
+            let (p, q) = (d[probe.bearing_row0 + 2 * i], d[probe.bearing_row0 + 2 * i + 1]);
             if p * p + q * q > clearance * clearance {
                 return None;
             }
         }
         let mut key = 0u128;
         for (e, m) in self.elements.meshes.iter().enumerate() {
-            key |= (m.regime_bits_from(self.k_drive[e], d[3 * e], d[3 * e + 1], d[3 * e + 2]) as u128) << (4 * e);
+            let level = self.drive_level[e];
+            if level == u8::MAX {
+                return None;
+            }
+            let bits = m.regime_bits_from(level, &self.drive[e], d[3 * e], d[3 * e + 1], d[3 * e + 2]);
+            key |= (bits as u128) << (MESH_KEY_BITS as usize * e);
         }
         Some(key)
     }
@@ -551,12 +715,14 @@ impl PiecewiseLinear for GearboxModel {
             return;
         };
         for (e, m) in self.elements.meshes.iter().enumerate() {
-            let bits = ((key >> (4 * e)) & 0xf) as u8;
-            m.push_guards(bits, 3 * e, d[3 * e + 1], d[3 * e + 2], out);
+            let bits = mesh_bits(key, e);
+            let drive = &self.tooth_faults.meshes[e].levels[(bits & 0xf) as usize];
+            let rows = (3 * e, probe.second_drive_row[e]);
+            m.push_guards(bits, drive, rows, d[3 * e + 1], d[3 * e + 2], out);
         }
         // Linear regimes have every clearance bearing open.
         for (i, &(_, clearance)) in probe.bearings.iter().enumerate() {
-            let p = 3 * probe.meshes + 2 * i;
+            let p = probe.bearing_row0 + 2 * i;
             out.push(Guard::Radial {
                 p,
                 q: p + 1,
@@ -580,11 +746,13 @@ impl PiecewiseLinear for GearboxModel {
             // Open clearance bearings carry nothing; closed ones never reach here.
             if b.clearance_m == 0.0 {
                 b.add_linear_stiffness(k, n);
+                b.add_offset_force(c);
             }
         }
-        let constant = self.params.stiffness_variation == StiffnessVariation::Constant;
         for (e, m) in self.elements.meshes.iter().enumerate() {
-            m.add_regime_system(((key >> (4 * e)) & 0xf) as u8, constant, k, c, n);
+            let bits = mesh_bits(key, e);
+            let drive = &self.tooth_faults.meshes[e].levels[(bits & 0xf) as usize];
+            m.add_regime_system(bits, drive, k, c, n);
         }
     }
 

@@ -151,7 +151,7 @@ fn newton(
     x0: Option<&[f64]>,
 ) -> Result<StaticSolution, ModelError> {
     let n = model.dofs();
-    let mut k_drive = vec![0.0; model.elements().meshes.len()];
+    let mut k_drive = vec![crate::model::Drive::default(); model.elements().meshes.len()];
     let mut r = vec![0.0; n];
     let mut x = match x0 {
         Some(x0) => x0.to_vec(),

@@ -12,7 +12,7 @@ use crate::integrate::{
     StopReason,
 };
 use crate::model::statics::{self, StaticOptions};
-use crate::model::{GearboxModel, Loads, ModelError};
+use crate::model::{Fault, FaultError, GearboxModel, Loads, ModelError};
 use crate::telemetry::Sample;
 use thiserror::Error;
 
@@ -21,6 +21,8 @@ use thiserror::Error;
 pub enum SimError {
     #[error("initial static equilibrium failed")]
     Initial(#[source] ModelError),
+    #[error("the configured faults do not fit the gearbox")]
+    Faults(#[source] FaultError),
     #[error("integration failed at tick {tick}")]
     Integrate {
         tick: u64,
@@ -110,6 +112,14 @@ impl Engine {
         match self {
             Engine::Generic(s) => s.invalidate(),
             Engine::Exact(s) => s.invalidate(model),
+        }
+    }
+    /// The model's elements or faults changed: drop everything learnt
+    /// about it (the exact stepper's probe and regimes), keep the state.
+    pub fn rebuild(&mut self, model: &GearboxModel) {
+        match self {
+            Engine::Generic(s) => s.invalidate(),
+            Engine::Exact(s) => s.rebuild(model),
         }
     }
     pub fn reset(&mut self, t: f64, y: &[f64]) {
@@ -207,7 +217,9 @@ impl Simulation {
     /// initial state (benchmarks and tests that set stepper options the
     /// configuration does not expose).
     pub fn with_engine(config: &Config, build: impl FnOnce(&GearboxModel, &[f64]) -> Engine) -> Result<Self, SimError> {
-        let model = GearboxModel::new(config.model.clone());
+        let mut model = GearboxModel::new(config.model.clone());
+        // Faults with onset 0 are part of the initial equilibrium.
+        model.set_faults(&config.faults).map_err(SimError::Faults)?;
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
         let engine = build(&model, &y0);
         Ok(Simulation {
@@ -246,6 +258,21 @@ impl Simulation {
         self.engine.invalidate(&self.model);
     }
 
+    /// Replaces every fault from the current time on, all or nothing.
+    /// Faults whose onset has passed act at once; later ones at their onset,
+    /// exactly (the state is continuous across).
+    pub fn set_faults(&mut self, faults: &[Fault]) -> Result<(), FaultError> {
+        self.model.set_faults(faults)?;
+        self.model.set_structure_time(self.engine.t());
+        self.engine.rebuild(&self.model);
+        Ok(())
+    }
+
+    /// Stops exactly at the next distributed-fault onset and applies it.
+    fn structure_stop(&self, stop: f64) -> f64 {
+        stop.min(self.model.next_structure_change_secs())
+    }
+
     /// Advances to the next tick time `(tick + 1) / rate`, exactly.
     pub fn advance_tick<H: StepHandler>(&mut self, handler: &mut H) -> Result<(), SimError> {
         // Tick times by multiplication: no accumulated drift.
@@ -271,6 +298,7 @@ impl Simulation {
                 }
                 None => t_next,
             };
+            let stop = self.structure_stop(stop);
             loop {
                 let t_prev = self.engine.t();
                 let reason = self
@@ -282,6 +310,9 @@ impl Simulation {
                     })?;
                 handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
                 if reason == StopReason::StopTimeReached {
+                    if self.model.set_structure_time(self.engine.t()) {
+                        self.engine.rebuild(&self.model);
+                    }
                     break;
                 }
             }
@@ -304,6 +335,9 @@ impl Simulation {
             self.advance_tick(&mut NoHandler)?;
         }
         self.engine.reset(t, &y);
+        if self.model.set_structure_time(t) {
+            self.engine.rebuild(&self.model);
+        }
         if let Engine::Exact(e) = &mut self.engine {
             e.reset_statistics();
         }
