@@ -618,6 +618,11 @@ impl ClearanceBearing {
         (p, q)
     }
 
+    /// Radial clearance (m).
+    pub fn clearance_m(&self) -> f64 {
+        self.clearance_m
+    }
+
     pub(crate) fn has_offset(&self) -> bool {
         self.offset_p_m != 0.0 || self.offset_q_m != 0.0
     }
