@@ -31,8 +31,42 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn ticks_allocate_nothing() {
+    ticks_allocate_nothing_with(&[], false);
+    // Issue 12 (in the same test: the counter is global to the process):
+    // crack and spall switch the drive law from the model's preallocated
+    // tables; a pin error adds a constant bearing force. Faults make the
+    // exact stepper meet new regimes for many carrier cycles (each built
+    // once, allocating), so its warm-up runs the measured span itself
+    // (`prewarm`) and the measured run meets only regimes it knows.
+    ticks_allocate_nothing_with(
+        &[
+            "faults.c.kind:=crack",
+            "faults.c.gear:=sun",
+            "faults.c.tooth:=2",
+            "faults.c.severity:=0.3",
+            "faults.s.kind:=spall",
+            "faults.s.gear:=planet",
+            "faults.s.planet:=1",
+            "faults.s.tooth:=4",
+            "faults.s.depth_mm:=0.01",
+            "faults.s.length_fraction:=0.5",
+            "faults.s.severity:=0.2",
+            "faults.p.kind:=pin_error",
+            "faults.p.planet:=0",
+            "faults.p.tangential_mm:=0.01",
+            "faults.p.radial_mm:=0.0",
+            "faults.p.severity:=0.1",
+        ],
+        true,
+    );
+}
+
+fn ticks_allocate_nothing_with(extra: &[&str], prewarm: bool) {
     for method in ["exact", "dopri5", "rk4"] {
-        let cfg = common::config_with(&[&format!("integrator.method:={method}")]);
+        let mut overrides = vec![format!("integrator.method:={method}")];
+        overrides.extend(extra.iter().map(|s| s.to_string()));
+        let overrides: Vec<&str> = overrides.iter().map(String::as_str).collect();
+        let cfg = common::config_with(&overrides);
         let mut sim = Simulation::new(&cfg).unwrap();
         let mut acc = SummaryAccumulator::new(sim.model());
         let mut sample = Sample::for_model(sim.model());
@@ -40,9 +74,14 @@ fn ticks_allocate_nothing() {
         let mut dy = vec![0.0; y.len()];
         // The exact stepper builds each regime's propagators once, when it
         // first meets it; over one carrier cycle it meets them all.
-        let warm_up = if method == "exact" { 2100 } else { 1 };
-        for _ in 0..warm_up {
+        if prewarm {
+            sim.prewarm(0.35).unwrap();
             sim.advance_tick(&mut acc).unwrap();
+        } else {
+            let warm_up = if method == "exact" { 2100 } else { 1 };
+            for _ in 0..warm_up {
+                sim.advance_tick(&mut acc).unwrap();
+            }
         }
         let before = ALLOCS.load(Ordering::Relaxed);
         for _ in 0..300 {
