@@ -389,6 +389,9 @@ fn cracked_sun_tooth_unloads_its_mesh_only_while_in_contact() {
     assert!(checked >= 4, "{checked}");
 }
 
+/// Is the error the one expected?
+type IsRight = fn(&FaultError) -> bool;
+
 #[test]
 fn bad_faults_are_refused_and_change_nothing() {
     let cfg = common::config_with(&[]);
@@ -399,7 +402,7 @@ fn bad_faults_are_refused_and_change_nothing() {
     let mut before = vec![0.0; y.len()];
     model.prepare_interval(0.3, 0.3);
     model.rhs(0.3, &y, &mut before);
-    let bad: Vec<(Fault, fn(&FaultError) -> bool)> = vec![
+    let bad: Vec<(Fault, IsRight)> = vec![
         (crack(GearRef::Sun, 99, 0.3, 0.0), |e| {
             matches!(
                 e,

@@ -68,7 +68,7 @@ impl MeshRef {
     }
     /// The mesh of index `e`.
     pub fn from_index(e: usize) -> Self {
-        if e % 2 == 0 {
+        if e.is_multiple_of(2) {
             MeshRef::Sun(e / 2)
         } else {
             MeshRef::Ring(e / 2)
@@ -637,8 +637,8 @@ impl ToothFaults {
         }
         let mut out = ToothFaults { meshes };
         if params.stiffness_variation == super::StiffnessVariation::Rectangular {
-            for e in 0..out.meshes.len() {
-                out.enumerate_levels(e, &elements.meshes[e], &teeth[e])?;
+            for (e, (mesh, mt)) in elements.meshes.iter().zip(teeth).enumerate() {
+                out.enumerate_levels(e, mesh, mt)?;
             }
         }
         Ok(out)
