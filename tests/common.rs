@@ -13,6 +13,17 @@ pub fn config_with(overrides: &[&str]) -> Config {
     .expect("config")
 }
 
+/// RMS and largest difference of two force series, in % of `nominal_n`.
+pub fn rms_and_max_percent(a: &[f64], b: &[f64], nominal_n: f64) -> (f64, f64) {
+    let sq: f64 = a.iter().zip(b).map(|(x, y)| ((x - y) / nominal_n).powi(2)).sum();
+    let max = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| ((x - y) / nominal_n).abs())
+        .fold(0.0, f64::max);
+    ((sq / a.len() as f64).sqrt() * 100.0, max * 100.0)
+}
+
 pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
 }

@@ -21,14 +21,7 @@ fn tooth_forces(cfg: &Config, ticks: usize) -> (Vec<f64>, Simulation) {
 }
 
 fn rms_error_percent(a: &[f64], b: &[f64]) -> (f64, f64) {
-    let nominal = 113.87e3;
-    let sq: f64 = a.iter().zip(b).map(|(x, y)| ((x - y) / nominal).powi(2)).sum();
-    let max = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| ((x - y) / nominal).abs())
-        .fold(0.0, f64::max);
-    ((sq / a.len() as f64).sqrt() * 100.0, max * 100.0)
+    common::rms_and_max_percent(a, b, 113.87e3)
 }
 
 fn tight() -> [&'static str; 4] {

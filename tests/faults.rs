@@ -207,16 +207,6 @@ fn tooth_indices_follow_the_gear_ratios_over_a_hunting_cycle() {
     }
 }
 
-fn tooth_rms_percent(a: &[f64], b: &[f64], nominal: f64) -> (f64, f64) {
-    let sq: f64 = a.iter().zip(b).map(|(x, y)| ((x - y) / nominal).powi(2)).sum();
-    let max = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| ((x - y) / nominal).abs())
-        .fold(0.0, f64::max);
-    ((sq / a.len() as f64).sqrt() * 100.0, max * 100.0)
-}
-
 fn tight(cfg: &Config) -> Config {
     let mut c = cfg.clone();
     c.integrator = IntegratorSettings::Dopri5 {
@@ -252,8 +242,8 @@ fn exact_stepper_locates_crack_and_spall_switches() {
         let (reference, _, _) = run(&tight(&cfg), &faults, 300);
         let (exact, _, sim) = run(&cfg, &faults, 300);
         let (healthy, _, _) = run(&cfg, &[], 300);
-        let (rms, max) = tooth_rms_percent(&exact, &reference, nominal);
-        let (effect, _) = tooth_rms_percent(&healthy, &reference, nominal);
+        let (rms, max) = common::rms_and_max_percent(&exact, &reference, nominal);
+        let (effect, _) = common::rms_and_max_percent(&healthy, &reference, nominal);
         eprintln!(
             "{}: exact vs DOPRI5 1e-10 RMS {rms:.5}% max {max:.4}%; fault effect RMS {effect:.3}%",
             faults[0].name
@@ -740,7 +730,7 @@ fn distributed_faults_change_what_they_should() {
                 "{method} {}: differs before onset",
                 f.name
             );
-            let (d, _) = tooth_rms_percent(&forces[split..], &base[split..], cfg.model.nominal_mesh_load_n());
+            let (d, _) = common::rms_and_max_percent(&forces[split..], &base[split..], cfg.model.nominal_mesh_load_n());
             eprintln!(
                 "{method} {}: tooth forces after onset differ by RMS {d:.3}% of nominal",
                 f.name
