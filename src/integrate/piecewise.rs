@@ -734,6 +734,24 @@ impl PiecewiseExact {
         self.z_valid = false;
     }
 
+    /// The system's structure changed (probe rows, the regime systems a key
+    /// stands for; e.g. a fault changed a bearing clearance): starts afresh
+    /// at the current state with the same options, keeping the statistics.
+    /// Allocates; not for every step.
+    pub fn rebuild<S: PiecewiseLinear>(&mut self, sys: &S) {
+        let opts = PiecewiseOptions {
+            substep_secs: self.base_substep,
+            ..self.opts.clone()
+        };
+        let mut fresh = Self::new(sys, opts, self.fallback.clone(), self.t, &self.y);
+        fresh.fallback.invalidate();
+        fresh.stats = std::mem::take(&mut self.stats);
+        fresh.pstats = std::mem::take(&mut self.pstats);
+        // Sampling as before (the sample index comes from `t` at each step).
+        fresh.set_sample_period(self.sampling.as_ref().map(|s| s.period_secs));
+        *self = fresh;
+    }
+
     fn build_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) -> Regime {
         let (n, na, rows, stride) = (self.n, self.na, self.rows, self.stride);
         sys.regime_system(key, &mut self.k_scratch, &mut self.c_scratch);

@@ -11,7 +11,7 @@ use crate::integrate::{
     Stepper, StopReason,
 };
 use crate::model::statics::{self, StaticOptions};
-use crate::model::{GearboxModel, Loads, ModelError};
+use crate::model::{Fault, FaultError, GearboxModel, Loads, ModelError};
 use crate::telemetry::Sample;
 use thiserror::Error;
 
@@ -20,6 +20,8 @@ use thiserror::Error;
 pub enum SimError {
     #[error("initial static equilibrium failed")]
     Initial(#[source] ModelError),
+    #[error("the configured faults do not fit the gearbox")]
+    Faults(#[source] FaultError),
     #[error("integration failed at tick {tick}")]
     Integrate {
         tick: u64,
@@ -132,6 +134,14 @@ impl Engine {
             Engine::Exact(s) => s.invalidate(model),
         }
     }
+    /// The model's elements or faults changed: drop everything learnt
+    /// about it (the exact stepper's probe and regimes), keep the state.
+    pub fn rebuild(&mut self, model: &GearboxModel) {
+        match self {
+            Engine::Generic(s) => s.invalidate(),
+            Engine::Exact(s) => s.rebuild(model),
+        }
+    }
     pub fn reset(&mut self, t: f64, y: &[f64]) {
         match self {
             Engine::Generic(s) => s.reset(t, y),
@@ -231,7 +241,9 @@ impl Simulation {
     /// initial state (benchmarks and tests that set stepper options the
     /// configuration does not expose).
     pub fn with_engine(config: &Config, build: impl FnOnce(&GearboxModel, &[f64]) -> Engine) -> Result<Self, SimError> {
-        let model = GearboxModel::new(config.model.clone());
+        let mut model = GearboxModel::new(config.model.clone());
+        // Faults with onset 0 are part of the initial equilibrium.
+        model.set_faults(&config.faults).map_err(SimError::Faults)?;
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
         let engine = build(&model, &y0);
         let dy = vec![0.0; 2 * model.dofs()];
@@ -273,49 +285,71 @@ impl Simulation {
         self.engine.invalidate(&self.model);
     }
 
+    /// Replaces every fault from the current time on, all or nothing.
+    /// Faults whose onset has passed act at once; later ones at their onset,
+    /// exactly (the state is continuous across).
+    pub fn set_faults(&mut self, faults: &[Fault]) -> Result<(), FaultError> {
+        self.model.set_faults(faults)?;
+        self.model.set_structure_time(self.engine.t());
+        self.engine.rebuild(&self.model);
+        Ok(())
+    }
+
+    /// Stops exactly at the next distributed-fault onset and applies it.
+    fn structure_stop(&self, stop: f64) -> f64 {
+        stop.min(self.model.next_structure_change_secs())
+    }
+
     /// Advances to the next tick time `(tick + 1) / rate`, exactly.
     pub fn advance_tick<H: StepHandler>(&mut self, handler: &mut H) -> Result<(), SimError> {
         // Tick times by multiplication: no accumulated drift.
         let t_next = (self.tick + 1) as f64 * self.tick_secs;
         // The exact stepper gives the state at every sample time of the
-        // handler inside its steps, from the exact solution (reported as
-        // steps ending there); the generic steppers keep their own steps (a
-        // sampler then reads the first step end past each time).
+        // handler inside its steps, from the exact solution; the generic
+        // steppers keep their own steps (a sampler then reads the first
+        // step end past each time).
         let period = handler.sample_period_secs();
         if let Engine::Exact(e) = &mut self.engine {
             e.set_sample_period(period);
         }
         let n = self.model.dofs();
-        loop {
-            let t_prev = self.engine.t();
-            let reason = self
-                .engine
-                .step(&mut self.model, t_next)
-                .map_err(|source| SimError::Integrate {
-                    tick: self.tick,
-                    source,
-                })?;
-            handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
-            match (&self.engine, period) {
-                (Engine::Exact(e), _) => {
-                    let (times, states, accels) = e.samples();
-                    for ((&t, y), a) in times.iter().zip(states.chunks_exact(2 * n)).zip(accels.chunks_exact(n)) {
-                        handler.on_sample(&self.model, t, y, a);
+        while self.engine.t() < t_next {
+            // A distributed-fault onset before the tick: stop there exactly.
+            let stop = self.structure_stop(t_next);
+            loop {
+                let t_prev = self.engine.t();
+                let reason = self
+                    .engine
+                    .step(&mut self.model, stop)
+                    .map_err(|source| SimError::Integrate {
+                        tick: self.tick,
+                        source,
+                    })?;
+                handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
+                match (&self.engine, period) {
+                    (Engine::Exact(e), _) => {
+                        let (times, states, accels) = e.samples();
+                        for ((&t, y), a) in times.iter().zip(states.chunks_exact(2 * n)).zip(accels.chunks_exact(n)) {
+                            handler.on_sample(&self.model, t, y, a);
+                        }
                     }
-                }
-                (Engine::Generic(g), Some(p)) => {
-                    // The first step end at or past each sample time.
-                    let t = g.t();
-                    if t + 1e-9 * p >= self.next_sample as f64 * p {
-                        self.next_sample = (t / p + 1e-6).floor() as u64 + 1;
-                        self.model.rhs(t, g.y(), &mut self.dy);
-                        handler.on_sample(&self.model, t, g.y(), &self.dy[n..]);
+                    (Engine::Generic(g), Some(p)) => {
+                        // The first step end at or past each sample time.
+                        let t = g.t();
+                        if t + 1e-9 * p >= self.next_sample as f64 * p {
+                            self.next_sample = (t / p + 1e-6).floor() as u64 + 1;
+                            self.model.rhs(t, g.y(), &mut self.dy);
+                            handler.on_sample(&self.model, t, g.y(), &self.dy[n..]);
+                        }
                     }
+                    (Engine::Generic(_), None) => {}
                 }
-                (Engine::Generic(_), None) => {}
-            }
-            if reason == StopReason::StopTimeReached {
-                break;
+                if reason == StopReason::StopTimeReached {
+                    if self.model.set_structure_time(self.engine.t()) {
+                        self.engine.rebuild(&self.model);
+                    }
+                    break;
+                }
             }
         }
         self.tick += 1;
@@ -338,6 +372,9 @@ impl Simulation {
             self.advance_tick(&mut PeriodOnly(sample_period_secs))?;
         }
         self.engine.reset(t, &y);
+        if self.model.set_structure_time(t) {
+            self.engine.rebuild(&self.model);
+        }
         if let Engine::Exact(e) = &mut self.engine {
             e.reset_statistics();
         }
