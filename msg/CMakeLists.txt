@@ -11,6 +11,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MeshStates.msg"
   "msg/GearboxState.msg"
   "msg/Vibration.msg"
+  "msg/Fault.msg"
+  "msg/FaultState.msg"
+  "msg/MeshTeeth.msg"
+  "msg/ToothContacts.msg"
+  "srv/InjectFault.srv"
+  "srv/ClearFaults.srv"
   DEPENDENCIES std_msgs
 )
 

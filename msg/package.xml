@@ -3,7 +3,7 @@
 <package format="3">
   <name>gearbox_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of gearbox-sim: tooth forces, bearing loads, mesh contact states, state and vibration of a simulated planetary gearbox.</description>
+  <description>Messages and services of gearbox-sim: tooth forces, bearing loads, mesh contact states, state and vibration of a simulated planetary gearbox; faults (ground truth, inject_fault, clear_faults) and the teeth in contact.</description>
   <maintainer email="gearbox-sim@example.invalid">gearbox-sim developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -81,6 +81,10 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("gearbox_msgs/MeshStates", include_str!("../msg/msg/MeshStates.msg")),
     ("gearbox_msgs/GearboxState", include_str!("../msg/msg/GearboxState.msg")),
     ("gearbox_msgs/Vibration", include_str!("../msg/msg/Vibration.msg")),
+    ("gearbox_msgs/Fault", include_str!("../msg/msg/Fault.msg")),
+    ("gearbox_msgs/FaultState", include_str!("../msg/msg/FaultState.msg")),
+    ("gearbox_msgs/MeshTeeth", include_str!("../msg/msg/MeshTeeth.msg")),
+    ("gearbox_msgs/ToothContacts", include_str!("../msg/msg/ToothContacts.msg")),
     // Standard interfaces (field lists as in ROS 2 Humble/Jazzy).
     ("builtin_interfaces/Time", "# Time since the epoch (ROS time).\nint32 sec\nuint32 nanosec\n"),
     ("std_msgs/Header", "# Standard metadata for higher-level stamped data types.\nbuiltin_interfaces/Time stamp\nstring frame_id\n"),
@@ -130,6 +134,8 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
 /// Every service definition known to the program: `(pkg/Type, text)`,
 /// request and response parted by `---`.
 pub const SERVICES: &[(&str, &str)] = &[
+    ("gearbox_msgs/InjectFault", include_str!("../msg/srv/InjectFault.srv")),
+    ("gearbox_msgs/ClearFaults", include_str!("../msg/srv/ClearFaults.srv")),
     ("std_srvs/Trigger", "---\nbool success\nstring message\n"),
     (
         "type_description_interfaces/GetTypeDescription",
@@ -368,6 +374,28 @@ mod tests {
                 .iter()
                 .filter(|(k, _)| k.starts_with("gearbox_msgs/"))
                 .count()
+        );
+        let mut n = 0;
+        for e in std::fs::read_dir(format!("{dir}/srv")).unwrap() {
+            let path = e.unwrap().path();
+            let stem = path.file_stem().unwrap().to_str().unwrap().to_string();
+            let text = std::fs::read_to_string(&path).unwrap();
+            let key = format!("gearbox_msgs/{stem}");
+            let (_, embedded) = SERVICES
+                .iter()
+                .find(|(k, _)| *k == key)
+                .unwrap_or_else(|| panic!("{stem}.srv not embedded"));
+            assert_eq!(*embedded, text, "{stem}: embedded text differs from the file");
+            lookup_service(&key).unwrap_or_else(|e| panic!("{stem}: {e}"));
+            assert!(
+                cmake.contains(&format!("\"srv/{stem}.srv\"")),
+                "{stem}.srv missing from CMakeLists.txt"
+            );
+            n += 1;
+        }
+        assert_eq!(
+            n,
+            SERVICES.iter().filter(|(k, _)| k.starts_with("gearbox_msgs/")).count()
         );
     }
 }

@@ -1,6 +1,6 @@
 //! Plain data that crosses threads: one telemetry [`Sample`] per tick.
 
-use crate::model::{BearingForce, GearboxModel, MeshForce};
+use crate::model::{BearingForce, GearboxModel, MeshForce, ToothContacts};
 
 /// What the gearbox does at one tick. Buffers are sized once per model and
 /// refilled in place, so producing a sample does not allocate.
@@ -21,6 +21,8 @@ pub struct Sample {
     pub v_m_per_s: Vec<f64>,
     /// Applied carrier torque at this tick, incl. external command (N m).
     pub carrier_torque_n_m: f64,
+    /// Ground truth: the tooth pairs in contact at each mesh (model order).
+    pub tooth_contacts: Vec<ToothContacts>,
 }
 
 impl Sample {
@@ -33,6 +35,7 @@ impl Sample {
             load_sharing: vec![0.0; p],
             x_m: vec![0.0; n],
             v_m_per_s: vec![0.0; n],
+            tooth_contacts: vec![ToothContacts::default(); 2 * p],
             ..Default::default()
         }
     }
@@ -48,6 +51,9 @@ impl Sample {
         model.mesh_forces(t, &y[..n], &mut self.meshes);
         model.bearing_forces(&y[..n], &mut self.bearings);
         load_sharing(&self.meshes, &mut self.load_sharing);
+        for (e, c) in self.tooth_contacts.iter_mut().enumerate() {
+            *c = model.teeth_in_contact(e, t);
+        }
         let l = model.loads();
         self.carrier_torque_n_m = l.carrier_torque_n_m + l.external_torque_n_m;
     }

@@ -75,6 +75,7 @@ fn record_run(dir: &Path, ticks: u64, opts: RecordOptions, sink: SinkOptions) ->
                 serde_json::to_value(&m.mesh_states).unwrap(),
                 serde_json::to_value(&m.state).unwrap(),
                 serde_json::to_value(clock).unwrap(),
+                serde_json::to_value(&m.tooth_contacts).unwrap(),
             ];
             for (topic, v) in topics.iter().zip(vals) {
                 if sink.wants(topic) {

@@ -11,6 +11,10 @@ use super::{Control, Counters, Lateness, NodeError, TickOut};
 use crate::config::spec::{self, Bound};
 use crate::config::Config;
 use crate::model::{AeroLoads, ContactState};
+use crate::ros::faults::{
+    ClearFaultsRequest, ClearFaultsResponse, FaultMsg, FaultState, InjectFaultRequest, InjectFaultResponse,
+    ToothContactsMsg,
+};
 use crate::ros::type_description::TypeRegistry;
 use crate::ros::wire::*;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
@@ -110,6 +114,15 @@ fn tf_qos() -> QosProfile {
         .reliability_reliable(WhenFull::Fail)
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth: 100 })
+}
+
+fn faults_qos() -> QosProfile {
+    // Latched ground truth: a late subscriber asking for transient local
+    // gets the current set (one message: the whole set).
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
 }
 
 fn command_qos() -> QosProfile {
@@ -231,6 +244,8 @@ struct Topics {
     diagnostics: Publisher<DiagnosticArray>,
     markers: Publisher<MarkerArray>,
     tf: Publisher<TFMessage>,
+    tooth_contacts: Publisher<ToothContactsMsg>,
+    faults: Publisher<FaultState>,
 }
 
 struct Services {
@@ -409,6 +424,8 @@ pub(super) fn run(
         diagnostics: publisher!(DiagnosticArray, "/diagnostics", "diagnostic_msgs", "DiagnosticArray", q),
         markers: publisher!(MarkerArray, "gear_markers", "visualization_msgs", "MarkerArray", q),
         tf: publisher!(TFMessage, "/tf", "tf2_msgs", "TFMessage", tf_qos()),
+        tooth_contacts: publisher!(ToothContactsMsg, "tooth_contacts", "gearbox_msgs", "ToothContacts", q),
+        faults: publisher!(FaultState, "faults", "gearbox_msgs", "FaultState", faults_qos()),
     };
     let torque_topic = node
         .create_topic(
@@ -455,6 +472,29 @@ pub(super) fn run(
         step: server("step")?,
         reset: server("reset")?,
     };
+    // Faults: named like the world-control services (`<ns>/inject_fault`).
+    let inject_type = service_type(&mut types, "gearbox_msgs", "InjectFault")?;
+    let inject_server: Server<InjectFaultRequest, InjectFaultResponse> = node
+        .create_server(
+            settings.service_mapping,
+            &name("inject_fault")?,
+            &inject_type,
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(dds_err)?;
+    let clear_type = service_type(&mut types, "gearbox_msgs", "ClearFaults")?;
+    let clear_server: Server<ClearFaultsRequest, ClearFaultsResponse> = node
+        .create_server(
+            settings.service_mapping,
+            &name("clear_faults")?,
+            &clear_type,
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(dds_err)?;
+    let mut fault_requests = FaultRequests::default();
+    let mut faults_version = 0u64;
 
     let names: Vec<String> = {
         let m = crate::model::GearboxModel::new(config.model.clone());
@@ -636,6 +676,31 @@ pub(super) fn run(
             }
         }
 
+        // The faults topic: on start and on every change of the model's faults.
+        let v = counters.faults_version.load(Ordering::Acquire);
+        if v != faults_version {
+            faults_version = v;
+            let msg = counters
+                .faults
+                .lock()
+                .map(|f| FaultState::of(f.t_secs, &f.faults))
+                .unwrap_or_default();
+            offer(
+                recorder.as_ref(),
+                RecordItem::Faults(msg.header.stamp.as_nanos().max(0) as u64, msg.clone()),
+                &rec_counters.dropped,
+            );
+            let _ = topics.faults.publish(msg);
+        }
+        fault_requests.serve(
+            &inject_server,
+            &clear_server,
+            &config.model,
+            &controls,
+            &counters,
+            &logger,
+        );
+
         while let Ok(Some((id, req))) = type_server.receive_request() {
             let _ = type_server.send_response(id, type_description_response(&types, &req));
         }
@@ -728,6 +793,7 @@ fn publish_tick(
     let _ = topics.bearing_loads.publish(msgs.bearing_loads.clone());
     let _ = topics.mesh_states.publish(msgs.mesh_states.clone());
     let _ = topics.state.publish(msgs.state.clone());
+    let _ = topics.tooth_contacts.publish(msgs.tooth_contacts.clone());
     if !out.vibration_x.is_empty() {
         let _ = topics.vibration.publish(Vibration::batch(
             out.vibration_start_secs,
@@ -735,6 +801,142 @@ fn publish_tick(
             &out.vibration_x,
             &out.vibration_y,
         ));
+    }
+}
+
+type Reply<T> = crossbeam_channel::Receiver<Result<T, String>>;
+
+/// `inject_fault` and `clear_faults` requests: checked here against the
+/// model's parameters, then handed to the physics thread, which applies them
+/// at its next tick boundary and answers on a one-slot channel; the response
+/// goes out when that answer is in (this thread never waits for it).
+#[derive(Default)]
+struct FaultRequests {
+    injects: Vec<(ros2_client::RmwRequestId, FaultMsg, Reply<crate::model::Fault>)>,
+    clears: Vec<(ros2_client::RmwRequestId, Reply<Vec<String>>)>,
+}
+
+impl FaultRequests {
+    fn serve(
+        &mut self,
+        inject: &Server<InjectFaultRequest, InjectFaultResponse>,
+        clear: &Server<ClearFaultsRequest, ClearFaultsResponse>,
+        params: &crate::model::GearboxParams,
+        controls: &Sender<Control>,
+        counters: &Counters,
+        logger: &Logger,
+    ) {
+        let refused = |what: &str, why: &str| {
+            counters.fault_requests_refused.fetch_add(1, Ordering::Relaxed);
+            log!(logger, LogLevel::Warn, "{what} refused: {why}; the model is unchanged");
+        };
+        let queue_full = "the simulation is not accepting changes (its command queue is full)";
+        while let Ok(Some((id, req))) = inject.receive_request() {
+            // "Now" is the physics thread's to say (this thread's view of the
+            // time lags, and a reset takes it back to 0): it lifts an onset
+            // in the past to its current time.
+            let checked = req.fault.to_model(params, 0.0).map_err(|e| e.to_string());
+            let sent = checked.and_then(|fault| {
+                let (tx, rx) = crossbeam_channel::bounded(1);
+                controls
+                    .try_send(Control::InjectFault { fault, reply: tx })
+                    .map(|_| rx)
+                    .map_err(|_| queue_full.to_string())
+            });
+            match sent {
+                Ok(rx) => self.injects.push((id, req.fault, rx)),
+                Err(reason) => {
+                    refused("inject_fault", &reason);
+                    let _ = inject.send_response(id, inject_response(Err(reason), req.fault));
+                }
+            }
+        }
+        while let Ok(Some((id, req))) = clear.receive_request() {
+            let (tx, rx) = crossbeam_channel::bounded(1);
+            match controls.try_send(Control::ClearFaults {
+                names: req.names,
+                reply: tx,
+            }) {
+                Ok(()) => self.clears.push((id, rx)),
+                Err(_) => {
+                    refused("clear_faults", queue_full);
+                    let _ = clear.send_response(id, clear_response(Err(queue_full.to_string())));
+                }
+            }
+        }
+        fn stopped<T>() -> Result<T, String> {
+            Err("the simulation has stopped".to_string())
+        }
+        self.injects.retain(|(id, requested, rx)| {
+            let r = match rx.try_recv() {
+                Ok(r) => r,
+                Err(crossbeam_channel::TryRecvError::Empty) => return true,
+                Err(crossbeam_channel::TryRecvError::Disconnected) => stopped(),
+            };
+            match &r {
+                Ok(f) => {
+                    counters.fault_requests_accepted.fetch_add(1, Ordering::Relaxed);
+                    log!(
+                        logger,
+                        LogLevel::Info,
+                        "inject_fault: `{}` ({}) from t = {} s",
+                        f.name,
+                        f.kind.name(),
+                        f.onset_secs
+                    );
+                }
+                Err(why) => refused("inject_fault", why),
+            }
+            let _ = inject.send_response(*id, inject_response(r, requested.clone()));
+            false
+        });
+        self.clears.retain(|(id, rx)| {
+            let r = match rx.try_recv() {
+                Ok(r) => r,
+                Err(crossbeam_channel::TryRecvError::Empty) => return true,
+                Err(crossbeam_channel::TryRecvError::Disconnected) => stopped(),
+            };
+            match &r {
+                Ok(gone) => {
+                    counters.fault_requests_accepted.fetch_add(1, Ordering::Relaxed);
+                    log!(logger, LogLevel::Info, "clear_faults: removed [{}]", gone.join(", "));
+                }
+                Err(why) => refused("clear_faults", why),
+            }
+            let _ = clear.send_response(*id, clear_response(r));
+            false
+        });
+    }
+}
+
+/// The response: the fault as the model took it, or the request as it came with the reason.
+fn inject_response(r: Result<crate::model::Fault, String>, requested: FaultMsg) -> InjectFaultResponse {
+    match r {
+        Ok(f) => InjectFaultResponse {
+            accepted: true,
+            reason: String::new(),
+            fault: FaultMsg::from_model(&f),
+        },
+        Err(reason) => InjectFaultResponse {
+            accepted: false,
+            reason,
+            fault: requested,
+        },
+    }
+}
+
+fn clear_response(r: Result<Vec<String>, String>) -> ClearFaultsResponse {
+    match r {
+        Ok(cleared) => ClearFaultsResponse {
+            accepted: true,
+            reason: String::new(),
+            cleared,
+        },
+        Err(reason) => ClearFaultsResponse {
+            accepted: false,
+            reason,
+            cleared: Vec::new(),
+        },
     }
 }
 
@@ -911,6 +1113,14 @@ fn diagnostics(
         KeyValue {
             key: "wedging_events".into(),
             value: c(&counters.wedging_events),
+        },
+        KeyValue {
+            key: "fault_requests_accepted".into(),
+            value: c(&counters.fault_requests_accepted),
+        },
+        KeyValue {
+            key: "fault_requests_refused".into(),
+            value: c(&counters.fault_requests_refused),
         },
         KeyValue {
             key: "tick_lateness_p99_us".into(),

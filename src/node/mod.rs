@@ -68,6 +68,25 @@ pub enum Control {
     Resume,
     Step,
     Reset,
+    /// Adds a checked fault (`inject_fault`); the outcome, the fault as
+    /// the model took it or why not, goes back on `reply`.
+    InjectFault {
+        fault: crate::model::Fault,
+        reply: crossbeam_channel::Sender<Result<crate::model::Fault, String>>,
+    },
+    /// Removes the named faults, all if none (`clear_faults`); the names removed or why not.
+    ClearFaults {
+        names: Vec<String>,
+        reply: crossbeam_channel::Sender<Result<Vec<String>, String>>,
+    },
+}
+
+/// The model's faults as of their last change (ground truth for the faults topic).
+#[derive(Debug, Clone, Default)]
+pub struct FaultsSnapshot {
+    /// Simulation time of the change (s).
+    pub t_secs: f64,
+    pub faults: Vec<crate::model::Fault>,
 }
 
 /// One published tick: the sample, the vibration batch since the last one,
@@ -115,6 +134,14 @@ pub struct Counters {
     pub physics_preemptions: AtomicU64,
     /// Set by the physics thread before it hangs up on a fault.
     pub fault: std::sync::Mutex<Option<String>>,
+    /// The model's faults, set by the physics thread at start and on every
+    /// change (a rare event: the lock is never held long), and how many
+    /// changes there were, so the I/O thread republishes on a new one.
+    pub faults: std::sync::Mutex<FaultsSnapshot>,
+    pub faults_version: AtomicU64,
+    /// `inject_fault` and `clear_faults` requests taken and refused.
+    pub fault_requests_accepted: AtomicU64,
+    pub fault_requests_refused: AtomicU64,
 }
 
 /// What a run reports at the end.

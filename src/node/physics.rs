@@ -5,6 +5,7 @@
 
 use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
+use crate::ros::faults;
 use crate::sim::vibration::VibrationSampler;
 use crate::sim::{SimError, Simulation};
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
@@ -80,6 +81,8 @@ fn run_inner(
         .realtime_priority
         .store(rt::raise_priority(20), Ordering::Relaxed);
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
+    // The configured faults are the first ground truth the faults topic carries.
+    share_faults(&sim, counters);
     // One carrier cycle ahead and back: the first real-time cycle then
     // finds every regime propagator built.
     sim.prewarm(config.model.carrier_period_secs().min(10.0))
@@ -157,6 +160,25 @@ fn run_inner(
                     origin_sim = 0.0;
                     counters.resets.fetch_add(1, Ordering::Relaxed);
                     loads_changed = true;
+                    // Back to the configured faults.
+                    share_faults(&sim, counters);
+                }
+                Control::InjectFault { fault, reply } => {
+                    let r = faults::with_injected(sim.model().faults(), fault, sim.t_secs())
+                        .and_then(|(all, f)| sim.set_faults(&all).map(|_| f).map_err(|e| e.to_string()));
+                    if r.is_ok() {
+                        share_faults(&sim, counters);
+                    }
+                    // A reply slot of one per request: never blocks.
+                    let _ = reply.try_send(r);
+                }
+                Control::ClearFaults { names, reply } => {
+                    let r = faults::without(sim.model().faults(), &names)
+                        .and_then(|(rest, gone)| sim.set_faults(&rest).map(|_| gone).map_err(|e| e.to_string()));
+                    if r.is_ok() {
+                        share_faults(&sim, counters);
+                    }
+                    let _ = reply.try_send(r);
                 }
             }
         }
@@ -291,6 +313,16 @@ impl Drop for ThreadCountsSince<'_> {
     fn drop(&mut self) {
         self.store();
     }
+}
+
+/// Hands the model's faults to the I/O thread (for the faults topic).
+fn share_faults(sim: &Simulation, counters: &Counters) {
+    if let Ok(mut f) = counters.faults.lock() {
+        f.t_secs = sim.t_secs();
+        f.faults.clear();
+        f.faults.extend_from_slice(sim.model().faults());
+    }
+    counters.faults_version.fetch_add(1, Ordering::Release);
 }
 
 fn blowup(e: &SimError, t: f64) -> Fault {

@@ -5,6 +5,7 @@
 
 use super::TickOut;
 use crate::record::{error_chain, ChannelId, Qos, RecordError, TelemetryRecorder};
+use crate::ros::faults::FaultState;
 use crate::ros::wire::{DiagnosticArray, Float64, MarkerArray, TFMessage, Vibration, Wrench};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -25,6 +26,8 @@ pub enum RecordItem {
     Tf(u64, TFMessage),
     /// A published gear-set marker array, at its stamp (ns).
     Markers(u64, MarkerArray),
+    /// A published faults message (on start and every change), at its stamp (ns).
+    Faults(u64, FaultState),
 }
 
 /// Shared with the I/O thread (for /diagnostics).
@@ -44,6 +47,7 @@ struct Channels {
     diagnostics: Option<ChannelId>,
     tf: Option<ChannelId>,
     markers: Option<ChannelId>,
+    faults: Option<ChannelId>,
 }
 
 /// Runs until the channel closes, then finishes the bag. A write failure
@@ -67,6 +71,8 @@ pub fn run(
         diagnostics: rec.add_topic::<DiagnosticArray>("/diagnostics", Qos::DEFAULT)?,
         tf: rec.add_topic::<TFMessage>("/tf", Qos::TF)?,
         markers: rec.add_topic::<MarkerArray>("gear_markers", Qos::DEFAULT)?,
+        // Transient local in metadata.yaml too, so `ros2 bag play` latches it again.
+        faults: rec.add_topic::<FaultState>("faults", Qos::LATCHED)?,
     };
     let loss = rec.loss_counter();
     let mut failed = false;
@@ -100,6 +106,7 @@ pub fn run(
             RecordItem::Diagnostics(t, m) => rec.write_message(ch.diagnostics, t, &m),
             RecordItem::Tf(t, m) => rec.write_message(ch.tf, t, &m),
             RecordItem::Markers(t, m) => rec.write_message(ch.markers, t, &m),
+            RecordItem::Faults(t, m) => rec.write_message(ch.faults, t, &m),
         };
         counters.lost.store(loss.get(), Ordering::Relaxed);
         // The first failure is what the user sees: the writer's own text

@@ -53,6 +53,13 @@ impl Qos {
         reliability: Reliability::Reliable,
         durability: Durability::Volatile,
     };
+    /// Latched state (the faults topic): reliable, transient local, keep
+    /// last 1, so a late subscriber, and `ros2 bag play`'s, gets the last message.
+    pub const LATCHED: Qos = Qos {
+        history: History::KeepLast(1),
+        reliability: Reliability::Reliable,
+        durability: Durability::TransientLocal,
+    };
     /// rclcpp's `ClockQoS`: best effort, keep last 1.
     pub const CLOCK: Qos = Qos {
         history: History::KeepLast(1),

@@ -1,16 +1,24 @@
 //! Telemetry samples to bag messages: `ros::wire::TickMessages` per
 //! recorded tick on `<ns>/tooth_forces`, `<ns>/bearing_loads`,
-//! `<ns>/mesh_states`, `<ns>/state`, plus `/clock`; other topics (commands,
+//! `<ns>/mesh_states`, `<ns>/state`, `<ns>/tooth_contacts`, plus `/clock`; other topics (commands,
 //! diagnostics) through [`TelemetryRecorder::add_topic`].
 
 use super::writer::{BagSummary, BagWriter, ChannelId, LossCounter, RecordOptions, RunInfo};
 use super::{encode_cdr, Qos, RecordError};
+use crate::ros::faults::ToothContactsMsg;
 use crate::ros::wire::{BearingLoads, Clock, GearboxState, MeshStates, Message, TickMessages, Time, ToothForces};
 use crate::telemetry::Sample;
 use std::path::Path;
 
 /// The per-tick topics, relative to the namespace (`/clock` is global).
-pub const TELEMETRY_TOPICS: [&str; 5] = ["tooth_forces", "bearing_loads", "mesh_states", "state", "/clock"];
+pub const TELEMETRY_TOPICS: [&str; 6] = [
+    "tooth_forces",
+    "bearing_loads",
+    "mesh_states",
+    "state",
+    "/clock",
+    "tooth_contacts",
+];
 
 /// What the sink records.
 #[derive(Debug, Clone)]
@@ -90,7 +98,7 @@ pub struct TelemetryRecorder {
     clock: Clock,
     buf: Vec<u8>,
     /// Channels of [`TELEMETRY_TOPICS`], `None` where filtered out.
-    channels: [Option<ChannelId>; 5],
+    channels: [Option<ChannelId>; 6],
 }
 
 impl TelemetryRecorder {
@@ -115,8 +123,9 @@ impl TelemetryRecorder {
             MeshStates::TYPE_NAME,
             GearboxState::TYPE_NAME,
             Clock::TYPE_NAME,
+            ToothContactsMsg::TYPE_NAME,
         ];
-        let mut channels = [None; 5];
+        let mut channels = [None; 6];
         for (i, rel) in TELEMETRY_TOPICS.iter().enumerate() {
             let name = opts.topic(rel);
             if opts.wants(&name) {
@@ -151,6 +160,7 @@ impl TelemetryRecorder {
         put(w, buf, self.channels[2], t_ns, &m.mesh_states)?;
         put(w, buf, self.channels[3], t_ns, &m.state)?;
         put(w, buf, self.channels[4], t_ns, &self.clock)?;
+        put(w, buf, self.channels[5], t_ns, &m.tooth_contacts)?;
         Ok(true)
     }
 

@@ -2,6 +2,7 @@
 //! that they match the definitions field for field, and the gear-set
 //! markers for RViz/Foxglove.
 
+pub mod faults;
 pub mod markers;
 pub mod schema_check;
 pub mod type_description;

@@ -250,14 +250,29 @@ pub fn compare(full_name: &str, fields: &[RecordedField]) -> Vec<String> {
     problems
 }
 
-fn compare_into(full_name: &str, fields: &[RecordedField], problems: &mut Vec<String>) {
-    let def = match msgdef::lookup(full_name) {
-        Ok(d) => d,
-        Err(e) => {
-            problems.push(e.to_string());
-            return;
+/// Compares the recorded request and response of service `full_name`
+/// (`pkg/Type`) with its `.srv` definition; returns every mismatch.
+pub fn compare_service(full_name: &str, request: &[RecordedField], response: &[RecordedField]) -> Vec<String> {
+    let mut problems = Vec::new();
+    match msgdef::lookup_service(full_name) {
+        Ok((req, resp)) => {
+            compare_def(&req, request, &mut problems);
+            compare_def(&resp, response, &mut problems);
         }
-    };
+        Err(e) => problems.push(e.to_string()),
+    }
+    problems
+}
+
+fn compare_into(full_name: &str, fields: &[RecordedField], problems: &mut Vec<String>) {
+    match msgdef::lookup(full_name) {
+        Ok(d) => compare_def(&d, fields, problems),
+        Err(e) => problems.push(e.to_string()),
+    }
+}
+
+fn compare_def(def: &msgdef::MsgDef, fields: &[RecordedField], problems: &mut Vec<String>) {
+    let full_name = def.full_name.as_str();
     if def.fields.len() != fields.len() {
         problems.push(format!(
             "{full_name}: {} fields in the definition, {} in the Rust type",
@@ -320,6 +335,36 @@ mod tests {
         check::<DiagnosticArray>();
         check::<MarkerArray>();
         check::<TFMessage>();
+        use crate::ros::faults::*;
+        check::<FaultMsg>();
+        check::<FaultState>();
+        check::<MeshTeethMsg>();
+        check::<ToothContactsMsg>();
+        fn fields<T: Serialize>(v: &T) -> Vec<RecordedField> {
+            record(v).unwrap().1
+        }
+        let inject = compare_service(
+            "gearbox_msgs/InjectFault",
+            &fields(&InjectFaultRequest {
+                fault: FaultMsg::example(),
+            }),
+            &fields(&InjectFaultResponse {
+                fault: FaultMsg::example(),
+                ..Default::default()
+            }),
+        );
+        assert!(inject.is_empty(), "{}", inject.join("\n"));
+        let clear = compare_service(
+            "gearbox_msgs/ClearFaults",
+            &fields(&ClearFaultsRequest {
+                names: vec!["a".into()],
+            }),
+            &fields(&ClearFaultsResponse {
+                cleared: vec!["a".into()],
+                ..Default::default()
+            }),
+        );
+        assert!(clear.is_empty(), "{}", clear.join("\n"));
     }
 
     #[test]

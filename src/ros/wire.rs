@@ -476,6 +476,7 @@ pub struct TickMessages {
     pub bearing_loads: BearingLoads,
     pub mesh_states: MeshStates,
     pub state: GearboxState,
+    pub tooth_contacts: super::faults::ToothContactsMsg,
 }
 
 impl TickMessages {
@@ -541,6 +542,9 @@ impl TickMessages {
         refill(&mut st.position_m, s.x_m.iter().copied());
         refill(&mut st.velocity_m_per_s, s.v_m_per_s.iter().copied());
         st.carrier_angle_rad = s.carrier_angle_rad;
+        let tc = &mut self.tooth_contacts;
+        header(&mut tc.header);
+        tc.fill(&s.tooth_contacts);
     }
 }
 
