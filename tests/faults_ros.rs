@@ -45,8 +45,8 @@ fn every_kind_converts_and_round_trips() {
         ),
         (
             FaultMsg {
-                spall_depth_m: 20e-6,
-                spall_length_fraction: 0.5,
+                depth_m: 20e-6,
+                length_fraction: 0.5,
                 ..FaultMsg {
                     kind: "spall".into(),
                     ..crack("ring", 0, 67, 0.1)
@@ -81,8 +81,8 @@ fn every_kind_converts_and_round_trips() {
         (
             FaultMsg {
                 planet: 2,
-                pin_tangential_m: -30e-6,
-                pin_radial_m: 10e-6,
+                tangential_m: -30e-6,
+                radial_m: 10e-6,
                 ..request("pin_error")
             },
             FaultKind::PinError {
@@ -93,7 +93,7 @@ fn every_kind_converts_and_round_trips() {
         ),
         (
             FaultMsg {
-                gear: "ring".into(),
+                mesh: "ring".into(),
                 planet: 1,
                 gap_m: 2e-4,
                 ..request("radial_gap")
@@ -167,7 +167,7 @@ fn bad_requests_are_refused_with_the_reason() {
     );
     refuse(
         FaultMsg {
-            gear: "sun".into(),
+            mesh: "sun".into(),
             gap_m: -1e-5,
             ..request("radial_gap")
         },
@@ -181,10 +181,10 @@ fn bad_requests_are_refused_with_the_reason() {
     );
     refuse(
         FaultMsg {
-            gear: "planet".into(),
+            mesh: "planet".into(),
             ..request("radial_gap")
         },
-        &["unknown gear `planet`"],
+        &["unknown mesh `planet`"],
     );
     // A field of another kind is a mistake, not something to ignore.
     refuse(
@@ -205,8 +205,8 @@ fn bad_requests_are_refused_with_the_reason() {
     );
     refuse(
         FaultMsg {
-            spall_depth_m: 1e-5,
-            spall_length_fraction: 0.0,
+            depth_m: 1e-5,
+            length_fraction: 0.0,
             kind: "spall".into(),
             ..crack("sun", 0, 3, 0.3)
         },
@@ -344,7 +344,7 @@ fn simulate_output_records_the_faults_latched_and_the_tooth_contacts() {
     let params = std::env::temp_dir().join(format!("gearbox-faults-sim-{}.yaml", std::process::id()));
     std::fs::write(
         &params,
-        "/**:\n  ros__parameters:\n    faults:\n      worn:\n        kind: planet_bearing_wear\n        planet: 1\n        clearance_m: 5.0e-5\n        severity: 0.3\n        onset_s: 0.02\n",
+        "/**:\n  ros__parameters:\n    faults:\n      worn:\n        kind: planet_bearing_wear\n        planet: 1\n        clearance_mm: 0.05\n        severity: 0.3\n        onset_s: 0.02\n",
     )
     .unwrap();
     let out = common::bin()

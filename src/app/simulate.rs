@@ -5,6 +5,7 @@ use super::start_recording;
 use crate::cli::RecordArgs;
 use crate::config::Config;
 use crate::model::GearboxModel;
+use crate::ros::faults::FaultState;
 use crate::sim::batch::{simulate_with, SimulateReport};
 use crate::sim::vibration::VibrationSampler;
 use crate::telemetry::Sample;
@@ -49,6 +50,11 @@ pub(super) fn simulate(
         None => None,
     };
     let mut vib_msg = crate::ros::wire::Vibration::default();
+    // The faults topic as the node has it: latched, the configured faults at the start.
+    if let Some(r) = recorder.as_mut() {
+        let ch = r.add_topic::<FaultState>("faults", crate::record::Qos::LATCHED)?;
+        r.write_message(ch, 0, &FaultState::of(0.0, &cfg.faults))?;
+    }
     let on_tick = |s: &Sample, vib: &mut Option<VibrationSampler>| -> Result<()> {
         if let Some(w) = writer.as_mut() {
             csv_row(w, s)?;

@@ -15,15 +15,16 @@ pub struct FaultMsg {
     pub name: String,
     pub kind: String,
     pub gear: String,
+    pub mesh: String,
     pub planet: u32,
     pub tooth: u32,
     pub severity: f64,
     pub onset_s: f64,
-    pub spall_depth_m: f64,
-    pub spall_length_fraction: f64,
+    pub depth_m: f64,
+    pub length_fraction: f64,
     pub clearance_m: f64,
-    pub pin_tangential_m: f64,
-    pub pin_radial_m: f64,
+    pub tangential_m: f64,
+    pub radial_m: f64,
     pub gap_m: f64,
 }
 
@@ -121,10 +122,11 @@ pub struct ClearFaultsResponse {
 /// Why a requested fault is refused (the text is the service's `reason`).
 #[derive(Debug, Error, PartialEq)]
 pub enum FaultRequestError {
-    #[error("{kind}: unknown gear `{gear}` (expected {expected})")]
+    #[error("{kind}: unknown {field} `{value}` (expected {expected})")]
     UnknownGear {
         kind: &'static str,
-        gear: String,
+        field: &'static str,
+        value: String,
         expected: &'static str,
     },
     #[error("{kind}: `{field}` does not apply to this kind (it is {value}; leave it 0)")]
@@ -140,7 +142,16 @@ pub enum FaultRequestError {
 }
 
 const TOOTH_GEARS: &str = "sun, planet or ring";
-const MESH_GEARS: &str = "sun (the sun-planet mesh) or ring (the ring-planet mesh)";
+const MESHES: &str = "sun (the sun-planet mesh) or ring (the ring-planet mesh)";
+
+fn unknown(kind: &'static str, field: &'static str, value: &str, expected: &'static str) -> FaultRequestError {
+    FaultRequestError::UnknownGear {
+        kind,
+        field,
+        value: value.to_string(),
+        expected,
+    }
+}
 
 impl FaultMsg {
     /// The model's fault for this request, checked against `params`
@@ -153,11 +164,11 @@ impl FaultMsg {
         let finite = [
             ("severity", self.severity),
             ("onset_s", self.onset_s),
-            ("spall_depth_m", self.spall_depth_m),
-            ("spall_length_fraction", self.spall_length_fraction),
+            ("depth_m", self.depth_m),
+            ("length_fraction", self.length_fraction),
             ("clearance_m", self.clearance_m),
-            ("pin_tangential_m", self.pin_tangential_m),
-            ("pin_radial_m", self.pin_radial_m),
+            ("tangential_m", self.tangential_m),
+            ("radial_m", self.radial_m),
             ("gap_m", self.gap_m),
         ];
         if let Some((field, value)) = finite.iter().find(|(_, v)| !v.is_finite()) {
@@ -182,7 +193,7 @@ impl FaultMsg {
                     "sun" => GearRef::Sun,
                     "planet" => GearRef::Planet(self.planet as usize),
                     "ring" => GearRef::Ring,
-                    _ => return Err(self.unknown_gear(kind_name, TOOTH_GEARS)),
+                    _ => return Err(unknown(kind_name, "gear", &self.gear, TOOTH_GEARS)),
                 };
                 let planet: &[&str] = if matches!(gear, GearRef::Planet(_)) {
                     &["gear", "planet", "tooth"]
@@ -196,13 +207,13 @@ impl FaultMsg {
                     let kind = FaultKind::Spall {
                         gear,
                         tooth,
-                        depth_m: self.spall_depth_m,
-                        length_fraction: self.spall_length_fraction,
+                        depth_m: self.depth_m,
+                        length_fraction: self.length_fraction,
                     };
                     let used: &[&str] = if planet.len() == 3 {
-                        &["gear", "planet", "tooth", "spall_depth_m", "spall_length_fraction"]
+                        &["gear", "planet", "tooth", "depth_m", "length_fraction"]
                     } else {
-                        &["gear", "tooth", "spall_depth_m", "spall_length_fraction"]
+                        &["gear", "tooth", "depth_m", "length_fraction"]
                     };
                     (kind, used)
                 }
@@ -223,24 +234,24 @@ impl FaultMsg {
             "pin_error" => (
                 FaultKind::PinError {
                     planet: self.planet as usize,
-                    tangential_m: self.pin_tangential_m,
-                    radial_m: self.pin_radial_m,
+                    tangential_m: self.tangential_m,
+                    radial_m: self.radial_m,
                 },
-                &["planet", "pin_tangential_m", "pin_radial_m"],
+                &["planet", "tangential_m", "radial_m"],
             ),
             _ => {
                 let j = self.planet as usize;
-                let mesh = match self.gear.as_str() {
+                let mesh = match self.mesh.as_str() {
                     "sun" => MeshRef::Sun(j),
                     "ring" => MeshRef::Ring(j),
-                    _ => return Err(self.unknown_gear(kind_name, MESH_GEARS)),
+                    _ => return Err(unknown(kind_name, "mesh", &self.mesh, MESHES)),
                 };
                 (
                     FaultKind::RadialGap {
                         mesh,
                         gap_m: self.gap_m,
                     },
-                    &["gear", "planet", "gap_m"],
+                    &["mesh", "planet", "gap_m"],
                 )
             }
         };
@@ -272,27 +283,20 @@ impl FaultMsg {
         Ok(fault)
     }
 
-    fn unknown_gear(&self, kind: &'static str, expected: &'static str) -> FaultRequestError {
-        FaultRequestError::UnknownGear {
-            kind,
-            gear: self.gear.clone(),
-            expected,
-        }
-    }
-
     /// Every location and size field with its value as text, empty when unset (0 or "").
-    fn location_and_sizes(&self) -> [(&'static str, String); 9] {
+    fn location_and_sizes(&self) -> [(&'static str, String); 10] {
         let f = |v: f64| if v == 0.0 { String::new() } else { v.to_string() };
         let u = |v: u32| if v == 0 { String::new() } else { v.to_string() };
         [
             ("gear", self.gear.clone()),
+            ("mesh", self.mesh.clone()),
             ("planet", u(self.planet)),
             ("tooth", u(self.tooth)),
-            ("spall_depth_m", f(self.spall_depth_m)),
-            ("spall_length_fraction", f(self.spall_length_fraction)),
+            ("depth_m", f(self.depth_m)),
+            ("length_fraction", f(self.length_fraction)),
             ("clearance_m", f(self.clearance_m)),
-            ("pin_tangential_m", f(self.pin_tangential_m)),
-            ("pin_radial_m", f(self.pin_radial_m)),
+            ("tangential_m", f(self.tangential_m)),
+            ("radial_m", f(self.radial_m)),
             ("gap_m", f(self.gap_m)),
         ]
     }
@@ -329,8 +333,8 @@ impl FaultMsg {
                 m.kind = "spall".into();
                 gear(&mut m, g);
                 m.tooth = *tooth as u32;
-                m.spall_depth_m = *depth_m;
-                m.spall_length_fraction = *length_fraction;
+                m.depth_m = *depth_m;
+                m.length_fraction = *length_fraction;
             }
             FaultKind::PlanetBearingWear { planet, clearance_m } => {
                 m.kind = "planet_bearing_wear".into();
@@ -348,8 +352,8 @@ impl FaultMsg {
             } => {
                 m.kind = "pin_error".into();
                 m.planet = *planet as u32;
-                m.pin_tangential_m = *tangential_m;
-                m.pin_radial_m = *radial_m;
+                m.tangential_m = *tangential_m;
+                m.radial_m = *radial_m;
             }
             FaultKind::RadialGap { mesh, gap_m } => {
                 m.kind = "radial_gap".into();
@@ -357,7 +361,7 @@ impl FaultMsg {
                     MeshRef::Sun(j) => ("sun", *j),
                     MeshRef::Ring(j) => ("ring", *j),
                 };
-                m.gear = g.into();
+                m.mesh = g.into();
                 m.planet = j as u32;
                 m.gap_m = *gap_m;
             }
