@@ -164,6 +164,7 @@ fn mcap_structure_and_metadata_yaml() {
             ("/gb/bearing_loads", "gearbox_msgs/msg/BearingLoads"),
             ("/gb/carrier_torque_command", "std_msgs/msg/Float64"),
             ("/gb/mesh_states", "gearbox_msgs/msg/MeshStates"),
+            ("/gb/tooth_contacts", "gearbox_msgs/msg/ToothContacts"),
             ("/gb/tooth_forces", "gearbox_msgs/msg/ToothForces"),
         ]
         .map(|(a, b)| (a.to_string(), b.to_string()))
@@ -224,7 +225,7 @@ fn mcap_structure_and_metadata_yaml() {
         Some(format!("{name}_0.mcap").as_str())
     );
     assert_eq!(b["files"][0]["message_count"].as_u64(), Some(lines.len() as u64));
-    assert_eq!(b["topics_with_message_count"].as_sequence().unwrap().len(), 5);
+    assert_eq!(b["topics_with_message_count"].as_sequence().unwrap().len(), 6);
     for t in b["topics_with_message_count"].as_sequence().unwrap() {
         let m = &t["topic_metadata"];
         let ty = m["type"].as_str().unwrap();
@@ -308,7 +309,7 @@ fn same_inputs_give_identical_payloads() {
     record_run(&a, 200, o1, SinkOptions::default());
     record_run(&b, 200, o2, SinkOptions::default());
     let (pa, pb) = (payloads(&a), payloads(&b));
-    assert_eq!(pa.len(), 200 * 5 + 20);
+    assert_eq!(pa.len(), 200 * 6 + 20);
     assert!(pa == pb, "payloads differ between identical runs");
     // The recorder's in-place encoder is byte for byte ros::wire::to_cdr.
     let cfg = common::config_with(&[]);
@@ -375,7 +376,7 @@ fn sigkill_mid_run_leaves_a_readable_file_that_repair_completes() {
     let fixed = record::info(&dir).unwrap();
     assert!(fixed.is_complete());
     assert_eq!(fixed.message_count, cut.message_count);
-    assert_eq!(fixed.topics.len(), 6);
+    assert_eq!(fixed.topics.len(), 8);
     let rescan = python(&["scan", file.to_str().unwrap()]);
     assert_eq!(rescan["messages"].as_u64(), Some(cut.message_count));
     assert!(rescan["error"].is_null(), "{rescan}");
@@ -497,7 +498,7 @@ fn write_failure_policies_stop_or_continue_and_count_the_loss() {
     let info = record::info(&dir).unwrap();
     assert_eq!(
         info.message_count + lost,
-        3000 * 6,
+        3000 * 7 + 1,
         "on disk {} + lost {lost}",
         info.message_count
     );
@@ -560,7 +561,8 @@ fn committed_sample_decodes_and_matches_its_regeneration() {
     );
     let info = record::info(sample).unwrap();
     assert!(info.is_complete());
-    assert_eq!(info.message_count, 2000 * 6);
+    // Seven per tick (with the tooth contacts) and the faults message at the start.
+    assert_eq!(info.message_count, 2000 * 7 + 1);
     assert!(
         info.wedging.iter().any(|m| m.events > 0),
         "the paper example wedges with gravity"
@@ -828,7 +830,7 @@ fn issue10_max_file_size_holds() {
     }
     let info = record::info(&dir).unwrap();
     assert!(info.is_complete());
-    assert_eq!(info.message_count, 8000 * 6);
+    assert_eq!(info.message_count, 8000 * 7 + 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -853,7 +855,7 @@ fn issue10_killed_recording_opens_in_rosbags_and_mcap_without_repair() {
     // rosbags opens the directory through metadata.yaml and reads every message on disk.
     let rb = python(&["rosbags", dir.to_str().unwrap()]);
     assert_eq!(rb["messages"].as_u64(), Some(cut.message_count), "{rb}");
-    assert_eq!(rb["per_topic"].as_object().unwrap().len(), 6, "{rb}");
+    assert_eq!(rb["per_topic"].as_object().unwrap().len(), 8, "{rb}");
     // The PyPI mcap seeking reader opens the cut file through its (provisional) summary.
     let last = cut.files[1].path.to_str().unwrap();
     let read = python(&["read", last]);

@@ -82,7 +82,13 @@ fn sample_bag_to_rrd() {
     assert_eq!(report.planets, 3);
     assert_eq!(report.counts.ticks, 2000);
     assert!(report.cut_files.is_empty());
-    assert!(report.skipped.is_empty(), "{:?}", report.skipped);
+    // The ground truth of issue 12 is not drawn in Rerun yet (and said so).
+    assert_eq!(
+        report.skipped.keys().collect::<Vec<_>>(),
+        ["/gearbox/faults", "/gearbox/tooth_contacts"],
+        "{:?}",
+        report.skipped
+    );
     // Wedging onsets agree with `info`.
     let info = gearbox_sim::record::info(SAMPLE).unwrap();
     let info_events: u64 = info.wedging.iter().map(|w| w.events).sum();
