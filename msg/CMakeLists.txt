@@ -13,6 +13,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Vibration.msg"
   "msg/Accelerometers.msg"
   "msg/Tacho.msg"
+  "msg/Fault.msg"
+  "msg/FaultState.msg"
+  "msg/MeshTeeth.msg"
+  "msg/ToothContacts.msg"
+  "srv/InjectFault.srv"
+  "srv/ClearFaults.srv"
   DEPENDENCIES std_msgs
 )
 

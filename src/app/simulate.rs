@@ -6,6 +6,7 @@ use crate::cli::RecordArgs;
 use crate::config::Config;
 use crate::model::GearboxModel;
 use crate::record::SensorTopics;
+use crate::ros::faults::FaultState;
 use crate::ros::wire::SensorMessages;
 use crate::sensors::Sensors;
 use crate::sim::batch::{simulate_with, SimulateReport};
@@ -50,6 +51,11 @@ pub(super) fn simulate(
         Some(r) => Some(SensorTopics::add(r, &sensor_msgs)?),
         None => None,
     };
+    // The faults topic as the node has it: latched, the configured faults at the start.
+    if let Some(r) = recorder.as_mut() {
+        let ch = r.add_topic::<FaultState>("faults", crate::record::Qos::LATCHED)?;
+        r.write_message(ch, 0, &FaultState::of(0.0, &cfg.faults))?;
+    }
     let on_tick = |s: &Sample, sensors: &mut Option<Sensors>| -> Result<()> {
         if let Some(w) = writer.as_mut() {
             csv_row(w, s)?;
