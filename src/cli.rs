@@ -106,6 +106,45 @@ pub enum Command {
         #[command(flatten)]
         record: RecordArgs,
     },
+    /// Runs a sweep file (grid or seeded random sample of parameters): one
+    /// bag per case, a manifest (CSV and Parquet), resumable, shardable
+    /// (docs/DATASETS.md).
+    Sweep {
+        /// The sweep file (YAML; launch_configs/sweeps/ has examples).
+        file: PathBuf,
+        /// Output directory (bags/, manifest); rerunning into it resumes.
+        #[arg(long, value_name = "DIR")]
+        output: PathBuf,
+        /// Cases run at once, one worker thread each (default: every core).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+        jobs: Option<u64>,
+        /// Run only shard i of n (case k belongs to shard k mod n), or `auto`:
+        /// from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX (Kubernetes).
+        #[arg(long, value_name = "i/n|auto", value_parser = parse_shard)]
+        shard: Option<crate::app::ShardArg>,
+        /// With `--shard auto`: the number of shards (default: SLURM_ARRAY_TASK_COUNT).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+        shards: Option<u64>,
+    },
+    /// Merges the shard manifests of a sweep into one manifest (CSV and
+    /// Parquet), checking they are of the same sweep and hold every case once.
+    SweepMerge {
+        /// Shard manifests (.csv), or directories holding `manifest.shard-*-of-*.csv`.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Where to write manifest.csv and manifest.parquet (default: the one input directory).
+        #[arg(long, value_name = "DIR")]
+        output: Option<PathBuf>,
+    },
+    /// Exports a bag's signals to Parquet: one table per rate (ticks,
+    /// vibration), units in the column names (docs/DATASETS.md).
+    Export {
+        /// Bag directory.
+        bag: PathBuf,
+        /// Output directory for the tables.
+        #[arg(long, value_name = "OUT")]
+        parquet: PathBuf,
+    },
     /// Summary of a bag like `ros2 bag info`: duration, topics, types,
     /// counts, rates, wedging events found.
     Info {
@@ -144,6 +183,15 @@ pub enum Command {
         #[arg(long, value_name = "HZ", default_value_t = 200.0)]
         schematic_rate_hz: f64,
     },
+}
+
+fn parse_shard(s: &str) -> Result<crate::app::ShardArg, String> {
+    if s == "auto" {
+        return Ok(crate::app::ShardArg::Auto);
+    }
+    crate::sweep::Shard::parse(s)
+        .map(crate::app::ShardArg::Fixed)
+        .map_err(|e| e.to_string())
 }
 
 /// Where `run --rerun` streams.

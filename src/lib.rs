@@ -8,7 +8,9 @@
 
 pub mod app;
 pub mod cli;
+pub mod columnar;
 pub mod config;
+pub mod export;
 pub mod integrate;
 pub mod model;
 pub mod msgdef;
@@ -17,5 +19,6 @@ pub mod record;
 pub mod ros;
 pub mod schematic;
 pub mod sim;
+pub mod sweep;
 pub mod telemetry;
 pub mod viz;

@@ -2,6 +2,7 @@
 //! up as `anyhow` with context; only `main` turns them into an exit code.
 
 mod config;
+mod export;
 mod info;
 mod modes;
 mod repair;
@@ -9,6 +10,9 @@ mod replay;
 mod run;
 mod simulate;
 mod statics;
+mod sweep;
+
+pub use sweep::ShardArg;
 
 use crate::cli::{Cli, Command, ConfigArgs, RecordArgs, RosArgs};
 use crate::config::Config;
@@ -79,6 +83,27 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
                 output.as_deref().map(|o| (o, &record)),
             )
         }
+        Command::Sweep {
+            file,
+            output,
+            jobs,
+            shard,
+            shards,
+        } => {
+            anyhow::ensure!(
+                ros.params.is_empty() && ros.params_files.is_empty(),
+                "sweep: put parameter overrides into the sweep file (`set:`), not --ros-args"
+            );
+            sweep::sweep(
+                &file,
+                &output,
+                jobs.map(|j| j as usize),
+                shard,
+                shards.map(|n| n as usize),
+            )
+        }
+        Command::SweepMerge { inputs, output } => sweep::sweep_merge(&inputs, output.as_deref()),
+        Command::Export { bag, parquet } => export::export(&bag, &parquet),
         Command::Info { bag, json } => info::bag_info(&bag, json),
         Command::Repair { bag } => repair::repair(&bag),
         Command::Replay {

@@ -19,6 +19,25 @@ pub(super) fn simulate(
     csv: Option<&Path>,
     record: Option<(&Path, &RecordArgs)>,
 ) -> Result<()> {
+    let report = execute(cfg, duration, csv, record, true)?;
+    print_summary(&report);
+    if let Some(p) = summary_json {
+        std::fs::write(p, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+/// Runs `duration` seconds into the optional CSV and bag (`sweep` runs its
+/// cases here); `interactive`: a progress bar and the recording summary on
+/// stderr.
+pub(super) fn execute(
+    cfg: &Config,
+    duration: f64,
+    csv: Option<&Path>,
+    record: Option<(&Path, &RecordArgs)>,
+    interactive: bool,
+) -> Result<SimulateReport> {
     let mut recorder = match record {
         Some((dir, args)) => Some(start_recording(cfg, dir, args)?),
         None => None,
@@ -75,7 +94,7 @@ pub(super) fn simulate(
         }
         Ok(())
     };
-    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let terminal = interactive && std::io::IsTerminal::is_terminal(&std::io::stderr());
     let mut bar = None;
     let progress = |done: u64, ticks: u64| {
         if !terminal || ticks <= 10_000 {
@@ -94,12 +113,14 @@ pub(super) fn simulate(
     if let Some(r) = recorder {
         match r.finish() {
             Ok(bag) => {
-                eprintln!(
-                    "recorded {} messages to {} ({} lost)",
-                    bag.message_count,
-                    bag.dir.display(),
-                    bag.lost_messages
-                );
+                if interactive {
+                    eprintln!(
+                        "recorded {} messages to {} ({} lost)",
+                        bag.message_count,
+                        bag.dir.display(),
+                        bag.lost_messages
+                    );
+                }
                 if let Some(f) = &bag.failure {
                     eprintln!("warning: recording stopped: {f}");
                 }
@@ -116,12 +137,7 @@ pub(super) fn simulate(
     if let Some(mut w) = writer {
         w.flush()?;
     }
-    print_summary(&report);
-    if let Some(p) = summary_json {
-        std::fs::write(p, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("cannot write {}", p.display()))?;
-    }
-    Ok(())
+    Ok(report)
 }
 
 fn progress_bar(ticks: u64) -> indicatif::ProgressBar {

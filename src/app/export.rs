@@ -1,0 +1,15 @@
+//! `gearbox-sim export BAG --parquet OUT`: the bag's signals as Parquet tables.
+
+use anyhow::Result;
+use std::path::Path;
+
+pub(super) fn export(bag: &Path, out: &Path) -> Result<()> {
+    let r = crate::export::export_parquet(bag, out)?;
+    for (path, rows) in &r.files {
+        println!("{} ({rows} rows)", path.display());
+    }
+    for (topic, ty) in &r.skipped {
+        eprintln!("not exported: {topic} ({ty}): no table for this type yet");
+    }
+    Ok(())
+}

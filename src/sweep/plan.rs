@@ -1,0 +1,427 @@
+//! The sweep file (docs/DATASETS.md) and the cases it expands to: a grid
+//! (cartesian product, first parameter slowest) or a seeded random sample.
+//! Each case is a list of `-p`-style overrides on the base configuration.
+
+use super::SweepError;
+use crate::columnar::{Cell, Kind};
+use rand::{Rng, SeedableRng};
+use serde::Deserialize;
+use serde_yaml_ng::{Mapping, Value};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+/// The sweep file as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    /// ROS 2 params file, relative to the sweep file; default the embedded example.
+    base_config: Option<PathBuf>,
+    duration_s: f64,
+    #[serde(default)]
+    seed: u64,
+    record_rate_hz: Option<f64>,
+    /// Overrides of every case.
+    #[serde(default)]
+    set: Mapping,
+    grid: Option<Mapping>,
+    random: Option<RandomFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RandomFile {
+    cases: usize,
+    parameters: Mapping,
+}
+
+/// How a random sweep draws one parameter.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum Draw {
+    /// Uniform in `[lo, hi]`.
+    Uniform([f64; 2]),
+    /// `exp` of a uniform in `[ln lo, ln hi]` (stiffnesses, clearances).
+    LogUniform([f64; 2]),
+    /// One of these values, equally likely.
+    Choice(Vec<Value>),
+}
+
+/// A swept parameter: dotted name (with its unit, as in the params file)
+/// and the type of its manifest column.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parameter {
+    pub name: String,
+    pub kind: Kind,
+}
+
+/// One case: its index, values (one per [`Plan::parameters`]) and seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    pub index: usize,
+    pub values: Vec<Value>,
+    /// Recorded in the bag; derived from the sweep seed and the index.
+    pub seed: u64,
+}
+
+/// A loaded sweep: what to run and how to name it.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub file: PathBuf,
+    /// SHA-256 of the sweep file and of the base config file: shards of
+    /// one sweep agree on it, `sweep-merge` checks it.
+    pub sha256: String,
+    pub base_config: Option<PathBuf>,
+    pub duration_secs: f64,
+    pub seed: u64,
+    pub record_rate_hz: Option<f64>,
+    /// `set:` overrides, applied before the case's own.
+    pub fixed: Vec<(String, Value)>,
+    pub parameters: Vec<Parameter>,
+    pub cases: Vec<Case>,
+}
+
+impl Case {
+    /// `case_00042`: bag directory and row file name.
+    pub fn id(&self) -> String {
+        case_id(self.index)
+    }
+}
+
+pub fn case_id(index: usize) -> String {
+    format!("case_{index:05}")
+}
+
+impl Plan {
+    /// Reads and expands `path`.
+    pub fn load(path: &Path) -> Result<Plan, SweepError> {
+        let text = std::fs::read(path).map_err(|source| SweepError::Read {
+            path: path.into(),
+            source,
+        })?;
+        let file: SweepFile = serde_yaml_ng::from_slice(&text).map_err(|e| SweepError::Parse {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        let bad = |field: &str, message: String| SweepError::Field {
+            path: path.into(),
+            field: field.into(),
+            message,
+        };
+        if !(file.duration_s.is_finite() && file.duration_s > 0.0) {
+            return Err(bad(
+                "duration_s",
+                format!("{} must be a positive number of seconds", file.duration_s),
+            ));
+        }
+        let mut hash = Sha256::new();
+        hash.update(&text);
+        let base_config = file.base_config.map(|b| match path.parent() {
+            Some(dir) if b.is_relative() => dir.join(b),
+            _ => b,
+        });
+        if let Some(b) = &base_config {
+            let base = std::fs::read(b).map_err(|source| SweepError::Read {
+                path: b.clone(),
+                source,
+            })?;
+            hash.update(&base);
+        }
+        let fixed = names_of(&file.set, "set", path)?;
+        let (parameters, cases) = match (file.grid, file.random) {
+            (Some(grid), None) => grid_cases(&grid, file.seed, path)?,
+            (None, Some(random)) => random_cases(&random, file.seed, path)?,
+            _ => return Err(bad("grid", "give exactly one of `grid` and `random`".into())),
+        };
+        if cases.is_empty() {
+            return Err(bad(
+                if parameters.is_empty() { "grid" } else { "random.cases" },
+                "the sweep has no cases".into(),
+            ));
+        }
+        Ok(Plan {
+            file: path.into(),
+            sha256: format!("{:x}", hash.finalize()),
+            base_config,
+            duration_secs: file.duration_s,
+            seed: file.seed,
+            record_rate_hz: file.record_rate_hz,
+            fixed,
+            parameters,
+            cases,
+        })
+    }
+
+    /// The `name:=value` overrides of `case`: `set:` first, then its own.
+    pub fn overrides(&self, case: &Case) -> Vec<String> {
+        let fixed = self.fixed.iter().map(|(n, v)| (n, v));
+        let own = self.parameters.iter().map(|p| &p.name).zip(&case.values);
+        fixed
+            .chain(own)
+            .map(|(n, v)| format!("{n}:={}", yaml_text(v)))
+            .collect()
+    }
+}
+
+/// A YAML value as the text of a `-p name:=value` (reads back as the same value).
+pub fn yaml_text(v: &Value) -> String {
+    match v {
+        Value::Number(n) if n.is_f64() => Cell::F64(n.as_f64().unwrap_or(f64::NAN)).to_string(),
+        _ => serde_yaml_ng::to_string(v)
+            .map(|s| s.trim_end().to_string())
+            .unwrap_or_default(),
+    }
+}
+
+/// A value as a manifest cell.
+pub fn cell(v: &Value) -> Option<Cell> {
+    match v {
+        Value::Null => None,
+        Value::Bool(b) => Some(Cell::Bool(*b)),
+        Value::Number(n) => Some(match n.as_i64() {
+            Some(i) if !n.is_f64() => Cell::I64(i),
+            _ => Cell::F64(n.as_f64().unwrap_or(f64::NAN)),
+        }),
+        Value::String(s) => Some(Cell::Str(s.clone())),
+        other => Some(Cell::Str(yaml_text(other))),
+    }
+}
+
+/// The column type that holds every one of `values`.
+fn kind_of<'a>(values: impl Iterator<Item = &'a Value>) -> Kind {
+    let mut kind = None;
+    for v in values {
+        let k = match cell(v) {
+            None => continue,
+            Some(Cell::F64(_)) => Kind::F64,
+            Some(Cell::I64(_) | Cell::U64(_)) => Kind::I64,
+            Some(Cell::Bool(_)) => Kind::Bool,
+            Some(Cell::Str(_)) => Kind::Str,
+        };
+        kind = Some(match (kind, k) {
+            (None, k) => k,
+            (Some(a), b) if a == b => a,
+            (Some(Kind::I64 | Kind::F64), Kind::I64 | Kind::F64) => Kind::F64,
+            _ => Kind::Str,
+        });
+    }
+    kind.unwrap_or(Kind::Str)
+}
+
+/// Dotted names of a mapping, checked against the parameter table
+/// (`faults.*` is checked when each case's configuration is validated).
+fn names_of(map: &Mapping, section: &str, path: &Path) -> Result<Vec<(String, Value)>, SweepError> {
+    let mut out = Vec::new();
+    for (k, v) in map {
+        let name = k.as_str().ok_or_else(|| SweepError::Field {
+            path: path.into(),
+            field: section.into(),
+            message: format!("parameter name {k:?} is not a string"),
+        })?;
+        if crate::config::spec::spec(name).is_none() && !name.starts_with("faults.") {
+            return Err(SweepError::Field {
+                path: path.into(),
+                field: format!("{section}.{name}"),
+                message: "no such parameter (`gearbox-sim config` lists them)".into(),
+            });
+        }
+        out.push((name.to_string(), v.clone()));
+    }
+    Ok(out)
+}
+
+/// splitmix64: decorrelates consecutive seeds.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of case `index`: independent of how many cases there are.
+pub fn case_seed(sweep_seed: u64, index: usize) -> u64 {
+    mix(sweep_seed ^ mix(index as u64))
+}
+
+fn grid_cases(grid: &Mapping, seed: u64, path: &Path) -> Result<(Vec<Parameter>, Vec<Case>), SweepError> {
+    let mut axes = Vec::new();
+    for (name, v) in names_of(grid, "grid", path)? {
+        let Value::Sequence(values) = v else {
+            return Err(SweepError::Field {
+                path: path.into(),
+                field: format!("grid.{name}"),
+                message: "must be a list of values".into(),
+            });
+        };
+        if values.is_empty() {
+            return Err(SweepError::Field {
+                path: path.into(),
+                field: format!("grid.{name}"),
+                message: "is an empty list".into(),
+            });
+        }
+        axes.push((name, values));
+    }
+    let parameters = axes
+        .iter()
+        .map(|(name, values)| Parameter {
+            name: name.clone(),
+            kind: kind_of(values.iter()),
+        })
+        .collect();
+    let total: usize = axes.iter().map(|(_, v)| v.len()).product();
+    let cases = (0..total)
+        .map(|index| {
+            // Mixed radix, the last axis fastest.
+            let mut rest = index;
+            let mut values = vec![Value::Null; axes.len()];
+            for (slot, (_, vs)) in values.iter_mut().zip(&axes).rev() {
+                *slot = vs[rest % vs.len()].clone();
+                rest /= vs.len();
+            }
+            Case {
+                index,
+                values,
+                seed: case_seed(seed, index),
+            }
+        })
+        .collect();
+    Ok((parameters, cases))
+}
+
+fn random_cases(r: &RandomFile, seed: u64, path: &Path) -> Result<(Vec<Parameter>, Vec<Case>), SweepError> {
+    let mut draws = Vec::new();
+    for (name, v) in names_of(&r.parameters, "random.parameters", path)? {
+        let field = format!("random.parameters.{name}");
+        // `{uniform: [lo, hi]}`: a one-key map, not a YAML tag.
+        let draw: Draw = serde_yaml_ng::with::singleton_map::deserialize(v).map_err(|e| SweepError::Field {
+            path: path.into(),
+            field: field.clone(),
+            message: format!("{e} (expected {{uniform: [lo, hi]}}, {{log_uniform: [lo, hi]}} or {{choice: [...]}})"),
+        })?;
+        let bad = |message: &str| SweepError::Field {
+            path: path.into(),
+            field: field.clone(),
+            message: message.into(),
+        };
+        match &draw {
+            Draw::Uniform([lo, hi]) if !(lo.is_finite() && hi.is_finite() && lo <= hi) => {
+                return Err(bad("needs finite lo <= hi"))
+            }
+            Draw::LogUniform([lo, hi]) if !(lo.is_finite() && hi.is_finite() && *lo > 0.0 && lo <= hi) => {
+                return Err(bad("needs finite 0 < lo <= hi"))
+            }
+            Draw::Choice(c) if c.is_empty() => return Err(bad("has no choices")),
+            _ => {}
+        }
+        draws.push((name, draw));
+    }
+    let cases: Vec<Case> = (0..r.cases)
+        .map(|index| {
+            let case = case_seed(seed, index);
+            // ChaCha8's stream is fixed by its definition: the same values everywhere.
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(case);
+            let values = draws
+                .iter()
+                .map(|(_, d)| match d {
+                    Draw::Uniform([lo, hi]) => Value::from(lo + (hi - lo) * rng.random::<f64>()),
+                    Draw::LogUniform([lo, hi]) => Value::from(
+                        (lo.ln() + (hi.ln() - lo.ln()) * rng.random::<f64>())
+                            .exp()
+                            .clamp(*lo, *hi),
+                    ),
+                    Draw::Choice(c) => c[rng.random_range(0..c.len())].clone(),
+                })
+                .collect();
+            Case {
+                index,
+                values,
+                seed: case,
+            }
+        })
+        .collect();
+    let parameters = draws
+        .iter()
+        .enumerate()
+        .map(|(i, (name, _))| Parameter {
+            name: name.clone(),
+            kind: kind_of(cases.iter().map(|c| &c.values[i])),
+        })
+        .collect();
+    Ok((parameters, cases))
+}
+
+/// Which cases one process runs: case k belongs to shard `k mod count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    pub fn owns(&self, case: usize) -> bool {
+        case % self.count == self.index
+    }
+
+    /// `i/n`, 0 <= i < n.
+    pub fn parse(s: &str) -> Result<Shard, SweepError> {
+        let bad = || SweepError::Shard(format!("--shard {s}: expected i/n with 0 <= i < n, or `auto`"));
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        Shard::new(index, count).ok_or_else(bad)
+    }
+
+    pub fn new(index: usize, count: usize) -> Option<Shard> {
+        (count > 0 && index < count).then_some(Shard { index, count })
+    }
+
+    /// The shard of this array task: Slurm (`SLURM_ARRAY_TASK_ID` minus
+    /// `SLURM_ARRAY_TASK_MIN`, of `SLURM_ARRAY_TASK_COUNT` or `shards`) or
+    /// a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX` of `shards`).
+    pub fn auto(env: impl Fn(&str) -> Option<String>, shards: Option<usize>) -> Result<Shard, SweepError> {
+        let num = |name: &str| -> Result<Option<usize>, SweepError> {
+            env(name)
+                .map(|v| {
+                    v.trim()
+                        .parse()
+                        .map_err(|_| SweepError::Shard(format!("--shard auto: {name}={v} is not a number")))
+                })
+                .transpose()
+        };
+        let (index, count, source) = if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
+            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let index = id.checked_sub(min).ok_or_else(|| {
+                SweepError::Shard(format!(
+                    "--shard auto: SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}"
+                ))
+            })?;
+            (index, shards.or(num("SLURM_ARRAY_TASK_COUNT")?), "SLURM_ARRAY_TASK_ID")
+        } else if let Some(i) = num("JOB_COMPLETION_INDEX")? {
+            (i, shards, "JOB_COMPLETION_INDEX")
+        } else {
+            return Err(SweepError::Shard(
+                "--shard auto: neither SLURM_ARRAY_TASK_ID (Slurm job array) nor JOB_COMPLETION_INDEX (Kubernetes Indexed Job) is set".into(),
+            ));
+        };
+        let count = count.ok_or_else(|| {
+            SweepError::Shard(format!(
+                "--shard auto: {source} is set but the shard count is not: give --shards N"
+            ))
+        })?;
+        Shard::new(index, count).ok_or_else(|| {
+            SweepError::Shard(format!(
+                "--shard auto: {source} gives shard {index}, but there are only {count} shards"
+            ))
+        })
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
