@@ -103,6 +103,7 @@ fn two_shards_merge_to_the_unsharded_manifest() {
             "status",
             "error",
             "wedging_events",
+            "faults",
             "sweep_sha256",
             "sweep_cases"
         ]
@@ -429,4 +430,35 @@ fn shard_auto_reads_slurm_and_kubernetes() {
     for bad in ["3/3", "1", "a/2", "0/0"] {
         assert!(Shard::parse(bad).is_err(), "{bad}");
     }
+}
+
+#[test]
+fn fault_severities_sweep_and_label_the_cases() {
+    let d = tempdir("faults");
+    let file = write(
+        &d.join("faults.yaml"),
+        "duration_s: 0.2
+set:
+  faults.crack1.kind: crack
+  faults.crack1.gear: sun
+  faults.crack1.tooth: 3
+grid:
+  faults.crack1.severity: [0.0, 0.3, 1.5]
+",
+    );
+    let out = d.join("out");
+    let r = run(&["sweep", file.to_str().unwrap(), "--output", out.to_str().unwrap()]);
+    assert!(!r.status.success(), "severity 1.5 is outside [0, 1)");
+    let m = rows(&out.join("manifest.csv"));
+    let col = |name: &str| m[0].iter().position(|h| h == name).unwrap();
+    assert_eq!(m[0][1], "faults.crack1.severity");
+    assert_eq!(
+        [&m[1][col("status")], &m[2][col("status")], &m[3][col("status")]],
+        ["ok", "ok", "failed"]
+    );
+    assert!(m[3][col("error")].contains("crack1"), "{:?}", m[3]);
+    let labels: serde_json::Value = serde_json::from_str(&m[2][col("faults")]).unwrap();
+    assert_eq!(labels[0]["name"], "crack1", "{labels}");
+    assert_eq!(labels[0]["severity"], 0.3, "{labels}");
+    let _ = std::fs::remove_dir_all(&d);
 }

@@ -212,6 +212,7 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
     row.status = Status::Ok;
     row.bag = rel.display().to_string();
     row.wedging_events = Some(report.summary.meshes.iter().map(|m| m.wedging_events).sum());
+    row.faults = serde_json::to_string(&cfg.faults)?;
     Ok(row)
 }
 

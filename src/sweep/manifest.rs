@@ -43,6 +43,10 @@ pub struct Row {
     pub wall_time_s: f64,
     /// Transitions into tooth wedging over all meshes (ok cases).
     pub wedging_events: Option<u64>,
+    /// The case's faults (the labels): JSON of the validated `faults:`
+    /// section, `[]` for none (ok cases).
+    #[serde(default)]
+    pub faults: String,
     pub sweep_sha256: String,
     /// Cases in the whole sweep (all shards).
     pub sweep_cases: usize,
@@ -50,13 +54,14 @@ pub struct Row {
 
 /// The columns before and after the parameters.
 const LEAD: &str = "case";
-const TAIL: [&str; 8] = [
+const TAIL: [&str; 9] = [
     "seed",
     "bag",
     "status",
     "error",
     "wall_time_s",
     "wedging_events",
+    "faults",
     "sweep_sha256",
     "sweep_cases",
 ];
@@ -130,6 +135,7 @@ pub fn write_manifest(
             r.error.clone(),
             format!("{:.3}", r.wall_time_s),
             r.wedging_events.map(|e| e.to_string()).unwrap_or_default(),
+            r.faults.clone(),
             r.sweep_sha256.clone(),
             r.sweep_cases.to_string(),
         ]);
@@ -150,6 +156,7 @@ pub fn write_manifest(
         Column::new("error", Kind::Str),
         Column::new("wall_time_s", Kind::F64),
         Column::new("wedging_events", Kind::I64),
+        Column::new("faults", Kind::Str),
         Column::new("sweep_sha256", Kind::Str),
         Column::new("sweep_cases", Kind::I64),
     ]);
@@ -167,8 +174,9 @@ pub fn write_manifest(
         tail[3].push(Some(Cell::Str(r.error.clone())));
         tail[4].push(Some(Cell::F64(r.wall_time_s)));
         tail[5].push(r.wedging_events.map(|e| Cell::I64(e as i64)));
-        tail[6].push(Some(Cell::Str(r.sweep_sha256.clone())));
-        tail[7].push(Some(Cell::I64(r.sweep_cases as i64)));
+        tail[6].push((!r.faults.is_empty()).then(|| Cell::Str(r.faults.clone())));
+        tail[7].push(Some(Cell::Str(r.sweep_sha256.clone())));
+        tail[8].push(Some(Cell::I64(r.sweep_cases as i64)));
     }
     let pq_path = dir.join(format!("{stem}.parquet"));
     let meta = vec![(
@@ -271,8 +279,9 @@ pub fn read_manifest(path: &Path) -> Result<Manifest, SweepError> {
             error: field(t + 3).into(),
             wall_time_s: field(t + 4).parse().unwrap_or(f64::NAN),
             wedging_events: field(t + 5).parse().ok(),
-            sweep_sha256: field(t + 6).into(),
-            sweep_cases: num(t + 7)? as usize,
+            faults: field(t + 6).into(),
+            sweep_sha256: field(t + 7).into(),
+            sweep_cases: num(t + 8)? as usize,
         });
     }
     Ok(Manifest {
@@ -430,6 +439,7 @@ pub fn failed_row(plan: &Plan, case: usize, error: String, wall_time_s: f64) -> 
         error,
         wall_time_s,
         wedging_events: None,
+        faults: String::new(),
         sweep_sha256: plan.sha256.clone(),
         sweep_cases: plan.cases.len(),
     }
