@@ -282,6 +282,14 @@ fn f(name: String, v: f64) -> (String, Kind, Option<Cell>) {
     (name, Kind::F64, Some(Cell::F64(v)))
 }
 
+/// One telemetry message of a tick.
+enum Part {
+    Tooth(ToothForces),
+    Bearing(BearingLoads),
+    Mesh(MeshStates),
+    State(GearboxState),
+}
+
 /// The four telemetry topics of a tick, joined on their stamp.
 struct Ticks {
     stamp_ns: Option<u64>,
@@ -445,30 +453,32 @@ impl Table for Ticks {
             self.torque_n_m = Some(m.data);
             return Ok(());
         }
-        let stamp = |h: &crate::ros::wire::Header| h.stamp.as_nanos().max(0) as u64;
-        let (ns, apply): (u64, Box<dyn FnOnce(&mut Ticks)>) = match ty {
-            _ if ty == ToothForces::TYPE_NAME => {
-                let m: ToothForces = decode_cdr(data)?;
-                (stamp(&m.header), Box::new(move |t| t.tooth = Some(m)))
-            }
-            _ if ty == BearingLoads::TYPE_NAME => {
-                let m: BearingLoads = decode_cdr(data)?;
-                (stamp(&m.header), Box::new(move |t| t.bearing = Some(m)))
-            }
-            _ if ty == MeshStates::TYPE_NAME => {
-                let m: MeshStates = decode_cdr(data)?;
-                (stamp(&m.header), Box::new(move |t| t.mesh = Some(m)))
-            }
-            _ => {
-                let m: GearboxState = decode_cdr(data)?;
-                (stamp(&m.header), Box::new(move |t| t.state = Some(m)))
-            }
+        let part = if ty == ToothForces::TYPE_NAME {
+            Part::Tooth(decode_cdr(data)?)
+        } else if ty == BearingLoads::TYPE_NAME {
+            Part::Bearing(decode_cdr(data)?)
+        } else if ty == MeshStates::TYPE_NAME {
+            Part::Mesh(decode_cdr(data)?)
+        } else {
+            Part::State(decode_cdr(data)?)
         };
+        let header = match &part {
+            Part::Tooth(m) => &m.header,
+            Part::Bearing(m) => &m.header,
+            Part::Mesh(m) => &m.header,
+            Part::State(m) => &m.header,
+        };
+        let ns = header.stamp.as_nanos().max(0) as u64;
         if self.stamp_ns != Some(ns) {
             self.emit(out);
             self.stamp_ns = Some(ns);
         }
-        apply(self);
+        match part {
+            Part::Tooth(m) => self.tooth = Some(m),
+            Part::Bearing(m) => self.bearing = Some(m),
+            Part::Mesh(m) => self.mesh = Some(m),
+            Part::State(m) => self.state = Some(m),
+        }
         Ok(())
     }
 
