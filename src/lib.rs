@@ -8,7 +8,9 @@
 
 pub mod app;
 pub mod cli;
+pub mod columnar;
 pub mod config;
+pub mod export;
 pub mod integrate;
 pub mod model;
 pub mod msgdef;
@@ -18,5 +20,6 @@ pub mod ros;
 pub mod schematic;
 pub mod sensors;
 pub mod sim;
+pub mod sweep;
 pub mod telemetry;
 pub mod viz;
