@@ -55,9 +55,14 @@ pub enum Command {
     Run {
         #[command(flatten)]
         config: ConfigArgs,
-        /// Stop after this much simulated time (s); default: until SIGINT/SIGTERM.
+        /// Stop after this much simulated time (s); default: the scenario's
+        /// `duration_s`, else until SIGINT/SIGTERM.
         #[arg(long, value_name = "SECS")]
         duration: Option<f64>,
+        /// Drive the loads and faults from this scenario file (docs/SCENARIOS.md);
+        /// commands received over ROS 2 act on top of it.
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
         /// No status line on the terminal.
         #[arg(long)]
         quiet: bool,
@@ -91,9 +96,12 @@ pub enum Command {
     Simulate {
         #[command(flatten)]
         config: ConfigArgs,
-        /// Simulated time (s).
+        /// Simulated time (s); may be left out when the scenario gives `duration_s`.
         #[arg(long, value_name = "SECS")]
-        duration: f64,
+        duration: Option<f64>,
+        /// Drive the loads and faults from this scenario file (docs/SCENARIOS.md).
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
         /// Write the summary as JSON here.
         #[arg(long, value_name = "FILE")]
         summary_json: Option<PathBuf>,
@@ -185,9 +193,10 @@ pub struct RecordArgs {
     /// Do not record topics matching these patterns (repeatable).
     #[arg(long = "exclude", value_name = "TOPIC")]
     pub exclude: Vec<String>,
-    /// Seed recorded with the run (the model uses no randomness yet).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Seed of the run's randomness (the scenario's turbulence), recorded
+    /// with it; default: the scenario's `seed`, else 0.
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Do not fsync after each chunk flush.
     #[arg(long)]
     pub no_sync: bool,

@@ -15,6 +15,7 @@ pub mod msgdef;
 pub mod node;
 pub mod record;
 pub mod ros;
+pub mod scenario;
 pub mod schematic;
 pub mod sim;
 pub mod telemetry;

@@ -403,6 +403,7 @@ fn unwritable_directory_is_a_clear_error_naming_the_path() {
             program_version: "t".into(),
             config_json: "{}".into(),
             seed: 0,
+            scenario: None,
         },
         RecordOptions::default(),
     )
@@ -433,6 +434,7 @@ fn unwritable_directory_is_a_clear_error_naming_the_path() {
             program_version: "t".into(),
             config_json: "{}".into(),
             seed: 0,
+            scenario: None,
         },
         RecordOptions::default(),
     )
@@ -516,6 +518,7 @@ fn loss_counter_is_shared_and_continue_keeps_accepting() {
             program_version: "t".into(),
             config_json: "{}".into(),
             seed: 0,
+            scenario: None,
         },
         RecordOptions {
             on_write_error: OnWriteError::Continue,

@@ -13,7 +13,8 @@ mod statics;
 use crate::cli::{Cli, Command, ConfigArgs, RecordArgs, RosArgs};
 use crate::config::Config;
 use crate::model::GearboxModel;
-use crate::record::{RunInfo, TelemetryRecorder};
+use crate::record::{RecordedScenario, RunInfo, TelemetryRecorder};
+use crate::scenario::Scenario;
 use anyhow::Result;
 use std::path::Path;
 
@@ -25,6 +26,7 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
         Command::Run {
             config,
             duration,
+            scenario,
             quiet,
             paused,
             report_json,
@@ -50,6 +52,7 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
                 &config,
                 &ros,
                 duration,
+                scenario.as_deref(),
                 quiet,
                 paused,
                 report_json.as_deref(),
@@ -62,17 +65,26 @@ pub fn run(cli: Cli, ros: RosArgs) -> Result<()> {
         Command::Simulate {
             config,
             duration,
+            scenario,
             summary_json,
             csv,
             output,
             record,
         } => {
-            anyhow::ensure!(
-                duration.is_finite() && duration > 0.0,
-                "--duration must be a positive number of seconds, got {duration}"
-            );
+            if let Some(d) = duration {
+                anyhow::ensure!(
+                    d.is_finite() && d > 0.0,
+                    "--duration must be a positive number of seconds, got {d}"
+                );
+            }
+            let cfg = load(&config, &ros)?;
+            let scenario = load_scenario(scenario.as_deref(), &cfg, record.seed)?;
+            let duration = duration
+                .or(scenario.as_ref().and_then(|s| s.duration_secs))
+                .ok_or_else(|| anyhow::anyhow!("--duration is required (the scenario gives no duration_s)"))?;
             simulate::simulate(
-                &load(&config, &ros)?,
+                &cfg,
+                scenario,
                 duration,
                 summary_json.as_deref(),
                 csv.as_deref(),
@@ -96,11 +108,37 @@ fn load(args: &ConfigArgs, ros: &RosArgs) -> Result<Config> {
     Ok(args.source(ros).load()?)
 }
 
-/// A telemetry recorder into bag directory `dir` (`run` and `simulate --output`).
-fn start_recording(cfg: &Config, dir: &Path, args: &RecordArgs) -> Result<TelemetryRecorder> {
+/// The scenario of `--scenario`, validated against the configuration;
+/// `seed` (`--seed`) replaces its own.
+fn load_scenario(path: Option<&Path>, cfg: &Config, seed: Option<u64>) -> Result<Option<Scenario>> {
+    Ok(match path {
+        Some(p) => {
+            let mut s = Scenario::load(p, cfg)?;
+            if let Some(seed) = seed {
+                s.seed = seed;
+            }
+            Some(s)
+        }
+        None => None,
+    })
+}
+
+/// A telemetry recorder into bag directory `dir` (`run` and `simulate
+/// --output`); the scenario, if one, is recorded with the run.
+fn start_recording(
+    cfg: &Config,
+    scenario: Option<&Scenario>,
+    dir: &Path,
+    args: &RecordArgs,
+) -> Result<TelemetryRecorder> {
     let (sink, rec) = args.options(cfg.simulation.tick_rate_hz).map_err(anyhow::Error::msg)?;
     let model = GearboxModel::new(cfg.model.clone());
-    let run = RunInfo::for_config(cfg, args.seed);
+    let mut run = RunInfo::for_config(cfg, run_seed(args, scenario));
+    run.scenario = scenario.map(|s| RecordedScenario {
+        file: s.path.display().to_string(),
+        yaml: s.text.clone(),
+        files: s.files.iter().map(|f| (f.name.clone(), f.bytes.clone())).collect(),
+    });
     Ok(TelemetryRecorder::create(
         dir,
         crate::record::dof_names(&model),
@@ -108,4 +146,9 @@ fn start_recording(cfg: &Config, dir: &Path, args: &RecordArgs) -> Result<Teleme
         sink,
         rec,
     )?)
+}
+
+/// `--seed` if given, else the scenario's seed, else 0.
+fn run_seed(args: &RecordArgs, scenario: Option<&Scenario>) -> u64 {
+    args.seed.or(scenario.map(|s| s.seed)).unwrap_or(0)
 }

@@ -15,6 +15,7 @@ pub(super) fn run_node(
     args: &ConfigArgs,
     ros: &RosArgs,
     duration: Option<f64>,
+    scenario: Option<&Path>,
     quiet: bool,
     paused: bool,
     report_json: Option<&Path>,
@@ -30,6 +31,8 @@ pub(super) fn run_node(
         );
     }
     let (cfg, parameters) = args.source(ros).load_with_parameters()?;
+    let scenario = super::load_scenario(scenario, &cfg, record_args.seed)?;
+    let duration = duration.or(scenario.as_ref().and_then(|s| s.duration_secs));
     let mut settings = crate::node::NodeSettings {
         namespace: "/gearbox".into(),
         node_name: crate::config::DEFAULT_NODE_NAME.into(),
@@ -73,6 +76,7 @@ pub(super) fn run_node(
         blowup_displacement_m: 0.01,
         start_paused: paused,
         realtime,
+        scenario: None,
     };
     // Open the bag before anything starts: a bad directory is an error up front.
     let recording = match bag {
@@ -83,12 +87,16 @@ pub(super) fn run_node(
             rec_args.namespace = settings.namespace.clone();
             let stop_on_error = matches!(rec_args.on_write_error, crate::cli::OnWriteErrorArg::Stop);
             let recorder =
-                start_recording(&cfg, dir, &rec_args).with_context(|| format!("cannot record to {}", dir.display()))?;
+                start_recording(&cfg, scenario.as_ref(), dir, &rec_args).with_context(|| format!("cannot record to {}", dir.display()))?;
             Some(crate::node::Recording {
                 recorder,
                 stop_on_error,
             })
         }
+    };
+    let opts = crate::node::PhysicsOptions {
+        scenario: scenario.map(std::sync::Arc::new),
+        ..opts
     };
     let report = crate::node::run(cfg, parameters, settings, opts, recording, live)?;
     eprintln!(

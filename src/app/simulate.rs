@@ -5,7 +5,10 @@ use super::start_recording;
 use crate::cli::RecordArgs;
 use crate::config::Config;
 use crate::model::GearboxModel;
-use crate::sim::batch::{simulate_with, SimulateReport};
+use crate::scenario::{Player, Scenario};
+use crate::sim::batch::{simulate_with_inputs, SimulateReport};
+use crate::sim::Simulation;
+use std::sync::Arc;
 use crate::sim::vibration::VibrationSampler;
 use crate::telemetry::Sample;
 use anyhow::{Context, Result};
@@ -14,13 +17,14 @@ use std::path::Path;
 
 pub(super) fn simulate(
     cfg: &Config,
+    scenario: Option<Scenario>,
     duration: f64,
     summary_json: Option<&Path>,
     csv: Option<&Path>,
     record: Option<(&Path, &RecordArgs)>,
 ) -> Result<()> {
     let mut recorder = match record {
-        Some((dir, args)) => Some(start_recording(cfg, dir, args)?),
+        Some((dir, args)) => Some(start_recording(cfg, scenario.as_ref(), dir, args)?),
         None => None,
     };
     let mut record_error = None;
@@ -88,7 +92,14 @@ pub(super) fn simulate(
             b.finish_and_clear();
         }
     };
-    let report = simulate_with(cfg, duration, &mut vib, on_tick, progress);
+    let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.model.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
+    let inputs = |sim: &mut Simulation| -> Result<()> {
+        if let Some(p) = player.as_mut() {
+            p.apply(sim).context("scenario: the fault list was refused")?;
+        }
+        Ok(())
+    };
+    let report = simulate_with_inputs(cfg, duration, inputs, &mut vib, on_tick, progress);
     // Finalize the bag whatever happened, then report.
     let go_on = record.is_some_and(|(_, a)| matches!(a.on_write_error, crate::cli::OnWriteErrorArg::Continue));
     if let Some(r) = recorder {
@@ -194,6 +205,7 @@ fn csv_header(w: &mut impl Write, planets: usize) -> Result<()> {
     for j in 1..=planets {
         write!(w, ",planet_{j}.load_sharing")?;
     }
+    write!(w, ",carrier_torque_n_m")?;
     writeln!(w)?;
     Ok(())
 }
@@ -216,6 +228,7 @@ fn csv_row(w: &mut impl Write, s: &Sample) -> Result<()> {
     for l in &s.load_sharing {
         write!(w, ",{l:.6}")?;
     }
+    write!(w, ",{:.3}", s.carrier_torque_n_m)?;
     writeln!(w)?;
     Ok(())
 }

@@ -49,6 +49,8 @@ pub enum Fault {
     Start(String),
     #[error("numerical blow-up at t = {t_secs:.6} s: {detail}; the model was stopped")]
     BlowUp { t_secs: f64, detail: String },
+    #[error("at t = {t_secs:.6} s the scenario's faults were refused: {detail}")]
+    Scenario { t_secs: f64, detail: String },
 }
 
 /// What the I/O side asks of the physics thread; applied at the next tick.

@@ -5,6 +5,8 @@
 
 use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
+use crate::model::Loads;
+use crate::scenario::{Player, Scenario};
 use crate::sim::vibration::VibrationSampler;
 use crate::sim::{SimError, Simulation};
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
@@ -29,6 +31,8 @@ pub struct PhysicsOptions {
     pub start_paused: bool,
     /// Memory lock and CPU placement.
     pub realtime: rt::RealtimeOptions,
+    /// Loads and faults over time; the commands act on top (see `apply_scenario`).
+    pub scenario: Option<Arc<Scenario>>,
 }
 
 /// Runs until the duration is reached, shutdown is requested, or a fault
@@ -98,6 +102,13 @@ fn run_inner(
     let mut origin_wall = Instant::now();
     let mut origin_sim = 0.0;
     let mut loads = sim.model().loads().clone();
+    // The last `carrier_torque` command (the configured torque until one comes).
+    let configured_torque = loads.carrier_torque_n_m;
+    let mut commanded_torque = configured_torque;
+    let mut player = opts
+        .scenario
+        .clone()
+        .map(|s| Player::new(s, config.model.faults.clone(), tick_secs));
     let thread_counts = ThreadCountsSince::start(counters);
     loop {
         if shutdown.load(Ordering::Relaxed) {
@@ -113,6 +124,7 @@ fn run_inner(
             };
             match c {
                 Control::CarrierTorque(t) => {
+                    commanded_torque = t;
                     loads.carrier_torque_n_m = t;
                     loads_changed = true;
                 }
@@ -152,6 +164,10 @@ fn run_inner(
                     sim.prewarm(config.model.carrier_period_secs().min(10.0))
                         .map_err(|e| Fault::Start(format!("{e:#}")))?;
                     loads = sim.model().loads().clone();
+                    commanded_torque = configured_torque;
+                    if let Some(p) = player.as_mut() {
+                        p.reset();
+                    }
                     vib.restart(0.0);
                     origin_wall = Instant::now();
                     origin_sim = 0.0;
@@ -160,7 +176,7 @@ fn run_inner(
                 }
             }
         }
-        if loads_changed {
+        if loads_changed && player.is_none() {
             sim.set_loads(loads.clone());
         }
         if paused && steps_pending == 0 {
@@ -173,6 +189,9 @@ fn run_inner(
             steps_pending -= 1;
         }
         let compute_start = Instant::now();
+        if let Some(p) = player.as_mut() {
+            apply_scenario(p, &mut sim, &mut loads, commanded_torque - configured_torque)?;
+        }
         if let Err(e) = sim.advance_tick(&mut vib) {
             return Err(blowup(&e, sim.t_secs()));
         }
@@ -256,6 +275,30 @@ fn run_inner(
             }
         }
     }
+}
+
+/// The scenario's inputs of the next tick, with the commands on top: the
+/// carrier torque is the scenario's plus `torque_offset_n_m` (the last
+/// `carrier_torque` command minus the configured torque, so without a
+/// command the scenario's torque holds and a command shifts it); the
+/// `aero_load` wrench adds as always; an `aero` entry switches the aero
+/// load as the `aero.enabled` parameter does (the later one holds).
+fn apply_scenario(p: &mut Player, sim: &mut Simulation, loads: &mut Loads, torque_offset_n_m: f64) -> Result<(), Fault> {
+    let inputs = p.next_tick(sim.t_secs());
+    loads.carrier_torque_n_m = inputs.carrier_torque_n_m + torque_offset_n_m;
+    if let Some(on) = inputs.aero_enabled {
+        loads.aero.enabled = on;
+    }
+    if loads != sim.model().loads() {
+        sim.set_loads(loads.clone());
+    }
+    if inputs.faults_changed {
+        sim.set_faults(p.faults()).map_err(|e| Fault::Scenario {
+            t_secs: sim.t_secs(),
+            detail: e.to_string(),
+        })?;
+    }
+    Ok(())
 }
 
 /// Publishes the physics thread's page faults and preemptions since the

@@ -45,7 +45,9 @@ pub use read::{
     bag_files, decode_cdr, info, repair, BagInfo, FileInfo, RepairReport, RepairedFile, TopicInfo, WedgingEvents,
 };
 pub use sink::{dof_names, SinkOptions, TelemetryRecorder, TELEMETRY_TOPICS};
-pub use writer::{BagSummary, BagWriter, ChannelId, LossCounter, OnWriteError, RecordOptions, RunInfo};
+pub use writer::{
+    BagSummary, BagWriter, ChannelId, LossCounter, OnWriteError, RecordOptions, RecordedScenario, RunInfo,
+};
 
 use std::path::PathBuf;
 use thiserror::Error;

@@ -82,9 +82,23 @@ pub struct RunInfo {
     pub program_version: String,
     /// The resolved configuration, `serde_json` of [`crate::config::Config`].
     pub config_json: String,
-    /// The model uses no randomness yet; recorded so that noise models and
-    /// randomised command sequences can be replayed later.
+    /// Seed of the run's randomness (a scenario's turbulent torque).
     pub seed: u64,
+    /// The scenario that drove the run, if one.
+    pub scenario: Option<RecordedScenario>,
+}
+
+/// A scenario as recorded: its file name and text in the `gearbox_sim`
+/// metadata (`gearbox_sim.scenario_file`, `gearbox_sim.scenario_yaml`), and
+/// attachments `gearbox_sim/scenario.yaml` plus `gearbox_sim/scenario/<name>`
+/// for every file it reads (torque series), so the bag alone reproduces it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedScenario {
+    /// The scenario file as given.
+    pub file: String,
+    pub yaml: String,
+    /// `(name as written in the scenario, bytes)` of the files it reads.
+    pub files: Vec<(String, Vec<u8>)>,
 }
 
 impl RunInfo {
@@ -93,11 +107,12 @@ impl RunInfo {
             program_version: format!("gearbox-sim {}", env!("CARGO_PKG_VERSION")),
             config_json: serde_json::to_string(cfg).expect("config serialises"),
             seed,
+            scenario: None,
         }
     }
 
     fn entries(&self) -> BTreeMap<String, String> {
-        BTreeMap::from([
+        let mut m = BTreeMap::from([
             ("gearbox_sim.version".to_string(), self.program_version.clone()),
             ("gearbox_sim.seed".to_string(), self.seed.to_string()),
             ("gearbox_sim.config_json".to_string(), self.config_json.clone()),
@@ -105,7 +120,12 @@ impl RunInfo {
                 "gearbox_sim.time_base".to_string(),
                 "simulation time (log_time = publish_time = header stamp, ns)".to_string(),
             ),
-        ])
+        ]);
+        if let Some(s) = &self.scenario {
+            m.insert("gearbox_sim.scenario_file".to_string(), s.file.clone());
+            m.insert("gearbox_sim.scenario_yaml".to_string(), s.yaml.clone());
+        }
+        m
     }
 }
 
@@ -600,6 +620,24 @@ impl BagWriter {
                 media_type: "application/json".into(),
                 data: Cow::Borrowed(self.run.config_json.as_bytes()),
             })?;
+            if let Some(s) = &self.run.scenario {
+                mcap.attach(&mcap::Attachment {
+                    log_time: 0,
+                    create_time: 0,
+                    name: "gearbox_sim/scenario.yaml".into(),
+                    media_type: "application/yaml".into(),
+                    data: Cow::Borrowed(s.yaml.as_bytes()),
+                })?;
+                for (name, bytes) in &s.files {
+                    mcap.attach(&mcap::Attachment {
+                        log_time: 0,
+                        create_time: 0,
+                        name: format!("gearbox_sim/scenario/{name}"),
+                        media_type: "text/csv".into(),
+                        data: Cow::Borrowed(bytes),
+                    })?;
+                }
+            }
             mcap.write_metadata(&mcap::records::Metadata {
                 name: "gearbox_sim".into(),
                 metadata: self.run.entries(),

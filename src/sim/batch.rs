@@ -32,6 +32,19 @@ pub fn simulate_with<H: StepHandler, E: From<SimError>>(
     cfg: &Config,
     duration_secs: f64,
     handler: &mut H,
+    on_tick: impl FnMut(&Sample, &mut H) -> Result<(), E>,
+    progress: impl FnMut(u64, u64),
+) -> Result<SimulateReport, E> {
+    simulate_with_inputs(cfg, duration_secs, |_| Ok(()), handler, on_tick, progress)
+}
+
+/// As [`simulate_with`], with `inputs` setting the loads (and faults) of
+/// each tick on the simulation before it is advanced (a scenario).
+pub fn simulate_with_inputs<H: StepHandler, E: From<SimError>>(
+    cfg: &Config,
+    duration_secs: f64,
+    mut inputs: impl FnMut(&mut Simulation) -> Result<(), E>,
+    handler: &mut H,
     mut on_tick: impl FnMut(&Sample, &mut H) -> Result<(), E>,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<SimulateReport, E> {
@@ -41,6 +54,7 @@ pub fn simulate_with<H: StepHandler, E: From<SimError>>(
     let mut sample = Sample::for_model(sim.model());
     let start = std::time::Instant::now();
     for k in 0..ticks {
+        inputs(&mut sim)?;
         sim.advance_tick(&mut (&mut acc, &mut *handler))?;
         sim.fill_sample(&mut sample);
         on_tick(&sample, handler)?;
