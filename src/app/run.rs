@@ -86,8 +86,8 @@ pub(super) fn run_node(
             // The bag's topic names are the ones the node publishes.
             rec_args.namespace = settings.namespace.clone();
             let stop_on_error = matches!(rec_args.on_write_error, crate::cli::OnWriteErrorArg::Stop);
-            let recorder =
-                start_recording(&cfg, scenario.as_ref(), dir, &rec_args).with_context(|| format!("cannot record to {}", dir.display()))?;
+            let recorder = start_recording(&cfg, scenario.as_ref(), dir, &rec_args)
+                .with_context(|| format!("cannot record to {}", dir.display()))?;
             Some(crate::node::Recording {
                 recorder,
                 stop_on_error,

@@ -7,13 +7,13 @@ use crate::config::Config;
 use crate::model::GearboxModel;
 use crate::scenario::{Player, Scenario};
 use crate::sim::batch::{simulate_with_inputs, SimulateReport};
-use crate::sim::Simulation;
-use std::sync::Arc;
 use crate::sim::vibration::VibrationSampler;
+use crate::sim::Simulation;
 use crate::telemetry::Sample;
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::Path;
+use std::sync::Arc;
 
 pub(super) fn simulate(
     cfg: &Config,
@@ -92,7 +92,7 @@ pub(super) fn simulate(
             b.finish_and_clear();
         }
     };
-    let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.model.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
+    let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
     let inputs = |sim: &mut Simulation| -> Result<()> {
         if let Some(p) = player.as_mut() {
             p.apply(sim).context("scenario: the fault list was refused")?;

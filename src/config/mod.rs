@@ -678,6 +678,17 @@ fn faults_of(c: &mut Checker, raw: &std::collections::BTreeMap<String, RawFault>
     out
 }
 
+/// One fault entry in the `faults:` spelling as a model fault (the fields
+/// its kind needs, none it does not); `Fault::validate` is the caller's.
+/// Errors are named `faults.<name>.<field>` (scenarios reuse the spelling).
+pub fn fault_from_raw(name: &str, raw: &RawFault) -> Result<Fault, Vec<FieldError>> {
+    let mut c = Checker { errors: Vec::new() };
+    match fault_of(&mut c, name, raw) {
+        Some(f) if c.errors.is_empty() => Ok(f),
+        _ => Err(c.errors),
+    }
+}
+
 /// The config spelling of a fault field (lengths in mm).
 fn config_field(model_field: &'static str) -> &'static str {
     match model_field {

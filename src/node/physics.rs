@@ -108,7 +108,7 @@ fn run_inner(
     let mut player = opts
         .scenario
         .clone()
-        .map(|s| Player::new(s, config.model.faults.clone(), tick_secs));
+        .map(|s| Player::new(s, config.faults.clone(), tick_secs));
     let thread_counts = ThreadCountsSince::start(counters);
     loop {
         if shutdown.load(Ordering::Relaxed) {
@@ -283,13 +283,18 @@ fn run_inner(
 /// command the scenario's torque holds and a command shifts it); the
 /// `aero_load` wrench adds as always; an `aero` entry switches the aero
 /// load as the `aero.enabled` parameter does (the later one holds).
-fn apply_scenario(p: &mut Player, sim: &mut Simulation, loads: &mut Loads, torque_offset_n_m: f64) -> Result<(), Fault> {
+fn apply_scenario(
+    p: &mut Player,
+    sim: &mut Simulation,
+    loads: &mut Loads,
+    torque_offset_n_m: f64,
+) -> Result<(), Fault> {
     let inputs = p.next_tick(sim.t_secs());
     loads.carrier_torque_n_m = inputs.carrier_torque_n_m + torque_offset_n_m;
     if let Some(on) = inputs.aero_enabled {
         loads.aero.enabled = on;
     }
-    if loads != sim.model().loads() {
+    if *loads != *sim.model().loads() {
         sim.set_loads(loads.clone());
     }
     if inputs.faults_changed {

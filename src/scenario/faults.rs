@@ -5,8 +5,9 @@
 
 use super::raw::{RawClearance, RawFaultGrowth};
 use super::{Check, Constraint, ScenarioError, TIME_EPS_SECS};
+use crate::config::raw::RawFault;
 use crate::config::Config;
-use crate::model::{Fault, FaultKind};
+use crate::model::{Fault, FaultError, FaultKind};
 use serde_yaml_ng::Mapping;
 
 /// A value over time: `initial`, then linear changes (a step when the
@@ -96,7 +97,7 @@ impl<'a> Builder<'a> {
     }
 
     fn name_taken(&self, name: &str) -> bool {
-        self.faults.iter().any(|f| f.fault.name == name) || self.cfg.model.faults.iter().any(|f| f.name == name)
+        self.faults.iter().any(|f| f.fault.name == name) || self.cfg.faults.iter().any(|f| f.name == name)
     }
 
     /// A `fault` entry: the configuration's spelling of one fault, `at_s`
@@ -137,15 +138,32 @@ impl<'a> Builder<'a> {
         if self.name_taken(&name) {
             return Err(check.fail(Constraint::DuplicateFault { name }));
         }
-        let fault = crate::config::fault_from_yaml(&name, serde_yaml_ng::Value::Mapping(m)).map_err(|message| {
+        let raw: RawFault = serde_path_to_error::deserialize(serde_yaml_ng::Value::Mapping(m)).map_err(|e| {
+            check.fail(Constraint::Invalid {
+                field: "fault",
+                message: match e.path().to_string().as_str() {
+                    "" | "." => e.into_inner().to_string(),
+                    p => format!("{p}: {}", e.into_inner()),
+                },
+            })
+        })?;
+        let fault = crate::config::fault_from_raw(&name, &raw).map_err(|errors| {
+            // The configuration's field names, without its `faults.<name>.` prefix.
+            let prefix = format!("faults.{name}.");
+            let message = errors
+                .iter()
+                .map(|e| {
+                    let field = e.field.strip_prefix(&prefix).unwrap_or(&e.field);
+                    format!("{field} = {}: {}", e.value, e.constraint)
+                })
+                .collect::<Vec<_>>()
+                .join("; ");
             check.fail(Constraint::Invalid {
                 field: "fault",
                 message,
             })
         })?;
-        fault
-            .validate(&self.cfg.model)
-            .map_err(|e| check.fault_err(&name, e))?;
+        fault.validate(&self.cfg.model).map_err(|e| check.fault_err(&name, e))?;
         self.faults.push(ScenarioFault {
             severity: Ramp::constant(fault.severity),
             fault,
@@ -168,7 +186,7 @@ impl<'a> Builder<'a> {
         }
         let known = self.known();
         let Some(f) = self.faults.iter_mut().find(|f| f.fault.name == r.fault) else {
-            let constraint = if self.cfg.model.faults.iter().any(|f| f.name == r.fault) {
+            let constraint = if self.cfg.faults.iter().any(|f| f.name == r.fault) {
                 Constraint::Invalid {
                     field: "fault",
                     message: format!(
@@ -235,8 +253,26 @@ impl<'a> Builder<'a> {
             }
         };
         let clearance_m = r.clearance_mm * 1e-3;
+        // A configured fault on the same bearing that has begun by then sets the start.
+        let configured_m = self
+            .cfg
+            .faults
+            .iter()
+            .filter(|f| f.onset_secs <= at + TIME_EPS_SECS)
+            .filter_map(|f| match (&f.kind, &kind) {
+                (FaultKind::CarrierRingClearance { clearance_m }, FaultKind::CarrierRingClearance { .. }) => {
+                    Some(*clearance_m)
+                }
+                (
+                    FaultKind::PlanetBearingWear { planet, clearance_m },
+                    FaultKind::PlanetBearingWear { planet: p, .. },
+                ) if planet == p => Some(*clearance_m),
+                _ => None,
+            })
+            .next_back()
+            .unwrap_or(configured_m);
         if !self.faults.iter().any(|f| f.fault.name == name) {
-            if self.cfg.model.faults.iter().any(|f| f.name == name) {
+            if self.cfg.faults.iter().any(|f| f.name == name) {
                 return Err(check.fail(Constraint::DuplicateFault { name }));
             }
             self.faults.push(ScenarioFault {
@@ -266,9 +302,7 @@ impl<'a> Builder<'a> {
         for (s, c) in f.severity.extremes().zip(ramp.extremes()) {
             probe.severity = s;
             set_clearance(&mut probe.kind, c);
-            probe
-                .validate(&self.cfg.model)
-                .map_err(|e| check.fault_err(&name, e))?;
+            probe.validate(&self.cfg.model).map_err(|e| check.fault_err(&name, e))?;
         }
         Ok(())
     }
@@ -282,8 +316,23 @@ impl<'a> Builder<'a> {
         }
     }
 
-    pub(super) fn finish(self) -> Vec<ScenarioFault> {
-        self.faults
+    /// The faults, checked together with the configuration's for what
+    /// only a whole list can break (distinct stiffness levels per mesh), as
+    /// they start and as they end.
+    pub(super) fn finish(
+        self,
+        check_whole: impl Fn(FaultError) -> ScenarioError,
+    ) -> Result<Vec<ScenarioFault>, ScenarioError> {
+        for t in [0.0, f64::INFINITY] {
+            let mut all = self.cfg.faults.clone();
+            for f in &self.faults {
+                let mut now = f.fault.clone();
+                f.at(t, &mut now);
+                all.push(now);
+            }
+            crate::model::faults::check_levels(&all, &self.cfg.model).map_err(&check_whole)?;
+        }
+        Ok(self.faults)
     }
 }
 

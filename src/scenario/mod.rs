@@ -102,7 +102,15 @@ pub enum ScenarioError {
         #[source]
         source: SeriesError,
     },
-    #[error("scenario {}: {entry}: fault `{name}`", path.display())]
+    /// The scenario's faults together (with the configuration's) do not fit.
+    #[error("scenario {}: its faults together", path.display())]
+    Faults {
+        path: PathBuf,
+        #[source]
+        source: FaultError,
+    },
+    /// The fault's own message names it.
+    #[error("scenario {}: {entry}", path.display())]
     Fault {
         path: PathBuf,
         entry: EntryRef,
@@ -115,7 +123,9 @@ pub enum ScenarioError {
 /// The deterministic carrier torque from `start_secs` on, until the next segment.
 #[derive(Debug, Clone, PartialEq)]
 pub enum TorqueProfile {
-    Step { torque_n_m: f64 },
+    Step {
+        torque_n_m: f64,
+    },
     /// Linear from the torque at the start to `to_n_m`, then held.
     Ramp {
         from_n_m: f64,
@@ -220,14 +230,16 @@ impl Scenario {
         let de = serde_yaml_ng::Deserializer::from_str(&text);
         let raw: RawScenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let p = e.path().to_string();
+            let message = e.into_inner().to_string();
             ScenarioError::Syntax {
                 path: path.to_path_buf(),
-                location: if p.is_empty() || p == "." {
+                // serde_yaml_ng names the key itself in some messages.
+                location: if p.is_empty() || p == "." || message.starts_with(&p) {
                     String::new()
                 } else {
                     format!("{p}: ")
                 },
-                message: e.into_inner().to_string(),
+                message,
             }
         })?;
         Validator::new(path, cfg).run(raw, text)
@@ -302,7 +314,10 @@ impl<'a> Validator<'a> {
                 kind: e.kind(),
                 at_secs,
             };
-            let check = Check { v: &self, entry: &entry };
+            let check = Check {
+                v: &self,
+                entry: &entry,
+            };
             check.finite("at_s", at_secs)?;
             check.non_negative("at_s", at_secs)?;
             if at_secs < previous {
@@ -341,14 +356,13 @@ impl<'a> Validator<'a> {
                 }
                 RawEntry::TorqueSeries(r) => {
                     let file = self.path.parent().unwrap_or(Path::new("")).join(&r.file);
-                    let (series, bytes) =
-                        Series::read(&file, &r.time_column, &r.torque_column).map_err(|source| {
-                            ScenarioError::Series {
-                                path: self.path.to_path_buf(),
-                                entry: entry.clone(),
-                                source,
-                            }
-                        })?;
+                    let (series, bytes) = Series::read(&file, &r.time_column, &r.torque_column).map_err(|source| {
+                        ScenarioError::Series {
+                            path: self.path.to_path_buf(),
+                            entry: entry.clone(),
+                            source,
+                        }
+                    })?;
                     s.files.push(ScenarioFile { name: r.file, bytes });
                     s.torque.push(TorqueSegment {
                         start_secs: at_secs,
@@ -386,7 +400,10 @@ impl<'a> Validator<'a> {
                 RawEntry::Clearance(r) => faults.clearance(&check, &r)?,
             }
         }
-        s.faults = faults.finish();
+        s.faults = faults.finish(|source| ScenarioError::Faults {
+            path: self.path.to_path_buf(),
+            source,
+        })?;
         Ok(s)
     }
 }

@@ -71,7 +71,11 @@ impl Player {
 
     /// Back to `t = 0` (the world-control `reset`): the same run again.
     pub fn reset(&mut self) {
-        *self = Player::new(self.scenario.clone(), std::mem::take(&mut self.base_faults), self.tick_secs);
+        *self = Player::new(
+            self.scenario.clone(),
+            std::mem::take(&mut self.base_faults),
+            self.tick_secs,
+        );
     }
 
     /// The faults as of the last tick: the configuration's, then the

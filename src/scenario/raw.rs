@@ -19,6 +19,8 @@ pub struct RawScenario {
     /// How often growing faults and clearances are updated (s).
     #[serde(default)]
     pub growth_update_s: Option<f64>,
+    /// Entries as one-key mappings (serde_yaml_ng reads enums as `!tags` otherwise).
+    #[serde(with = "serde_yaml_ng::with::singleton_map_recursive")]
     pub timeline: Vec<RawEntry>,
 }
 

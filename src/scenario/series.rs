@@ -55,11 +55,14 @@ impl Series {
             .from_reader(bytes);
         let headers = r.headers().map_err(|e| line_err(1, e.to_string()))?.clone();
         let col = |name: &str| {
-            headers.iter().position(|h| h == name).ok_or_else(|| SeriesError::NoColumn {
-                path: path.to_path_buf(),
-                column: name.into(),
-                columns: headers.iter().collect::<Vec<_>>().join(", "),
-            })
+            headers
+                .iter()
+                .position(|h| h == name)
+                .ok_or_else(|| SeriesError::NoColumn {
+                    path: path.to_path_buf(),
+                    column: name.into(),
+                    columns: headers.iter().collect::<Vec<_>>().join(", "),
+                })
         };
         let (ti, qi) = (col(time_column)?, col(torque_column)?);
         let mut s = Series {
@@ -98,7 +101,9 @@ impl Series {
             s.torque_n_m.push(q);
         }
         if s.t_secs.is_empty() {
-            return Err(SeriesError::Empty { path: path.to_path_buf() });
+            return Err(SeriesError::Empty {
+                path: path.to_path_buf(),
+            });
         }
         Ok(s)
     }

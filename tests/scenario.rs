@@ -1,0 +1,599 @@
+//! Scenarios (issue 13): each timeline entry does what it says, in the
+//! output of `simulate --csv` and in the model; turbulence statistics; the
+//! same seed gives the same bag; bad files are refused naming the entry and
+//! the constraint; `run --scenario` applies a torque step (in a netns).
+
+mod common;
+
+use gearbox_sim::config::Config;
+use gearbox_sim::model::{FaultKind, GearRef};
+use gearbox_sim::ros::wire::ToothForces;
+use gearbox_sim::scenario::{Player, Scenario};
+use gearbox_sim::sim::{NoHandler, Simulation};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+const TICK: f64 = 1e-3;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gearbox-scenario-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Writes `yaml` (and further files) into a fresh directory; the scenario's path.
+fn scenario_file(name: &str, yaml: &str, files: &[(&str, &str)]) -> PathBuf {
+    let d = tmp(name);
+    for (f, text) in files {
+        std::fs::write(d.join(f), text).unwrap();
+    }
+    let p = d.join("scenario.yaml");
+    std::fs::write(&p, yaml).unwrap();
+    p
+}
+
+fn run_ok(args: &[&str]) -> std::process::Output {
+    let out = common::bin().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// `simulate --scenario` to CSV: columns by name.
+fn simulate_csv(scenario: &Path, duration: &str, extra: &[&str]) -> BTreeMap<String, Vec<f64>> {
+    let csv = scenario.with_extension("csv");
+    let mut args = vec![
+        "simulate",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--duration",
+        duration,
+        "--csv",
+        csv.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    run_ok(&args);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let names: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let mut cols: BTreeMap<String, Vec<f64>> = names.iter().map(|n| (n.clone(), Vec::new())).collect();
+    for l in lines {
+        for (n, v) in names.iter().zip(l.split(',')) {
+            // Contact states are words; only numbers are kept.
+            if let Ok(x) = v.parse::<f64>() {
+                cols.get_mut(n).unwrap().push(x);
+            }
+        }
+    }
+    cols
+}
+
+/// The torque applied over the tick that ended at each row's time.
+fn torque_rows(cols: &BTreeMap<String, Vec<f64>>) -> Vec<(f64, f64)> {
+    cols["t_secs"]
+        .iter()
+        .copied()
+        .zip(cols["carrier_torque_n_m"].iter().copied())
+        .collect()
+}
+
+#[test]
+fn torque_step_and_ramp_act_at_their_times_and_the_ramp_is_linear() {
+    let p = scenario_file(
+        "step-ramp",
+        "seed: 1\ntimeline:\n  - torque_step: { at_s: 0.1, torque_n_m: 216000 }\n  - torque_ramp: { at_s: 0.2, duration_s: 0.1, to_n_m: 90000 }\n",
+        &[],
+    );
+    let rows = torque_rows(&simulate_csv(&p, "0.4", &[]));
+    assert_eq!(rows.len(), 400);
+    for (t, q) in rows {
+        // The tick ending at t started at t - tick and used the value then.
+        let s = t - TICK;
+        let expected = if s < 0.1 - 1e-9 {
+            180e3
+        } else if s < 0.2 - 1e-9 {
+            216e3
+        } else if s < 0.3 {
+            216e3 + (90e3 - 216e3) * (s - 0.2) / 0.1
+        } else {
+            90e3
+        };
+        assert!((q - expected).abs() < 0.01, "t = {t}: {q} N m, expected {expected}");
+    }
+}
+
+#[test]
+fn torque_series_is_interpolated_from_the_csv_relative_to_the_scenario() {
+    let p = scenario_file(
+        "series",
+        "seed: 1\ntimeline:\n  - torque_series: { at_s: 0.1, file: data/gust.csv }\n",
+        &[],
+    );
+    std::fs::create_dir_all(p.parent().unwrap().join("data")).unwrap();
+    std::fs::write(
+        p.parent().unwrap().join("data/gust.csv"),
+        "# a gust\nt_s,torque_n_m,note_x\n0.0,180000,a\n0.1,200000,b\n0.2,160000,c\n",
+    )
+    .unwrap();
+    let rows = torque_rows(&simulate_csv(&p, "0.4", &[]));
+    for (t, q) in rows {
+        let s = t - TICK;
+        let r = s - 0.1;
+        let expected = if r < 0.0 {
+            180e3
+        } else if r < 0.1 {
+            180e3 + 20e3 * r / 0.1
+        } else if r < 0.2 {
+            200e3 - 40e3 * (r - 0.1) / 0.1
+        } else {
+            160e3
+        };
+        assert!((q - expected).abs() < 0.05, "t = {t}: {q}, expected {expected}");
+    }
+}
+
+fn config() -> Config {
+    common::config_with(&[])
+}
+
+fn scenario_from(yaml: &str) -> Scenario {
+    Scenario::from_text(Path::new("test.yaml"), yaml.to_string(), &config()).unwrap()
+}
+
+/// Mean, standard deviation and autocorrelation at lags (in samples).
+fn stats(x: &[f64], lags: &[usize]) -> (f64, f64, Vec<f64>) {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let acf = lags
+        .iter()
+        .map(|&l| x.iter().zip(&x[l..]).map(|(a, b)| (a - mean) * (b - mean)).sum::<f64>() / (x.len() - l) as f64 / var)
+        .collect();
+    (mean, var.sqrt(), acf)
+}
+
+#[test]
+fn turbulence_has_the_given_std_and_correlation_time() {
+    // 2000 s of ticks, 40000 correlation times: the sampling errors are
+    // std(mean) = s sqrt(2 tau / T) = 0.7% of s, and about 0.5% on s and
+    // on the autocorrelation; the tolerances are several times that.
+    let tau = 0.05;
+    let s = scenario_from(&format!(
+        "seed: 3\ntimeline:\n  - turbulence: {{ at_s: 0, std_n_m: 9000, time_scale_s: {tau} }}\n"
+    ));
+    let mut p = Player::new(Arc::new(s), vec![], TICK);
+    let x: Vec<f64> = (0..2_000_000)
+        .map(|k| p.next_tick(k as f64 * TICK).carrier_torque_n_m)
+        .collect();
+    let lags = [25usize, 50, 100];
+    let (mean, std, acf) = stats(&x, &lags);
+    assert!((mean - 180e3).abs() < 0.03 * 9000.0, "mean {mean}");
+    assert!((std / 9000.0 - 1.0).abs() < 0.02, "std {std}");
+    for (l, r) in lags.iter().zip(&acf) {
+        let expected = (-(*l as f64) * TICK / tau).exp();
+        assert!((r - expected).abs() < 0.02, "lag {l}: {r} vs {expected}");
+    }
+    // Integral time scale: sum of the autocorrelation up to where it dies out.
+    let (_, _, all) = stats(&x, &(0..400).collect::<Vec<_>>());
+    let integral = (all.iter().sum::<f64>() - 0.5) * TICK;
+    assert!((integral / tau - 1.0).abs() < 0.05, "integral time scale {integral}");
+
+    // Intensity: a fraction of the deterministic torque, following it.
+    let s = scenario_from(
+        "seed: 4\ntimeline:\n  - turbulence: { at_s: 0, intensity: 0.1, time_scale_s: 0.02 }\n  - torque_step: { at_s: 200, torque_n_m: 90000 }\n",
+    );
+    let mut p = Player::new(Arc::new(s), vec![], TICK);
+    let x: Vec<f64> = (0..400_000)
+        .map(|k| p.next_tick(k as f64 * TICK).carrier_torque_n_m)
+        .collect();
+    let (m1, s1, _) = stats(&x[..200_000], &[]);
+    let (m2, s2, _) = stats(&x[200_000..], &[]);
+    assert!(
+        (m1 - 180e3).abs() < 300.0 && (s1 / 18e3 - 1.0).abs() < 0.03,
+        "{m1} {s1}"
+    );
+    assert!((m2 - 90e3).abs() < 150.0 && (s2 / 9e3 - 1.0).abs() < 0.03, "{m2} {s2}");
+}
+
+#[test]
+fn turbulence_in_simulate_output_and_seeds() {
+    let yaml = "seed: 11\ntimeline:\n  - turbulence: { at_s: 0, std_n_m: 18000, time_scale_s: 0.02 }\n";
+    let p = scenario_file("turb-sim", yaml, &[]);
+    let cols = simulate_csv(&p, "4", &[]);
+    let q = &cols["carrier_torque_n_m"];
+    // 200 correlation times: std(mean) = 7% of s, std(s) about 5%.
+    let (mean, std, acf) = stats(q, &[20]);
+    assert!((mean - 180e3).abs() < 0.25 * 18e3, "mean {mean}");
+    assert!((std / 18e3 - 1.0).abs() < 0.15, "std {std}");
+    assert!((acf[0] - (-1.0f64).exp()).abs() < 0.12, "acf at tau {}", acf[0]);
+    // The same seed again: the same torque to the digit; --seed replaces it.
+    assert_eq!(&simulate_csv(&p, "0.5", &[])["carrier_torque_n_m"][..], &q[..500]);
+    let other = simulate_csv(&p, "0.5", &["--seed", "12"]);
+    assert_ne!(&other["carrier_torque_n_m"][..], &q[..500]);
+}
+
+/// Every message of a bag: (topic, log time, data), plus its metadata and attachments.
+type Bag = (
+    Vec<(String, u64, Vec<u8>)>,
+    BTreeMap<String, String>,
+    Vec<(String, Vec<u8>)>,
+);
+
+fn read_bag(dir: &Path) -> Bag {
+    let (mut msgs, mut meta, mut att) = (Vec::new(), BTreeMap::new(), Vec::new());
+    for f in gearbox_sim::record::bag_files(dir).unwrap() {
+        let buf = std::fs::read(f).unwrap();
+        for m in mcap::MessageStream::new(&buf).unwrap() {
+            let m = m.unwrap();
+            msgs.push((m.channel.topic.clone(), m.log_time, m.data.into_owned()));
+        }
+        let s = mcap::Summary::read(&buf).unwrap().unwrap();
+        for i in &s.metadata_indexes {
+            let m = mcap::read::metadata(&buf, i).unwrap();
+            if m.name == "gearbox_sim" {
+                meta = m.metadata;
+            }
+        }
+        for i in &s.attachment_indexes {
+            let a = mcap::read::attachment(&buf, i).unwrap();
+            att.push((a.name.clone(), a.data.into_owned()));
+        }
+    }
+    (msgs, meta, att)
+}
+
+fn simulate_bag(scenario: &Path, dir: &Path, extra: &[&str]) -> Bag {
+    let _ = std::fs::remove_dir_all(dir);
+    let mut args = vec![
+        "simulate",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--output",
+        dir.to_str().unwrap(),
+        "--no-sync",
+    ];
+    args.extend_from_slice(extra);
+    run_ok(&args);
+    read_bag(dir)
+}
+
+#[test]
+fn same_seed_gives_identical_bags_and_the_bag_carries_the_scenario() {
+    let yaml = "seed: 5\nduration_s: 0.3\ntimeline:\n  - turbulence: { at_s: 0, std_n_m: 20000, time_scale_s: 0.05 }\n  - torque_series: { at_s: 0.1, file: s.csv }\n";
+    let csv = "t_s,torque_n_m\n0,180000\n0.1,220000\n";
+    let p = scenario_file("bags", yaml, &[("s.csv", csv)]);
+    let d = p.parent().unwrap();
+    let (a, b, c) = (d.join("a"), d.join("b"), d.join("c"));
+    let bag_a = simulate_bag(&p, &a, &[]);
+    let bag_b = simulate_bag(&p, &b, &[]);
+    assert_eq!(bag_a.0.len(), 300 * 6, "the scenario's duration_s");
+    assert!(bag_a == bag_b, "two runs of one scenario and seed differ");
+    // Byte for byte, too: nothing in the files depends on the wall clock.
+    for (fa, fb) in gearbox_sim::record::bag_files(&a)
+        .unwrap()
+        .iter()
+        .zip(gearbox_sim::record::bag_files(&b).unwrap().iter())
+    {
+        assert!(
+            std::fs::read(fa).unwrap() == std::fs::read(fb).unwrap(),
+            "{}",
+            fa.display()
+        );
+    }
+    let bag_c = simulate_bag(&p, &c, &["--seed", "6"]);
+    let differ = bag_a.0.iter().zip(&bag_c.0).filter(|(x, y)| x != y).count();
+    assert!(
+        differ > 1000,
+        "another seed must give another run ({differ} messages differ)"
+    );
+    // Reproducible from the bag alone.
+    let (_, meta, att) = &bag_a;
+    assert_eq!(meta["gearbox_sim.seed"], "5");
+    assert_eq!(meta["gearbox_sim.scenario_yaml"], yaml);
+    assert_eq!(meta["gearbox_sim.scenario_file"], p.display().to_string());
+    assert_eq!(bag_c.1["gearbox_sim.seed"], "6");
+    let att: BTreeMap<&str, &[u8]> = att.iter().map(|(n, d)| (n.as_str(), d.as_slice())).collect();
+    assert_eq!(att["gearbox_sim/scenario.yaml"], yaml.as_bytes());
+    assert_eq!(att["gearbox_sim/scenario/s.csv"], csv.as_bytes());
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn aero_entries_switch_the_aero_loads() {
+    let p = scenario_file(
+        "aero",
+        "seed: 1\ntimeline:\n  - aero: { at_s: 0.2, enabled: true }\n  - aero: { at_s: 0.5, enabled: false }\n",
+        &[],
+    );
+    let with = simulate_csv(&p, "0.6", &[]);
+    let none = scenario_file("no-aero", "seed: 1\ntimeline: []\n", &[]);
+    let without = simulate_csv(&none, "0.6", &[]);
+    let on = scenario_file(
+        "aero-on",
+        "seed: 1\ntimeline:\n  - aero: { at_s: 0.0, enabled: true }\n",
+        &[],
+    );
+    let always = simulate_csv(&on, "0.6", &[]);
+    let f = "carrier_ring.bearing_n";
+    // Identical until the switch (the tick that starts at 0.2 s is the first with aero).
+    assert_eq!(&with[f][..200], &without[f][..200]);
+    assert_ne!(&with[f][200..210], &without[f][200..210]);
+    // The mean aero force (41.5 kN on the carrier) shows in the carrier-ring
+    // bearing: the run switched on approaches the run with aero from the start.
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (w, wo, a) = (
+        mean(&with[f][350..500]),
+        mean(&without[f][350..500]),
+        mean(&always[f][350..500]),
+    );
+    assert!((w - wo).abs() > 5e3, "aero on: {w} vs off {wo}");
+    assert!(
+        (w - a).abs() < 0.25 * (w - wo).abs(),
+        "aero on at 0.2 s: {w}, from the start {a}, off {wo}"
+    );
+}
+
+/// Runs `ticks` ticks of `cfg` under scenario `yaml`, calling `each` after every tick.
+fn play(cfg: &Config, yaml: &str, ticks: u64, mut each: impl FnMut(&Simulation, f64)) {
+    let s = Scenario::from_text(Path::new("test.yaml"), yaml.to_string(), cfg).unwrap();
+    let mut sim = Simulation::new(cfg).unwrap();
+    let mut p = Player::new(Arc::new(s), cfg.faults.clone(), sim.tick_secs());
+    for _ in 0..ticks {
+        let start = sim.t_secs();
+        p.apply(&mut sim).unwrap();
+        sim.advance_tick(&mut NoHandler).unwrap();
+        each(&sim, start);
+    }
+}
+
+#[test]
+fn fault_onset_and_growth_reach_the_model_piecewise_constant() {
+    let cfg = config();
+    let yaml = "seed: 1\ngrowth_update_s: 0.02\ntimeline:\n  - fault: { at_s: 0.05, name: c, kind: crack, gear: sun, tooth: 3, severity: 0.1 }\n  - fault_growth: { at_s: 0.1, fault: c, duration_s: 0.1, to_severity: 0.5 }\n";
+    let mut seen = Vec::new();
+    play(&cfg, yaml, 250, |sim, start| {
+        let f = sim.model().faults();
+        assert_eq!(f.len(), 1);
+        assert_eq!(
+            f[0].kind,
+            FaultKind::Crack {
+                gear: GearRef::Sun,
+                tooth: 3
+            }
+        );
+        assert_eq!(f[0].onset_secs, 0.05);
+        seen.push((start, f[0].severity));
+    });
+    for (start, sev) in seen {
+        // Updated every 20 ms to the value at the update instant.
+        let slot = ((start + 1e-9) / 0.02).floor() * 0.02;
+        let expected = if slot < 0.1 {
+            0.1
+        } else {
+            0.1 + 0.4 * ((slot - 0.1) / 0.1).min(1.0)
+        };
+        assert!(
+            (sev - expected).abs() < 1e-12,
+            "tick at {start}: severity {sev}, expected {expected}"
+        );
+    }
+    // And the crack acts: the sun-mesh forces leave the healthy run at its onset.
+    let p = scenario_file("crack", yaml, &[]);
+    let cracked = simulate_csv(&p, "0.3", &[]);
+    let healthy = simulate_csv(&scenario_file("healthy", "seed: 1\ntimeline: []\n", &[]), "0.3", &[]);
+    let f = "planet_1.sun.drive_n";
+    assert_eq!(&cracked[f][..50], &healthy[f][..50], "no change before the onset");
+    assert_ne!(
+        &cracked[f][50..],
+        &healthy[f][50..],
+        "the crack must change the sun mesh"
+    );
+}
+
+#[test]
+fn clearance_changes_ramp_the_bearing_clearance() {
+    let cfg = config();
+    let yaml = "seed: 1\ntimeline:\n  - clearance: { at_s: 0.1, bearing: carrier_ring, clearance_mm: 0.5, duration_s: 0.1, severity: 0.2 }\n  - clearance: { at_s: 0.3, bearing: planet, planet: 1, clearance_mm: 0.05 }\n";
+    let mut last = (0.0, 0.0);
+    play(&cfg, yaml, 350, |sim, start| {
+        let f = sim.model().faults();
+        let cr = f.iter().find(|f| f.name == "clearance.carrier_ring").unwrap();
+        let FaultKind::CarrierRingClearance { clearance_m } = cr.kind else {
+            panic!("{cr:?}")
+        };
+        // From the configured 1.0 mm to 0.5 mm over 0.1 s.
+        let expected = 1e-3 - 0.5e-3 * ((start - 0.1) / 0.1).clamp(0.0, 1.0);
+        assert!((clearance_m - expected).abs() < 1e-12, "{start}: {clearance_m}");
+        assert_eq!(cr.onset_secs, 0.1);
+        last = (clearance_m, cr.severity);
+        if let Some(p) = f.iter().find(|f| f.name == "clearance.planet_1") {
+            assert_eq!(
+                p.kind,
+                FaultKind::PlanetBearingWear {
+                    planet: 1,
+                    clearance_m: 0.05e-3
+                }
+            );
+            assert_eq!(p.onset_secs, 0.3);
+        }
+    });
+    assert_eq!(last, (0.5e-3, 0.2));
+}
+
+/// `simulate --scenario F` fails; its stderr.
+fn refused(name: &str, yaml: &str, files: &[(&str, &str)]) -> String {
+    let p = scenario_file(name, yaml, files);
+    let out = common::bin()
+        .args(["simulate", "--duration", "0.01", "--scenario", p.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "{name} must be refused");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn bad_scenarios_are_refused_naming_the_entry_and_the_constraint() {
+    let cases: [(&str, &str, &[(&str, &str)], &[&str]); 12] = [
+        (
+            "order",
+            "seed: 1\ntimeline:\n  - torque_step: { at_s: 2, torque_n_m: 1 }\n  - aero: { at_s: 1, enabled: true }\n",
+            &[],
+            &["timeline[1] (aero at 1 s)", "at_s = 1 is before the previous entry's 2 s"],
+        ),
+        (
+            "unknown-key",
+            "seed: 1\ntimeline:\n  - torque_ramp: { at_s: 1, duration_s: 1, to_nm: 5 }\n",
+            &[],
+            &["timeline[0].torque_ramp", "unknown field `to_nm`", "line 3"],
+        ),
+        (
+            "unknown-top",
+            "seed: 1\nsed: 2\ntimeline: []\n",
+            &[],
+            &["unknown field `sed`"],
+        ),
+        (
+            "unknown-entry",
+            "seed: 1\ntimeline:\n  - torque_jump: { at_s: 1 }\n",
+            &[],
+            &["timeline[0]", "unknown variant `torque_jump`"],
+        ),
+        (
+            "tooth-99",
+            "seed: 1\ntimeline:\n  - fault: { at_s: 1, name: c, kind: crack, gear: sun, tooth: 99, severity: 0.2 }\n",
+            &[],
+            &["timeline[0] (fault at 1 s)", "tooth 99 of the sun does not exist (it has 16 teeth"],
+        ),
+        (
+            "negative-duration",
+            "seed: 1\ntimeline:\n  - torque_ramp: { at_s: 1, duration_s: -2, to_n_m: 5 }\n",
+            &[],
+            &["timeline[0] (torque_ramp at 1 s)", "duration_s = -2: must be > 0"],
+        ),
+        (
+            "negative-growth",
+            "seed: 1\ntimeline:\n  - fault: { at_s: 1, name: c, kind: crack, gear: sun, tooth: 1, severity: 0.2 }\n  - fault_growth: { at_s: 2, fault: c, duration_s: -1, to_severity: 0.3 }\n",
+            &[],
+            &["timeline[1] (fault_growth at 2 s)", "duration_s = -1: must be >= 0"],
+        ),
+        (
+            "nan",
+            "seed: 1\ntimeline:\n  - torque_step: { at_s: 1, torque_n_m: .nan }\n",
+            &[],
+            &["timeline[0] (torque_step at 1 s)", "torque_n_m = NaN: must be a finite number"],
+        ),
+        (
+            "missing-csv",
+            "seed: 1\ntimeline:\n  - torque_series: { at_s: 0.5, file: nowhere.csv }\n",
+            &[],
+            &["timeline[0] (torque_series at 0.5 s)", "cannot read torque series", "nowhere.csv", "No such file or directory (os error 2)"],
+        ),
+        (
+            "bad-csv",
+            "seed: 1\ntimeline:\n  - torque_series: { at_s: 0, file: s.csv }\n",
+            &[("s.csv", "t_s,torque_n_m\n0,1\n0.5,2\n0.4,3\n")],
+            &["s.csv: line 4: t_s = 0.4 is not after the previous row's 0.5"],
+        ),
+        (
+            "unknown-fault",
+            "seed: 1\ntimeline:\n  - fault_growth: { at_s: 2, fault: c, duration_s: 1, to_severity: 0.3 }\n",
+            &[],
+            &["timeline[0] (fault_growth at 2 s)", "no fault named `c`"],
+        ),
+        (
+            "severity",
+            "seed: 1\ntimeline:\n  - fault: { at_s: 1, name: c, kind: crack, gear: sun, tooth: 1, severity: 0.2 }\n  - fault_growth: { at_s: 2, fault: c, duration_s: 1, to_severity: 1.5 }\n",
+            &[],
+            &["timeline[1] (fault_growth at 2 s)", "to_severity = 1.5: must be in [0, 1)"],
+        ),
+    ];
+    for (name, yaml, files, expected) in cases {
+        let err = refused(name, yaml, files);
+        assert!(
+            err.contains("scenario ") && err.contains("scenario.yaml"),
+            "{name}: {err}"
+        );
+        for e in expected {
+            assert!(err.contains(e), "{name}: `{e}` not in: {err}");
+        }
+    }
+    // A missing scenario file: the file and the OS cause.
+    let out = common::bin()
+        .args(["simulate", "--duration", "0.01", "--scenario", "/nonexistent/s.yaml"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("cannot read scenario /nonexistent/s.yaml") && err.contains("No such file or directory"),
+        "{err}"
+    );
+}
+
+/// Mean net sun-mesh force over all planets of the messages in `[t0, t1)`.
+fn mean_sun_force(msgs: &[(String, u64, Vec<u8>)], t0: f64, t1: f64) -> f64 {
+    let v: Vec<f64> = msgs
+        .iter()
+        .filter(|(topic, t, _)| topic.ends_with("/tooth_forces") && (*t as f64) >= t0 * 1e9 && (*t as f64) < t1 * 1e9)
+        .map(|(_, _, d)| {
+            let (m, _) = cdr_encoding::from_bytes::<ToothForces, byteorder::LittleEndian>(&d[4..]).unwrap();
+            m.sun_drive_force_n
+                .iter()
+                .zip(&m.sun_back_force_n)
+                .map(|(a, b)| a - b)
+                .sum::<f64>()
+        })
+        .collect();
+    assert!(!v.is_empty());
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+#[test]
+fn run_applies_a_scenario_torque_step_in_real_time() {
+    if common::reexec_in_netns("run_applies_a_scenario_torque_step_in_real_time") {
+        return;
+    }
+    let p = scenario_file(
+        "run-step",
+        "seed: 1\nduration_s: 1.0\ntimeline:\n  - torque_step: { at_s: 0.5, torque_n_m: 270000 }\n",
+        &[],
+    );
+    let dir = p.parent().unwrap().join("bag");
+    let out = common::bin()
+        .args([
+            "run",
+            "--quiet",
+            "--scenario",
+            p.to_str().unwrap(),
+            "--record",
+            dir.to_str().unwrap(),
+            "--no-sync",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (msgs, meta, _) = read_bag(&dir);
+    // The scenario's duration_s ended the run.
+    let ticks = msgs.iter().filter(|m| m.0 == "/gearbox/tooth_forces").count();
+    assert_eq!(ticks, 1000, "ticks recorded");
+    assert_eq!(meta["gearbox_sim.seed"], "1");
+    assert!(meta["gearbox_sim.scenario_yaml"].contains("torque_step"));
+    // The net sun-mesh force follows the torque: x1.5 after the step.
+    let before = mean_sun_force(&msgs, 0.2, 0.5);
+    let after = mean_sun_force(&msgs, 0.7, 1.0);
+    assert!((after / before - 1.5).abs() < 0.05, "sun force {before} N -> {after} N");
+    // And matches the same scenario run by `simulate` (one physics, two drivers).
+    let sim_dir = p.parent().unwrap().join("sim-bag");
+    let (sim_msgs, _, _) = simulate_bag(&p, &sim_dir, &[]);
+    let sim_after = mean_sun_force(&sim_msgs, 0.7, 1.0);
+    assert!(
+        (after / sim_after - 1.0).abs() < 1e-3,
+        "run {after} vs simulate {sim_after}"
+    );
+    let _ = std::fs::remove_dir_all(p.parent().unwrap());
+}
