@@ -437,9 +437,17 @@ fn refused(name: &str, yaml: &str, files: &[(&str, &str)]) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// (name, scenario, further files, what the error must say)
+type BadCase = (
+    &'static str,
+    &'static str,
+    &'static [(&'static str, &'static str)],
+    &'static [&'static str],
+);
+
 #[test]
 fn bad_scenarios_are_refused_naming_the_entry_and_the_constraint() {
-    let cases: [(&str, &str, &[(&str, &str)], &[&str]); 12] = [
+    let cases: [BadCase; 12] = [
         (
             "order",
             "seed: 1\ntimeline:\n  - torque_step: { at_s: 2, torque_n_m: 1 }\n  - aero: { at_s: 1, enabled: true }\n",

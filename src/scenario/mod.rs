@@ -100,14 +100,14 @@ pub enum ScenarioError {
         path: PathBuf,
         entry: EntryRef,
         #[source]
-        source: SeriesError,
+        source: Box<SeriesError>,
     },
     /// The scenario's faults together (with the configuration's) do not fit.
     #[error("scenario {}: its faults together", path.display())]
     Faults {
         path: PathBuf,
         #[source]
-        source: FaultError,
+        source: Box<FaultError>,
     },
     /// The fault's own message names it.
     #[error("scenario {}: {entry}", path.display())]
@@ -116,7 +116,7 @@ pub enum ScenarioError {
         entry: EntryRef,
         name: String,
         #[source]
-        source: FaultError,
+        source: Box<FaultError>,
     },
 }
 
@@ -360,7 +360,7 @@ impl<'a> Validator<'a> {
                         ScenarioError::Series {
                             path: self.path.to_path_buf(),
                             entry: entry.clone(),
-                            source,
+                            source: Box::new(source),
                         }
                     })?;
                     s.files.push(ScenarioFile { name: r.file, bytes });
@@ -402,7 +402,7 @@ impl<'a> Validator<'a> {
         }
         s.faults = faults.finish(|source| ScenarioError::Faults {
             path: self.path.to_path_buf(),
-            source,
+            source: Box::new(source),
         })?;
         Ok(s)
     }
@@ -437,7 +437,7 @@ impl Check<'_, '_> {
             path: self.v.path.to_path_buf(),
             entry: self.entry.clone(),
             name: name.to_string(),
-            source,
+            source: Box::new(source),
         }
     }
     pub(crate) fn finite(&self, field: &'static str, value: f64) -> Result<(), ScenarioError> {
