@@ -17,6 +17,7 @@ pub mod msgdef;
 pub mod node;
 pub mod record;
 pub mod ros;
+pub mod scenario;
 pub mod schematic;
 pub mod sensors;
 pub mod sim;

@@ -405,6 +405,7 @@ fn unwritable_directory_is_a_clear_error_naming_the_path() {
             program_version: "t".into(),
             config_json: "{}".into(),
             seed: 0,
+            scenario: None,
         },
         RecordOptions::default(),
     )
@@ -435,6 +436,7 @@ fn unwritable_directory_is_a_clear_error_naming_the_path() {
             program_version: "t".into(),
             config_json: "{}".into(),
             seed: 0,
+            scenario: None,
         },
         RecordOptions::default(),
     )
@@ -518,6 +520,7 @@ fn loss_counter_is_shared_and_continue_keeps_accepting() {
             program_version: "t".into(),
             config_json: "{}".into(),
             seed: 0,
+            scenario: None,
         },
         RecordOptions {
             on_write_error: OnWriteError::Continue,

@@ -8,21 +8,25 @@ use crate::model::GearboxModel;
 use crate::record::SensorTopics;
 use crate::ros::faults::FaultState;
 use crate::ros::wire::SensorMessages;
+use crate::scenario::{Player, Scenario};
 use crate::sensors::Sensors;
-use crate::sim::batch::{simulate_with, SimulateReport};
+use crate::sim::batch::{simulate_with_inputs, SimulateReport};
+use crate::sim::Simulation;
 use crate::telemetry::Sample;
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::Path;
+use std::sync::Arc;
 
 pub(super) fn simulate(
     cfg: &Config,
+    scenario: Option<Scenario>,
     duration: f64,
     summary_json: Option<&Path>,
     csv: Option<&Path>,
     record: Option<(&Path, &RecordArgs)>,
 ) -> Result<()> {
-    let report = execute(cfg, duration, csv, record, true)?;
+    let report = execute(cfg, scenario, duration, csv, record, true)?;
     print_summary(&report);
     if let Some(p) = summary_json {
         std::fs::write(p, serde_json::to_string_pretty(&report)?)
@@ -36,13 +40,14 @@ pub(super) fn simulate(
 /// stderr.
 pub(super) fn execute(
     cfg: &Config,
+    scenario: Option<Scenario>,
     duration: f64,
     csv: Option<&Path>,
     record: Option<(&Path, &RecordArgs)>,
     interactive: bool,
 ) -> Result<SimulateReport> {
     let mut recorder = match record {
-        Some((dir, args)) => Some(start_recording(cfg, dir, args)?),
+        Some((dir, args)) => Some(start_recording(cfg, scenario.as_ref(), dir, args)?),
         None => None,
     };
     let mut record_error = None;
@@ -111,7 +116,14 @@ pub(super) fn execute(
             b.finish_and_clear();
         }
     };
-    let report = simulate_with(cfg, duration, &mut sensors, on_tick, progress);
+    let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
+    let inputs = |sim: &mut Simulation| -> Result<()> {
+        if let Some(p) = player.as_mut() {
+            p.apply(sim).context("scenario: the fault list was refused")?;
+        }
+        Ok(())
+    };
+    let report = simulate_with_inputs(cfg, duration, inputs, &mut sensors, on_tick, progress);
     // Finalize the bag whatever happened, then report.
     let go_on = record.is_some_and(|(_, a)| matches!(a.on_write_error, crate::cli::OnWriteErrorArg::Continue));
     if let Some(r) = recorder {
@@ -214,6 +226,7 @@ fn csv_header(w: &mut impl Write, planets: usize) -> Result<()> {
     for j in 1..=planets {
         write!(w, ",planet_{j}.load_sharing")?;
     }
+    write!(w, ",carrier_torque_n_m")?;
     writeln!(w)?;
     Ok(())
 }
@@ -236,6 +249,7 @@ fn csv_row(w: &mut impl Write, s: &Sample) -> Result<()> {
     for l in &s.load_sharing {
         write!(w, ",{l:.6}")?;
     }
+    write!(w, ",{:.3}", s.carrier_torque_n_m)?;
     writeln!(w)?;
     Ok(())
 }

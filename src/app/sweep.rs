@@ -203,7 +203,7 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
         seed: c.seed,
         no_sync: false,
     };
-    let report = execute(&cfg, plan.duration_secs, None, Some((&partial, &args)), false)?;
+    let report = execute(&cfg, None, plan.duration_secs, None, Some((&partial, &args)), false)?;
     let rel = PathBuf::from("bags").join(&id);
     let bag = out.join(&rel);
     std::fs::rename(&partial, &bag)

@@ -5,7 +5,9 @@
 
 use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
+use crate::model::Loads;
 use crate::ros::faults;
+use crate::scenario::{Player, Scenario};
 use crate::sensors::Sensors;
 use crate::sim::{SimError, Simulation};
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
@@ -31,6 +33,8 @@ pub struct PhysicsOptions {
     pub start_paused: bool,
     /// Memory lock and CPU placement.
     pub realtime: rt::RealtimeOptions,
+    /// Loads and faults over time; the commands act on top (see `apply_scenario`).
+    pub scenario: Option<Arc<Scenario>>,
 }
 
 /// Runs until the duration is reached, shutdown is requested, or a fault
@@ -103,6 +107,13 @@ fn run_inner(
     let mut origin_wall = Instant::now();
     let mut origin_sim = 0.0;
     let mut loads = sim.model().loads().clone();
+    // The last `carrier_torque` command (the configured torque until one comes).
+    let configured_torque = loads.carrier_torque_n_m;
+    let mut commanded_torque = configured_torque;
+    let mut player = opts
+        .scenario
+        .clone()
+        .map(|s| Player::new(s, config.faults.clone(), tick_secs));
     let thread_counts = ThreadCountsSince::start(counters);
     loop {
         if shutdown.load(Ordering::Relaxed) {
@@ -118,6 +129,7 @@ fn run_inner(
             };
             match c {
                 Control::CarrierTorque(t) => {
+                    commanded_torque = t;
                     loads.carrier_torque_n_m = t;
                     loads_changed = true;
                 }
@@ -157,6 +169,10 @@ fn run_inner(
                     sim.prewarm(config.model.carrier_period_secs().min(10.0), vib_period)
                         .map_err(|e| Fault::Start(format!("{e:#}")))?;
                     loads = sim.model().loads().clone();
+                    commanded_torque = configured_torque;
+                    if let Some(p) = player.as_mut() {
+                        p.reset();
+                    }
                     vib.restart(0.0);
                     origin_wall = Instant::now();
                     origin_sim = 0.0;
@@ -184,7 +200,7 @@ fn run_inner(
                 }
             }
         }
-        if loads_changed {
+        if loads_changed && player.is_none() {
             sim.set_loads(loads.clone());
         }
         if paused && steps_pending == 0 {
@@ -197,6 +213,9 @@ fn run_inner(
             steps_pending -= 1;
         }
         let compute_start = Instant::now();
+        if let Some(p) = player.as_mut() {
+            apply_scenario(p, &mut sim, &mut loads, commanded_torque - configured_torque)?;
+        }
         if let Err(e) = sim.advance_tick(&mut vib) {
             return Err(blowup(&e, sim.t_secs()));
         }
@@ -275,6 +294,35 @@ fn run_inner(
             }
         }
     }
+}
+
+/// The scenario's inputs of the next tick, with the commands on top: the
+/// carrier torque is the scenario's plus `torque_offset_n_m` (the last
+/// `carrier_torque` command minus the configured torque, so without a
+/// command the scenario's torque holds and a command shifts it); the
+/// `aero_load` wrench adds as always; an `aero` entry switches the aero
+/// load as the `aero.enabled` parameter does (the later one holds).
+fn apply_scenario(
+    p: &mut Player,
+    sim: &mut Simulation,
+    loads: &mut Loads,
+    torque_offset_n_m: f64,
+) -> Result<(), Fault> {
+    let inputs = p.next_tick(sim.t_secs());
+    loads.carrier_torque_n_m = inputs.carrier_torque_n_m + torque_offset_n_m;
+    if let Some(on) = inputs.aero_enabled {
+        loads.aero.enabled = on;
+    }
+    if *loads != *sim.model().loads() {
+        sim.set_loads(loads.clone());
+    }
+    if inputs.faults_changed {
+        sim.set_faults(p.faults()).map_err(|e| Fault::Scenario {
+            t_secs: sim.t_secs(),
+            detail: e.to_string(),
+        })?;
+    }
+    Ok(())
 }
 
 /// Publishes the physics thread's page faults and preemptions since the

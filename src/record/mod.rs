@@ -47,7 +47,9 @@ pub use read::{
 };
 pub use sensors::SensorTopics;
 pub use sink::{dof_names, SinkOptions, TelemetryRecorder, TELEMETRY_TOPICS};
-pub use writer::{BagSummary, BagWriter, ChannelId, LossCounter, OnWriteError, RecordOptions, RunInfo};
+pub use writer::{
+    BagSummary, BagWriter, ChannelId, LossCounter, OnWriteError, RecordOptions, RecordedScenario, RunInfo,
+};
 
 use std::path::PathBuf;
 use thiserror::Error;
