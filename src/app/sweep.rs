@@ -200,7 +200,7 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
         namespace: "/gearbox".into(),
         include: vec![],
         exclude: vec![],
-        seed: c.seed,
+        seed: Some(c.seed),
         no_sync: false,
     };
     let report = execute(&cfg, None, plan.duration_secs, None, Some((&partial, &args)), false)?;
