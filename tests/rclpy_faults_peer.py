@@ -168,6 +168,10 @@ class Peer:
         wanted = [f"{NS}/{s}" for s in ("pause", "step", "reset", "inject_fault", "clear_faults")]
         topics = [f"{NS}/{t}" for t in ("faults", "tooth_forces", "tooth_contacts")]
         while time.monotonic() < deadline:
+            # Asking a node's services before discovery has brought the node raises.
+            if (NODE, NS) not in self.node.get_node_names_and_namespaces():
+                time.sleep(0.1)
+                continue
             srvs = dict(self.node.get_service_names_and_types_by_node(NODE, NS))
             if all(s in srvs for s in wanted) and all(self.node.get_publishers_info_by_topic(t) for t in topics):
                 self.report["service_types"] = {s: srvs[s] for s in wanted}

@@ -272,7 +272,8 @@ fn same_seed_gives_identical_bags_and_the_bag_carries_the_scenario() {
     let (a, b, c) = (d.join("a/bag"), d.join("b/bag"), d.join("c/bag"));
     let bag_a = simulate_bag(&p, &a, &[]);
     let bag_b = simulate_bag(&p, &b, &[]);
-    assert_eq!(bag_a.0.len(), 300 * 6, "the scenario's duration_s");
+    // Six topics a tick (tooth_contacts among them), plus the latched faults message.
+    assert_eq!(bag_a.0.len(), 300 * 7 + 1, "the scenario's duration_s");
     assert!(bag_a == bag_b, "two runs of one scenario and seed differ");
     // Byte for byte, too: nothing in the files depends on the wall clock.
     for (fa, fb) in gearbox_sim::record::bag_files(&a)
