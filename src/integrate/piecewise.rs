@@ -183,17 +183,43 @@ struct Regime {
     /// times `u`), valid while `forced_gen[k]` equals the stepper's `u_gen`.
     forced: Vec<Vec<f64>>,
     forced_gen: Vec<u64>,
-    /// `P A_v`: the guards' second derivatives are `(P A_v) z`, column-major
-    /// with the probe's padded stride; the `u` columns times `u` are cached
-    /// in `accel_forced` while `accel_gen` equals the stepper's `u_gen`.
-    probe_accel: Vec<f64>,
-    accel_forced: Vec<f64>,
-    accel_gen: u64,
-    /// With sampling on: `A_v`, the acceleration rows of `A`, column-major
-    /// with stride `n` rounded up to 8, and its constant-force part.
-    accel: Vec<f64>,
-    accel_u: Vec<f64>,
-    accel_u_gen: u64,
+    /// `P A_v`: the guards' second derivatives are `(P A_v) z`, with the
+    /// probe's padded stride.
+    probe_accel: Affine,
+    /// With sampling on: `A_v`, the acceleration rows of `A` (stride `n`
+    /// rounded up to 8); empty otherwise.
+    accel: Affine,
+}
+
+/// `M z` for a column-major `M` over the augmented state, whose `u`
+/// columns times `u` are cached while the stepper's `u_gen` is unchanged.
+struct Affine {
+    m: Vec<f64>,
+    forced: Vec<f64>,
+    gen: u64,
+}
+
+impl Affine {
+    fn new(m: Vec<f64>, stride: usize) -> Self {
+        Affine {
+            m,
+            forced: vec![0.0; stride],
+            gen: 0,
+        }
+    }
+
+    /// `out = M z`; `rows` is where the `u` part of `z` starts.
+    fn apply(&mut self, kernel: MatVec, rows: usize, u_gen: u64, z: &[f64], out: &mut [f64]) {
+        let stride = self.forced.len();
+        if self.gen != u_gen {
+            kernel(&self.m[stride * rows..], &z[rows..], &mut self.forced);
+            self.gen = u_gen;
+        }
+        kernel(&self.m[..stride * rows], &z[..rows], out);
+        for (o, f) in out.iter_mut().zip(&self.forced) {
+            *o += f;
+        }
+    }
 }
 
 /// Multiplicative hash for the `u128` regime keys (SipHash is needlessly
@@ -838,18 +864,15 @@ impl PiecewiseExact {
         } else {
             Vec::new()
         };
+        let accel_stride = if accel.is_empty() { 0 } else { n.next_multiple_of(8) };
         Regime {
-            accel_u: vec![0.0; if accel.is_empty() { 0 } else { n.next_multiple_of(8) }],
-            accel,
-            accel_u_gen: 0,
+            accel: Affine::new(accel, accel_stride),
             levels,
             a: a_cm,
             c: self.c_scratch.clone(),
             forced,
             forced_gen: vec![0; count],
-            probe_accel,
-            accel_forced: vec![0.0; ms],
-            accel_gen: 0,
+            probe_accel: Affine::new(probe_accel, ms),
         }
     }
 
@@ -903,17 +926,21 @@ impl PiecewiseExact {
     /// `z_end = exp(A s) src` for `0 < s <= substep` in regime `key`, with
     /// `src` = `z` or `z_lo`: the binary digits of `s / substep` pick the
     /// precomputed powers; what is left below the finest one is an Euler step.
-    fn propagate(&mut self, s: f64, src_is_z: bool) {
-        let src = if src_is_z { &self.z } else { &self.z_lo };
-        self.pstats.propagations += 1;
-        let p = Propagator {
+    fn propagator(&self) -> Propagator {
+        Propagator {
             kernel: self.kernel,
             u_gen: self.u_gen,
             rows: self.rows,
             stride: self.stride,
             substep_secs: self.opts.substep_secs,
             levels: self.opts.levels,
-        };
+        }
+    }
+
+    fn propagate(&mut self, s: f64, src_is_z: bool) {
+        let src = if src_is_z { &self.z } else { &self.z_lo };
+        self.pstats.propagations += 1;
+        let p = self.propagator();
         p.run(
             &mut self.regimes[self.cur],
             s,
@@ -929,19 +956,12 @@ impl PiecewiseExact {
     /// `(t0, t1]` accepted in the current regime (`z` at its start, `z_end`
     /// at its end), after those of earlier windows.
     fn emit_samples(&mut self, t0: f64, t1: f64) {
+        let prop = self.propagator();
         let Some(sp) = self.sampling.as_mut() else {
             return;
         };
         let (p, n) = (sp.period_secs, self.n);
         let eps = 1e-9 * p;
-        let prop = Propagator {
-            kernel: self.kernel,
-            u_gen: self.u_gen,
-            rows: self.rows,
-            stride: self.stride,
-            substep_secs: self.opts.substep_secs,
-            levels: self.opts.levels,
-        };
         let s_level = self.opts.levels + 1;
         let regime = &mut self.regimes[self.cur];
         let mut first = true;
@@ -983,20 +1003,9 @@ impl PiecewiseExact {
                 }
                 &sp.z
             };
-            // a = A_v z, the constant-force part cached per `u`.
-            let ns = sp.a_tmp.len();
-            if regime.accel_u_gen != self.u_gen {
-                (self.kernel)(
-                    &regime.accel[ns * self.rows..],
-                    &state[self.rows..],
-                    &mut regime.accel_u,
-                );
-                regime.accel_u_gen = self.u_gen;
-            }
-            (self.kernel)(&regime.accel[..ns * self.rows], &state[..self.rows], &mut sp.a_tmp);
-            for (a, u) in sp.a_tmp.iter_mut().zip(&regime.accel_u) {
-                *a += u;
-            }
+            regime
+                .accel
+                .apply(self.kernel, self.rows, self.u_gen, state, &mut sp.a_tmp);
             sp.times.push(tk);
             sp.states.extend_from_slice(&state[..2 * n]);
             sp.accels.extend_from_slice(&sp.a_tmp[..n]);
@@ -1018,21 +1027,14 @@ impl PiecewiseExact {
     /// The deflections' accelerations at `z` (start) or `z_end` into `da0`
     /// or `da1`: `(P A_v) z`, the constant-force part cached per regime.
     fn accelerations(&mut self, start: bool) {
-        let (rows, ms, u_gen, k) = (self.rows, self.m_stride, self.u_gen, self.kernel);
-        let regime = &mut self.regimes[self.cur];
         let (z, out) = if start {
             (&self.z, &mut self.da0)
         } else {
             (&self.z_end, &mut self.da1)
         };
-        if regime.accel_gen != u_gen {
-            k(&regime.probe_accel[ms * rows..], &z[rows..], &mut regime.accel_forced);
-            regime.accel_gen = u_gen;
-        }
-        k(&regime.probe_accel[..ms * rows], &z[..rows], out);
-        for (o, f) in out.iter_mut().zip(&regime.accel_forced) {
-            *o += f;
-        }
+        self.regimes[self.cur]
+            .probe_accel
+            .apply(self.kernel, self.rows, self.u_gen, z, out);
     }
 
     fn select_guards<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) {
