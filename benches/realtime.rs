@@ -26,10 +26,16 @@ fn main() {
     let flag = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1));
     let duration: f64 = flag("--duration").and_then(|v| v.parse().ok()).unwrap_or(60.0);
     let load: usize = flag("--load").and_then(|v| v.parse().ok()).unwrap_or(0);
+    // Everything after `--ros-args` goes to the node (sensors, faults, ...).
+    let node_args: Vec<String> = args
+        .iter()
+        .position(|a| a == "--ros-args")
+        .map_or(Vec::new(), |i| args[i..].to_vec());
     if std::env::var_os("GEARBOX_IN_NETNS").is_none() {
         let status = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
             .arg(std::env::current_exe().unwrap())
             .args(["--duration", &duration.to_string(), "--load", &load.to_string()])
+            .args(&node_args)
             .env("GEARBOX_IN_NETNS", "1")
             .status()
             .expect("scripts/netns-run");
@@ -63,6 +69,7 @@ fn main() {
             "--report-json",
             report.to_str().unwrap(),
         ])
+        .args(&node_args)
         .spawn()
         .expect("build first: cargo build --release");
     let loadavg = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
@@ -114,8 +121,13 @@ fn main() {
             .unwrap_or(f64::NAN)
     };
     println!(
-        "gearbox-sim run, {duration} s at 1 kHz, real-time factor 1 ({} ticks), competing load: {load} busy threads",
-        r["ticks"]
+        "gearbox-sim run, {duration} s at 1 kHz, real-time factor 1 ({} ticks), competing load: {load} busy threads{}",
+        r["ticks"],
+        if node_args.is_empty() {
+            String::new()
+        } else {
+            format!(", node {}", node_args.join(" "))
+        }
     );
     println!(
         "machine: load average {} at the start; per CPU over the run: {}",

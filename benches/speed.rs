@@ -472,27 +472,41 @@ fn speed(duration: f64, reps: usize, rows: &[String], only: Option<usize>) {
             abs_tol_m,
             max_step_secs,
         };
-        // Sensors: one accelerometer and the tacho, on top of the row.
-        let with_sensors = |rate: &str| {
+        // Sensors: one accelerometer and the tacho, on top of the row; and
+        // a sun-tooth crack (issue 12's speed case), with and without them.
+        let crack = [
+            "faults.crack.kind:=crack",
+            "faults.crack.gear:=sun",
+            "faults.crack.tooth:=0",
+            "faults.crack.severity:=0.3",
+        ];
+        let with = |rate: Option<&str>, cracked: bool| {
             let mut o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-            o.push(format!("simulation.vibration_sample_rate_hz:={rate}"));
-            o.push("sensors.accelerometers.top.angle_deg:=90.0".into());
-            o.push("sensors.tacho.enabled:=true".into());
+            if let Some(rate) = rate {
+                o.push(format!("simulation.vibration_sample_rate_hz:={rate}"));
+                o.push("sensors.accelerometers.top.angle_deg:=90.0".into());
+                o.push("sensors.tacho.enabled:=true".into());
+            }
+            if cracked {
+                o.extend(crack.iter().map(|s| s.to_string()));
+            }
             ConfigSource {
                 overrides: o,
                 ..Default::default()
             }
             .load()
-            .unwrap_or_else(|e| panic!("row {name} with sensors: {e}"))
+            .unwrap_or_else(|e| panic!("row {name} with sensors or a crack: {e}"))
         };
         let cfgs = [
             base.clone(),
             base.clone(),
             base.clone(),
-            with_sensors("10000.0"),
-            with_sensors("51200.0"),
+            with(Some("10000.0"), false),
+            with(Some("51200.0"), false),
+            with(None, true),
+            with(Some("51200.0"), true),
         ];
-        let cases: [(&str, IntegratorSettings, PiecewiseOptions, bool); 5] = [
+        let cases: [(&str, IntegratorSettings, PiecewiseOptions, bool); 7] = [
             ("default", base.integrator.clone(), PiecewiseOptions::default(), false),
             ("no guards, same sub", base.integrator.clone(), noguard.clone(), false),
             ("old default 100us", old, noguard, false),
@@ -504,6 +518,18 @@ fn speed(duration: f64, reps: usize, rows: &[String], only: Option<usize>) {
             ),
             (
                 "default + 51.2 kHz accel+tacho",
+                base.integrator.clone(),
+                PiecewiseOptions::default(),
+                true,
+            ),
+            (
+                "default + sun crack",
+                base.integrator.clone(),
+                PiecewiseOptions::default(),
+                false,
+            ),
+            (
+                "+ crack + 51.2k accel+tacho",
                 base.integrator.clone(),
                 PiecewiseOptions::default(),
                 true,

@@ -35,6 +35,9 @@ impl StepHandler for Recorder {
     fn sample_period_secs(&self) -> Option<f64> {
         Some(self.period_secs)
     }
+    fn sample_states(&self) -> bool {
+        true
+    }
     fn on_sample(&mut self, _: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
         self.times.push(t);
         self.states.push(y.to_vec());
@@ -159,5 +162,89 @@ fn issue12_sampling_leaves_the_trajectory_unchanged() {
     let scale = without.state()[..dofs].iter().fold(0.0f64, |m, v| m.max(v.abs()));
     for (a, b) in with.state()[..dofs].iter().zip(&without.state()[..dofs]) {
         assert!((a - b).abs() < 1e-7 * scale, "{a} vs {b}");
+    }
+}
+
+/// Keeps every sample's outputs only (the exact stepper then propagates
+/// the outputs alone).
+struct OutputRecorder {
+    period_secs: f64,
+    times: Vec<f64>,
+    outputs: Vec<Vec<f64>>,
+}
+
+impl StepHandler for OutputRecorder {
+    fn on_step(&mut self, _: &GearboxModel, _: f64, _: f64, _: &[f64]) {}
+    fn sample_period_secs(&self) -> Option<f64> {
+        Some(self.period_secs)
+    }
+    fn on_outputs(&mut self, _: &GearboxModel, t: f64, o: &[f64]) {
+        self.times.push(t);
+        self.outputs.push(o.to_vec());
+    }
+}
+
+#[test]
+fn issue12_propagated_outputs_equal_the_outputs_of_the_sampled_states() {
+    // The output propagators `C exp(A j p)` give what the state sampler's
+    // states give through the outputs' definition, at 51.2 kHz and at a
+    // period that does not divide the substep (off-grid windows), with a
+    // tooth crack and gravity (harmonic forcing) on.
+    for (name, rate, overrides) in [
+        ("paper", 51_200.0, &[][..]),
+        ("planets4", 51_200.0, &["planets.count:=4"][..]),
+        (
+            "crack, 3 kHz",
+            3_000.0,
+            &[
+                "faults.c.kind:=crack",
+                "faults.c.gear:=sun",
+                "faults.c.tooth:=0",
+                "faults.c.severity:=0.4",
+            ][..],
+        ),
+        ("aero, 2 kHz", 2_000.0, &["aero.enabled:=true"][..]),
+    ] {
+        let cfg = config(overrides);
+        let secs = 0.05;
+        let (rec, states_sim) = sampled(&cfg, rate, secs);
+        let mut sim = Simulation::new(&cfg).unwrap();
+        let mut out = OutputRecorder {
+            period_secs: 1.0 / rate,
+            times: Vec::new(),
+            outputs: Vec::new(),
+        };
+        for _ in 0..(secs * cfg.simulation.tick_rate_hz).round() as u64 {
+            sim.advance_tick(&mut out).unwrap();
+        }
+        assert_eq!(out.times, rec.times, "{name}: the same sample times");
+        let model = states_sim.model();
+        let mut o = vec![0.0; model.output_count()];
+        let mut scale = vec![0.0f64; o.len()];
+        let mut worst = vec![0.0f64; o.len()];
+        let mut model = model.clone();
+        for ((y, a), (&t, got)) in rec
+            .states
+            .iter()
+            .zip(&rec.accels)
+            .zip(out.times.iter().zip(&out.outputs))
+        {
+            // The stiffness of the interval just before `t`, as the window there has it.
+            model.prepare_interval(t - 1e-9, t);
+            model.outputs_from_state(y, a, &mut o);
+            for i in 0..o.len() {
+                scale[i] = scale[i].max(o[i].abs());
+                worst[i] = worst[i].max((got[i] - o[i]).abs());
+            }
+        }
+        let rel: Vec<f64> = worst.iter().zip(&scale).map(|(w, s)| w / s.max(1e-300)).collect();
+        eprintln!(
+            "{name}: outputs off by {:.1e} of their largest (worst)",
+            rel.iter().fold(0.0f64, |m, v| m.max(*v))
+        );
+        for (i, r) in rel.iter().enumerate() {
+            assert!(scale[i] > 0.0, "{name}: output {i} is never zero throughout");
+            assert!(*r < 1e-7, "{name}: output {i} off by {r:e} of its largest");
+        }
     }
 }

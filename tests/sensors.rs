@@ -38,9 +38,9 @@ impl StepHandler for Spy {
     fn sample_period_secs(&self) -> Option<f64> {
         self.sensors.sample_period_secs()
     }
-    fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
+    fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
         let before = self.sensors.batch().samples();
-        self.sensors.on_sample(model, t, y, a);
+        self.sensors.on_outputs(model, t, o);
         if self.sensors.batch().samples() > before {
             self.times.push(t);
         }
@@ -144,12 +144,14 @@ fn sample_values_equal_the_state_evaluated_at_their_time() {
     let n = a[0].len();
     let dofs = sim.model().dofs();
     let mut dy = vec![0.0; 2 * dofs];
+    let mut o = vec![0.0; sim.model().output_count()];
     for k in 1..=n as u64 {
         sim.advance_tick(&mut NoHandler).unwrap();
         assert!((sim.t_secs() - k as f64 / rate).abs() < 1e-15);
         // Accelerations from the right-hand side (the interval just ended).
         sim.model().rhs(sim.t_secs(), sim.state(), &mut dy);
-        s.sample(sim.model(), k, sim.t_secs(), sim.state(), &dy[dofs..]);
+        sim.model().outputs_from_state(sim.state(), &dy[dofs..], &mut o);
+        s.sample(sim.model(), k, sim.t_secs(), &o);
     }
     for (c, ch) in a.iter().enumerate() {
         let b: Vec<f64> = s.batch().channel(c).collect();

@@ -8,7 +8,7 @@ pub mod piecewise;
 mod rk4;
 
 pub use dopri5::{Dopri5, Dopri5Options};
-pub use piecewise::{PiecewiseExact, PiecewiseOptions};
+pub use piecewise::{PiecewiseExact, PiecewiseOptions, SampleKind};
 pub use rk4::Rk4;
 
 use serde::Serialize;

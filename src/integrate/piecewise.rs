@@ -98,6 +98,31 @@ pub trait PiecewiseLinear: OdeSystem {
     /// An upper bound on the natural frequency of every regime (rad/s): the
     /// fastest content a guard can have between events.
     fn frequency_bound_rad_per_s(&self) -> f64;
+    /// How many outputs a sampler reads instead of the state (see
+    /// [`SampleKind::Outputs`]); 0: none.
+    fn output_count(&self) -> usize {
+        0
+    }
+    /// The outputs in regime `key` as linear functions of the state:
+    /// `o = Cs y + Ca a + d`, `y = [x; v]`, `a` the accelerations; `cs`
+    /// row-major `output_count() x 2n`, `ca` row-major `output_count() x n`
+    /// (both zeroed on entry), `d` the constants.
+    fn regime_outputs(&self, _key: u128, _cs: &mut [f64], _ca: &mut [f64], _d: &mut [f64]) {}
+    /// The outputs at state `y` with accelerations `a`, as
+    /// [`regime_outputs`](Self::regime_outputs) defines them (used where no
+    /// regime holds).
+    fn outputs(&self, _y: &[f64], _a: &[f64], _out: &mut [f64]) {}
+}
+
+/// What the exact stepper produces at each sample time inside its steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SampleKind {
+    /// The state and the accelerations (`2n + n` values).
+    States,
+    /// Only the system's outputs ([`PiecewiseLinear::output_count`] values),
+    /// from per-regime output propagators `C exp(A j p)`: a product with a
+    /// few rows per sample instead of the whole state's.
+    Outputs,
 }
 
 /// Settings of the exact stepper.
@@ -186,9 +211,14 @@ struct Regime {
     /// `P A_v`: the guards' second derivatives are `(P A_v) z`, with the
     /// probe's padded stride.
     probe_accel: Affine,
-    /// With sampling on: `A_v`, the acceleration rows of `A` (stride `n`
-    /// rounded up to 8); empty otherwise.
+    /// With state sampling on: `A_v`, the acceleration rows of `A` (stride
+    /// `n` rounded up to 8); empty otherwise.
     accel: Affine,
+    /// With output sampling on: `C exp(A j p)` for `j = 0..=J` (`J` sample
+    /// periods per substep), column-major over the augmented state with the
+    /// outputs' padded stride, and the outputs' constants `d`.
+    outputs: Vec<Affine>,
+    output_offset: Vec<f64>,
 }
 
 /// `M z` for a column-major `M` over the augmented state, whose `u`
@@ -320,6 +350,14 @@ pub struct PiecewiseExact {
 /// [`PiecewiseExact::samples`]).
 struct Sampling {
     period_secs: f64,
+    kind: SampleKind,
+    /// Outputs per sample time and their padded stride (output sampling).
+    n_out: usize,
+    out_stride: usize,
+    /// `n_out` values per sample time (output sampling).
+    outputs: Vec<f64>,
+    /// One output vector, padded.
+    o_tmp: Vec<f64>,
     /// Index `k` of the next sample time `k p` to produce.
     next: u64,
     times: Vec<f64>,
@@ -478,7 +516,8 @@ fn matvec_generic(m: &[f64], v: &[f64], out: &mut [f64]) {
 }
 
 /// `out = M v` with `M` column-major, column stride `out.len()` (a
-/// multiple of 8, rows zero-padded). Rows go in blocks whose sums stay in
+/// multiple of 8, or 4, 12 or 20 for the few rows of the output
+/// propagators; rows zero-padded). Rows go in blocks whose sums stay in
 /// registers across all columns; blocks of 32 to 48 rows keep enough
 /// independent FMA chains in flight to hide the FMA latency.
 #[inline(always)]
@@ -487,7 +526,10 @@ fn matvec_blocks(m: &[f64], v: &[f64], out: &mut [f64]) {
     // Whole columns at once where they fit in registers: fixed-size
     // chunks, so the loop has no bounds checks.
     match stride {
+        4 => return whole::<4>(m, v, out),
         8 => return whole::<8>(m, v, out),
+        12 => return whole::<12>(m, v, out),
+        20 => return whole::<20>(m, v, out),
         16 => return whole::<16>(m, v, out),
         24 => return whole::<24>(m, v, out),
         32 => return whole::<32>(m, v, out),
@@ -676,8 +718,20 @@ impl PiecewiseExact {
     /// substep is rounded down to a multiple of the period, so full
     /// windows start on sample times. Regimes are rebuilt on a change.
     pub fn set_sample_period(&mut self, period_secs: Option<f64>) {
+        self.set_sampling(period_secs, SampleKind::States, 0);
+    }
+
+    /// As [`set_sample_period`](Self::set_sample_period), producing `kind`
+    /// at each sample time; `outputs` is the system's
+    /// [`output_count`](PiecewiseLinear::output_count) (for `Outputs`).
+    pub fn set_sampling(&mut self, period_secs: Option<f64>, kind: SampleKind, outputs: usize) {
         let p = period_secs.filter(|p| p.is_finite() && *p > 0.0);
-        if p == self.sampling.as_ref().map(|s| s.period_secs) {
+        if p == self.sampling.as_ref().map(|s| s.period_secs)
+            && self
+                .sampling
+                .as_ref()
+                .is_none_or(|s| s.kind == kind && s.n_out == outputs)
+        {
             return;
         }
         self.cache.clear();
@@ -689,12 +743,19 @@ impl PiecewiseExact {
                 self.opts.substep_secs = per * p;
             }
             let cap = (self.opts.substep_secs / p).ceil() as usize + 2;
+            let states = kind == SampleKind::States;
+            let out_stride = outputs.next_multiple_of(4);
             Sampling {
                 period_secs: p,
+                kind,
+                n_out: outputs,
+                out_stride,
+                outputs: Vec::with_capacity(if states { 0 } else { cap * outputs }),
+                o_tmp: vec![0.0; out_stride],
                 next: 0,
                 times: Vec::with_capacity(cap),
-                states: Vec::with_capacity(cap * 2 * self.n),
-                accels: Vec::with_capacity(cap * self.n),
+                states: Vec::with_capacity(if states { cap * 2 * self.n } else { 0 }),
+                accels: Vec::with_capacity(if states { cap * self.n } else { 0 }),
                 a_tmp: vec![0.0; self.n.next_multiple_of(8)],
                 dy: vec![0.0; 2 * self.n],
                 z: vec![0.0; self.na],
@@ -710,6 +771,14 @@ impl PiecewiseExact {
         self.sampling
             .as_ref()
             .map_or((&[], &[], &[]), |s| (&s.times[..], &s.states[..], &s.accels[..]))
+    }
+
+    /// With output sampling: the sample times in the last step and the
+    /// outputs there (`output_count` per time).
+    pub fn sample_outputs(&self) -> (&[f64], &[f64]) {
+        self.sampling
+            .as_ref()
+            .map_or((&[], &[]), |s| (&s.times[..], &s.outputs[..]))
     }
 
     pub fn t(&self) -> f64 {
@@ -774,7 +843,9 @@ impl PiecewiseExact {
         fresh.stats = std::mem::take(&mut self.stats);
         fresh.pstats = std::mem::take(&mut self.pstats);
         // Sampling as before (the sample index comes from `t` at each step).
-        fresh.set_sample_period(self.sampling.as_ref().map(|s| s.period_secs));
+        if let Some(sp) = &self.sampling {
+            fresh.set_sampling(Some(sp.period_secs), sp.kind, sp.n_out);
+        }
         *self = fresh;
     }
 
@@ -852,7 +923,7 @@ impl PiecewiseExact {
             }
         }
         // A_v for the samples' accelerations.
-        let accel = if self.sampling.is_some() {
+        let accel = if self.sampling.as_ref().is_some_and(|s| s.kind == SampleKind::States) {
             let ns = n.next_multiple_of(8);
             let mut av = vec![0.0; ns * na];
             for j in 0..na {
@@ -865,7 +936,13 @@ impl PiecewiseExact {
             Vec::new()
         };
         let accel_stride = if accel.is_empty() { 0 } else { n.next_multiple_of(8) };
+        let (outputs, output_offset) = match &self.sampling {
+            Some(sp) if sp.kind == SampleKind::Outputs => self.output_propagators(sys, key, &a, levels.last()),
+            _ => (Vec::new(), Vec::new()),
+        };
         Regime {
+            outputs,
+            output_offset,
             accel: Affine::new(accel, accel_stride),
             levels,
             a: a_cm,
@@ -874,6 +951,54 @@ impl PiecewiseExact {
             forced_gen: vec![0; count],
             probe_accel: Affine::new(probe_accel, ms),
         }
+    }
+
+    /// `C exp(A j p)` for `j = 0..=J` and the constants `d` of regime
+    /// `key`'s outputs: `C = [Cs, 0, 0] + Ca A_v` over the augmented state;
+    /// `e_p` is `exp(A p)` (top block row, column-major), absent when the
+    /// period exceeds the substep (then `J = 0`).
+    fn output_propagators<S: PiecewiseLinear>(
+        &self,
+        sys: &S,
+        key: u128,
+        a: &DMatrix<f64>,
+        e_p: Option<&Vec<f64>>,
+    ) -> (Vec<Affine>, Vec<f64>) {
+        let (n, na, rows, stride) = (self.n, self.na, self.rows, self.stride);
+        let sp = self.sampling.as_ref().expect("output sampling");
+        let (no, os) = (sp.n_out, sp.out_stride);
+        let (mut cs, mut ca, mut d) = (vec![0.0; no * 2 * n], vec![0.0; no * n], vec![0.0; no]);
+        sys.regime_outputs(key, &mut cs, &mut ca, &mut d);
+        let mut c = DMatrix::<f64>::zeros(no, na);
+        for o in 0..no {
+            for j in 0..2 * n {
+                c[(o, j)] = cs[o * 2 * n + j];
+            }
+            for k in 0..n {
+                let w = ca[o * n + k];
+                if w != 0.0 {
+                    for j in 0..na {
+                        c[(o, j)] += w * a[(n + k, j)];
+                    }
+                }
+            }
+        }
+        let per = (self.opts.substep_secs / sp.period_secs + 1e-6).floor() as usize;
+        let mut out = vec![Affine::new(column_major_padded(&c, no, os), os)];
+        if let (Some(e_p), true) = (e_p, per >= 1) {
+            // exp(A p) = [[E, F], [0, I]] from its stored top rows.
+            let mut e = DMatrix::<f64>::identity(na, na);
+            for j in 0..na {
+                for i in 0..rows {
+                    e[(i, j)] = e_p[j * stride + i];
+                }
+            }
+            for _ in 0..per {
+                c = &c * &e;
+                out.push(Affine::new(column_major_padded(&c, no, os), os));
+            }
+        }
+        (out, d)
     }
 
     /// Makes `key` the current regime, building it if new.
@@ -960,6 +1085,9 @@ impl PiecewiseExact {
         let Some(sp) = self.sampling.as_mut() else {
             return;
         };
+        if sp.kind == SampleKind::Outputs {
+            return self.emit_outputs(t0, t1);
+        }
         let (p, n) = (sp.period_secs, self.n);
         let eps = 1e-9 * p;
         let s_level = self.opts.levels + 1;
@@ -1009,6 +1137,71 @@ impl PiecewiseExact {
             sp.times.push(tk);
             sp.states.extend_from_slice(&state[..2 * n]);
             sp.accels.extend_from_slice(&sp.a_tmp[..n]);
+            self.pstats.samples += 1;
+        }
+    }
+
+    /// [`emit_samples`](Self::emit_samples) for output sampling: each
+    /// output is `C exp(A j p) z_b + d` from a base state `z_b` (the window
+    /// start when it is on the sample grid, else the first sample's state),
+    /// so no state is formed per sample.
+    fn emit_outputs(&mut self, t0: f64, t1: f64) {
+        let prop = self.propagator();
+        let Some(sp) = self.sampling.as_mut() else {
+            return;
+        };
+        let p = sp.period_secs;
+        let eps = 1e-9 * p;
+        let regime = &mut self.regimes[self.cur];
+        let top = regime.outputs.len() - 1;
+        // The base is `z` (or `sp.z` once an off-grid start was propagated);
+        // `j`: sample periods from it.
+        let (mut base_is_z, mut j, mut first) = (true, 0usize, true);
+        loop {
+            let tk = sp.next as f64 * p;
+            if tk > t1 + eps {
+                break;
+            }
+            sp.next += 1;
+            if tk <= t0 + eps {
+                continue;
+            }
+            if sp.times.len() == sp.times.capacity() {
+                // Cannot happen with the capacity set for the substep; never grow.
+                continue;
+            }
+            let (m, state): (usize, &[f64]) = if tk >= t1 - eps {
+                (0, &self.z_end)
+            } else {
+                if first && top >= 1 && ((tk - t0) - p).abs() <= eps {
+                    j = 1;
+                } else if first || j >= top {
+                    // Off the grid (or, by rounding, past the stored
+                    // powers): propagate to this sample, the base from here.
+                    if first {
+                        self.pstats.off_grid_samples += 1;
+                    }
+                    prop.run(
+                        regime,
+                        tk - t0,
+                        &self.z,
+                        &mut sp.z,
+                        &mut self.z_tmp,
+                        &mut self.z_tay,
+                        &mut self.pstats.matvecs,
+                    );
+                    (base_is_z, j) = (false, 0);
+                } else {
+                    j += 1;
+                }
+                first = false;
+                (j, if base_is_z { &self.z } else { &sp.z })
+            };
+            regime.outputs[m].apply(self.kernel, self.rows, self.u_gen, state, &mut sp.o_tmp);
+            sp.times.push(tk);
+            for (o, d) in sp.o_tmp[..sp.n_out].iter().zip(&regime.output_offset) {
+                sp.outputs.push(o + d);
+            }
             self.pstats.samples += 1;
         }
     }
@@ -1130,6 +1323,7 @@ impl PiecewiseExact {
             sp.times.clear();
             sp.states.clear();
             sp.accels.clear();
+            sp.outputs.clear();
             // The first sample time after `t` (one at `t` was the last step's end).
             sp.next = (self.t / sp.period_secs + 1e-6).floor() as u64 + 1;
         }
@@ -1323,8 +1517,13 @@ impl PiecewiseExact {
                     let n = self.n;
                     sys.rhs(stop, self.fallback.y(), &mut sp.dy);
                     sp.times.push(stop);
-                    sp.states.extend_from_slice(self.fallback.y());
-                    sp.accels.extend_from_slice(&sp.dy[n..]);
+                    if sp.kind == SampleKind::States {
+                        sp.states.extend_from_slice(self.fallback.y());
+                        sp.accels.extend_from_slice(&sp.dy[n..]);
+                    } else {
+                        sys.outputs(self.fallback.y(), &sp.dy[n..], &mut sp.o_tmp[..sp.n_out]);
+                        sp.outputs.extend_from_slice(&sp.o_tmp[..sp.n_out]);
+                    }
                     self.pstats.samples += 1;
                 }
                 sp.next += 1;

@@ -521,6 +521,32 @@ impl ToothMesh {
         }
     }
 
+    /// The net tooth force `drive - back` in regime `bits` (drive level
+    /// `drive`) as `row x + offset`: adds the gradient into `row` (over all
+    /// degrees of freedom) and returns the offset.
+    pub(crate) fn add_regime_net_force(&self, bits: u8, drive: &Drive, row: &mut [f64]) -> f64 {
+        let kd = if bits & DRIVE1_BIT != 0 { drive.k_n_per_m } else { 0.0 };
+        let kd2 = if bits & DRIVE2_BIT != 0 { drive.k2_n_per_m } else { 0.0 };
+        let mut offset = -(kd * drive.offset_m + kd2 * drive.offset2_m);
+        for a in 0..6 {
+            row[self.dofs[a]] += (kd + kd2) * self.grad_drive[a];
+        }
+        let back = (bits >> BACK_SHIFT) & 3;
+        if back != 0 {
+            let kb = self.mean_stiffness_n_per_m;
+            let thr = if back == 2 {
+                self.wedged_threshold_m
+            } else {
+                self.backlash_m
+            };
+            for a in 0..6 {
+                row[self.dofs[a]] -= kb * self.grad_back[a];
+            }
+            offset += kb * thr;
+        }
+        offset
+    }
+
     /// Potential energy (exact law), for energy checks.
     pub(crate) fn potential(&self, drive: &Drive, x: &[f64]) -> f64 {
         let dd = self.dot(&self.grad_drive, x);

@@ -7,6 +7,7 @@ pub mod elements;
 pub mod faults;
 pub mod layout;
 pub mod modal;
+pub mod outputs;
 pub mod params;
 pub mod statics;
 
@@ -754,6 +755,18 @@ impl PiecewiseLinear for GearboxModel {
             let drive = &self.tooth_faults.meshes[e].levels[(bits & 0xf) as usize];
             m.add_regime_system(bits, drive, k, c, n);
         }
+    }
+
+    fn output_count(&self) -> usize {
+        GearboxModel::output_count(self)
+    }
+
+    fn regime_outputs(&self, key: u128, cs: &mut [f64], ca: &mut [f64], d: &mut [f64]) {
+        self.regime_outputs_into(key, cs, ca, d);
+    }
+
+    fn outputs(&self, y: &[f64], a: &[f64], out: &mut [f64]) {
+        self.outputs_from_state(y, a, out);
     }
 
     fn inv_mass(&self) -> &[f64] {

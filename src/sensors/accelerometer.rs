@@ -5,7 +5,8 @@
 
 use super::settings::{AccelerometerSettings, Direction};
 use super::window::Window;
-use crate::model::{GearboxModel, GearboxParams, MeshForce};
+use crate::model::outputs::{MESH0, RING_U, RING_X, RING_Y};
+use crate::model::{GearboxModel, GearboxParams};
 
 /// The ring's acceleration in the fixed housing frame (m/s^2); `u` is its
 /// rotational acceleration as a length at the base circle (`r theta''`).
@@ -16,23 +17,17 @@ pub struct RingAcceleration {
     pub u_m_per_s2: f64,
 }
 
-/// The ring's fixed-frame acceleration at time `t` from the state `y = [x, v]`
-/// and its derivative `dy` (the model's right-hand side at `(t, y)`).
-pub fn ring_acceleration(model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) -> RingAcceleration {
-    let n = model.dofs();
-    let r = model.layout().ring();
-    let (x, yy) = (y[r], y[r + 1]);
-    let (vx, vy) = (y[n + r], y[n + r + 1]);
-    let (ax, ay) = (a[r], a[r + 1]);
-    // Carrier-frame coordinates to the fixed frame: a = R(phi) (a_c + 2 W x v_c - W^2 r_c).
-    let w = model.params().carrier_speed_rad_per_s();
-    let (cx, cy) = (ax - 2.0 * w * vy - w * w * x, ay + 2.0 * w * vx - w * w * yy);
-    let (s, c) = model.carrier_angle_rad(t).sin_cos();
+/// The ring's fixed-frame acceleration from the model's outputs `o` (see
+/// `model::outputs`) at a carrier angle with sine and cosine `(s, c)`.
+#[inline]
+pub fn ring_acceleration(o: &[f64], (s, c): (f64, f64)) -> RingAcceleration {
+    // The absolute acceleration on the carrier axes, rotated to the fixed frame.
+    let (cx, cy) = (o[RING_X], o[RING_Y]);
     RingAcceleration {
         x_m_per_s2: c * cx - s * cy,
         y_m_per_s2: s * cx + c * cy,
         // A rotation about the axis is the same in both frames.
-        u_m_per_s2: a[r + 2],
+        u_m_per_s2: o[RING_U],
     }
 }
 
@@ -41,14 +36,18 @@ pub fn ring_acceleration(model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) -> 
 /// does not see. `T / (N r_c (cos a_s + cos a_r))`, `T` the carrier torque
 /// with the external and mean aerodynamic torque.
 pub fn steady_mesh_load_n(model: &GearboxModel) -> f64 {
-    let p = model.params();
     let l = model.loads();
     let torque =
         l.carrier_torque_n_m + l.external_torque_n_m + if l.aero.enabled { l.aero.mean_torque_n_m } else { 0.0 };
-    torque
-        / (p.planet_count() as f64
-            * p.geometry.centre_distance_m
-            * (p.sun_mesh.pressure_angle_rad.cos() + p.ring_mesh.pressure_angle_rad.cos()))
+    torque * steady_load_per_torque(model.params())
+}
+
+/// `1 / (N r_c (cos a_s + cos a_r))`: the steady mesh load per carrier
+/// torque (1/m).
+pub fn steady_load_per_torque(p: &GearboxParams) -> f64 {
+    1.0 / (p.planet_count() as f64
+        * p.geometry.centre_distance_m
+        * (p.sun_mesh.pressure_angle_rad.cos() + p.ring_mesh.pressure_angle_rad.cos()))
 }
 
 /// One accelerometer's model (no signal chain: see `conditioning`).
@@ -93,15 +92,10 @@ impl Accelerometer {
     }
 
     /// The true acceleration along the axis (m/s^2): `ring` the ring's
-    /// acceleration, `meshes` the mesh forces in model order (planet j:
-    /// `2j` sun, `2j + 1` ring), `steady_n` the load removed from each.
-    pub fn acceleration(
-        &self,
-        carrier_angle_rad: f64,
-        ring: &RingAcceleration,
-        meshes: &[MeshForce],
-        steady_n: f64,
-    ) -> f64 {
+    /// acceleration, `o` the model's outputs (the net mesh forces in model
+    /// order from `MESH0`; planet j: `2j` sun, `2j + 1` ring), `steady_n`
+    /// the load removed from each.
+    pub fn acceleration(&self, carrier_angle_rad: f64, ring: &RingAcceleration, o: &[f64], steady_n: f64) -> f64 {
         let mut rigid = ring.x_m_per_s2 * self.axis.0 + ring.y_m_per_s2 * self.axis.1;
         if self.tangential {
             rigid += ring.u_m_per_s2;
@@ -112,9 +106,8 @@ impl Accelerometer {
             if w == 0.0 {
                 continue;
             }
-            let (sun, ring) = (&meshes[2 * j], &meshes[2 * j + 1]);
-            let f_sun = sun.drive_n - sun.back_n - steady_n;
-            let f_ring = ring.drive_n - ring.back_n - steady_n;
+            let f_sun = o[MESH0 + 2 * j] - steady_n;
+            let f_ring = o[MESH0 + 2 * j + 1] - steady_n;
             paths += w * (self.ring_gain * f_ring + self.sun_gain * f_sun);
         }
         self.rigid_body_gain * rigid + paths

@@ -43,6 +43,11 @@ impl SignalChain {
         }
     }
 
+    /// Whether the channel adds noise (else its draws are not needed).
+    pub fn noisy(&self) -> bool {
+        self.noise_rms_m_per_s2 != 0.0
+    }
+
     /// The channel's output for true acceleration `a` (m/s^2) and a
     /// standard-normal draw `z`.
     #[inline]

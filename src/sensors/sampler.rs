@@ -3,18 +3,19 @@
 //! tacho pulses, between two calls to [`Sensors::clear`]. Shared by `run`
 //! (the node's physics thread) and `simulate --output`.
 //!
-//! A sample needs only the time, the state and accelerations at that time
-//! and the model ([`Sensors::sample`]), which the simulation reports at
-//! every multiple of the period (`StepHandler::on_sample`): exactly there
-//! with the exact stepper (from the exact solution inside its steps), at
-//! the first step end at or past it with the generic steppers.
+//! A sample needs only the time, the model's outputs at that time (the
+//! ring's acceleration and the net mesh forces, `model::outputs`) and the
+//! model ([`Sensors::sample`]), which the simulation reports at every
+//! multiple of the period (`StepHandler::on_outputs`): exactly there with
+//! the exact stepper (which propagates the outputs alone inside its
+//! steps), at the first step end at or past it with the generic steppers.
 
 use super::accelerometer::{ring_acceleration, steady_mesh_load_n, Accelerometer};
 use super::batch::SensorBatch;
 use super::conditioning::{NoiseStream, SignalChain};
 use super::settings::SensorSettings;
 use super::tacho::Tacho;
-use crate::model::{GearboxModel, MeshForce};
+use crate::model::GearboxModel;
 use crate::sim::StepHandler;
 
 /// Every sensor of a run, with its batch.
@@ -27,7 +28,9 @@ pub struct Sensors {
     chains: Vec<SignalChain>,
     noise: Vec<NoiseStream>,
     tacho: Option<Tacho>,
-    meshes: Vec<MeshForce>,
+    /// The steady mesh load removed from each mesh force (N), as of the
+    /// last step (the loads change between ticks only).
+    steady_n: f64,
     batch: SensorBatch,
     sample_capacity: usize,
     overflow: u64,
@@ -55,7 +58,7 @@ impl Sensors {
                 .map(|c| NoiseStream::new(settings.noise_seed, c as u64))
                 .collect(),
             tacho: settings.tacho.as_ref().map(|t| Tacho::new(t, params)),
-            meshes: vec![MeshForce::default(); 2 * params.planet_count()],
+            steady_n: steady_mesh_load_n(model),
             batch: SensorBatch::with_capacity(rate, accelerometers.len(), sample_capacity, pulse_capacity),
             accelerometers,
             sample_capacity,
@@ -108,10 +111,9 @@ impl Sensors {
         self.next_index as f64 * self.period_secs
     }
 
-    /// Takes sample `index` from the state `y` and accelerations `a` at
-    /// time `t` (the sample's time, for exact sampling) and moves the clock
-    /// past it.
-    pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, y: &[f64], a: &[f64]) {
+    /// Takes sample `index` from the model's outputs `o` at time `t` (the
+    /// sample's time, for exact sampling) and moves the clock past it.
+    pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, o: &[f64]) {
         self.next_index = index + 1;
         if self.batch.samples() == 0 {
             self.batch.first_sample_index = index;
@@ -119,27 +121,27 @@ impl Sensors {
         }
         if self.batch.samples() >= self.sample_capacity {
             // Keep each noise stream on its sample index.
-            for n in &mut self.noise {
-                n.next_standard_normal();
+            for (n, chain) in self.noise.iter_mut().zip(&self.chains) {
+                if chain.noisy() {
+                    n.next_standard_normal();
+                }
             }
             self.overflow += 1;
             return;
         }
-        let ring = ring_acceleration(model, t, y, a);
+        let phi = model.carrier_angle_rad(t);
+        let ring = ring_acceleration(o, phi.sin_cos());
         self.batch.ring_x_m_per_s2.push(ring.x_m_per_s2);
         self.batch.ring_y_m_per_s2.push(ring.y_m_per_s2);
-        if self.accelerometers.is_empty() {
-            return;
-        }
-        // The stiffness the step into `t` used, as `rhs` does.
-        model.mesh_forces_frozen(&y[..model.dofs()], &mut self.meshes);
-        let steady = steady_mesh_load_n(model);
-        let phi = model.carrier_angle_rad(t);
         for ((a, chain), noise) in self.accelerometers.iter().zip(&self.chains).zip(&mut self.noise) {
-            let true_accel = a.acceleration(phi, &ring, &self.meshes, steady);
-            self.batch
-                .data
-                .push(chain.output(true_accel, noise.next_standard_normal()));
+            let true_accel = a.acceleration(phi, &ring, o, self.steady_n);
+            // No draw without noise (the stream stays on its index all the same).
+            let z = if chain.noisy() {
+                noise.next_standard_normal()
+            } else {
+                0.0
+            };
+            self.batch.data.push(chain.output(true_accel, z));
         }
     }
 
@@ -164,7 +166,8 @@ impl StepHandler for Sensors {
         Some(self.period_secs)
     }
 
-    fn on_step(&mut self, _: &GearboxModel, _t_prev: f64, t: f64, _: &[f64]) {
+    fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, _: &[f64]) {
+        self.steady_n = steady_mesh_load_n(model);
         if let Some(tacho) = &mut self.tacho {
             let b = &mut self.batch;
             self.overflow += tacho.advance(t, &mut b.carrier_pulse_times_secs, &mut b.sun_pulse_times_secs);
@@ -172,12 +175,12 @@ impl StepHandler for Sensors {
         }
     }
 
-    fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
+    fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
         // The latest sample due at or before `t`: the one at `t`, with the exact stepper.
         let index = (t / self.period_secs + 1e-6).floor() as u64;
         if index < self.next_index {
             return;
         }
-        self.sample(model, index, t, y, a);
+        self.sample(model, index, t, o);
     }
 }

@@ -7,8 +7,8 @@ pub mod summary;
 
 use crate::config::{Config, IntegratorSettings};
 use crate::integrate::{
-    AnyStepper, Dopri5, Dopri5Options, IntegrateError, OdeSystem, PiecewiseExact, PiecewiseOptions, Rk4, Statistics,
-    Stepper, StopReason,
+    AnyStepper, Dopri5, Dopri5Options, IntegrateError, OdeSystem, PiecewiseExact, PiecewiseOptions, Rk4, SampleKind,
+    Statistics, Stepper, StopReason,
 };
 use crate::model::statics::{self, StaticOptions};
 use crate::model::{Fault, FaultError, GearboxModel, Loads, ModelError};
@@ -39,11 +39,20 @@ pub trait StepHandler {
     fn sample_period_secs(&self) -> Option<f64> {
         None
     }
-    /// At every multiple `t` of the sampling period, in order, with the
-    /// state `y = [x, v]` and the accelerations `a` there. With the exact
-    /// stepper these are the exact values at `t`; with the generic ones,
-    /// those of the first step end at or past `t`.
+    /// Whether [`on_sample`](Self::on_sample) needs the whole state; else
+    /// only [`on_outputs`](Self::on_outputs) is called, which the exact
+    /// stepper produces at a fraction of the cost.
+    fn sample_states(&self) -> bool {
+        false
+    }
+    /// At every multiple `t` of the sampling period, in order, when
+    /// [`sample_states`](Self::sample_states), with the state `y = [x, v]`
+    /// and the accelerations `a` there. With the exact stepper these are
+    /// the exact values at `t`; with the generic ones, those of the first
+    /// step end at or past `t`.
     fn on_sample(&mut self, _model: &GearboxModel, _t: f64, _y: &[f64], _a: &[f64]) {}
+    /// At the same times, the model's outputs there (`model::outputs`).
+    fn on_outputs(&mut self, _model: &GearboxModel, _t: f64, _o: &[f64]) {}
 }
 
 /// Both handlers see every step, in order.
@@ -56,9 +65,16 @@ impl<A: StepHandler, B: StepHandler> StepHandler for (&mut A, &mut B) {
         // One sampling stream: the first handler's, else the second's.
         self.0.sample_period_secs().or(self.1.sample_period_secs())
     }
+    fn sample_states(&self) -> bool {
+        self.0.sample_states() || self.1.sample_states()
+    }
     fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
         self.0.on_sample(model, t, y, a);
         self.1.on_sample(model, t, y, a);
+    }
+    fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
+        self.0.on_outputs(model, t, o);
+        self.1.on_outputs(model, t, o);
     }
 }
 
@@ -72,9 +88,17 @@ impl<H: StepHandler> StepHandler for Option<H> {
     fn sample_period_secs(&self) -> Option<f64> {
         self.as_ref().and_then(|h| h.sample_period_secs())
     }
+    fn sample_states(&self) -> bool {
+        self.as_ref().is_some_and(|h| h.sample_states())
+    }
     fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
         if let Some(h) = self {
             h.on_sample(model, t, y, a);
+        }
+    }
+    fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
+        if let Some(h) = self {
+            h.on_outputs(model, t, o);
         }
     }
 }
@@ -230,6 +254,8 @@ pub struct Simulation {
     /// side buffer for the accelerations there.
     next_sample: u64,
     dy: Vec<f64>,
+    /// The model's outputs at a sample time (from a state).
+    outputs: Vec<f64>,
 }
 
 impl Simulation {
@@ -247,6 +273,7 @@ impl Simulation {
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
         let engine = build(&model, &y0);
         let dy = vec![0.0; 2 * model.dofs()];
+        let outputs = vec![0.0; model.output_count()];
         Ok(Simulation {
             model,
             engine,
@@ -254,6 +281,7 @@ impl Simulation {
             tick: 0,
             next_sample: 1,
             dy,
+            outputs,
         })
     }
 
@@ -309,8 +337,14 @@ impl Simulation {
         // steppers keep their own steps (a sampler then reads the first
         // step end past each time).
         let period = handler.sample_period_secs();
+        let states = handler.sample_states();
         if let Engine::Exact(e) = &mut self.engine {
-            e.set_sample_period(period);
+            let kind = if states {
+                SampleKind::States
+            } else {
+                SampleKind::Outputs
+            };
+            e.set_sampling(period, kind, self.outputs.len());
         }
         let n = self.model.dofs();
         while self.engine.t() < t_next {
@@ -327,10 +361,19 @@ impl Simulation {
                     })?;
                 handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
                 match (&self.engine, period) {
-                    (Engine::Exact(e), _) => {
+                    (Engine::Exact(e), _) if states => {
                         let (times, states, accels) = e.samples();
                         for ((&t, y), a) in times.iter().zip(states.chunks_exact(2 * n)).zip(accels.chunks_exact(n)) {
                             handler.on_sample(&self.model, t, y, a);
+                            self.model.outputs_from_state(y, a, &mut self.outputs);
+                            handler.on_outputs(&self.model, t, &self.outputs);
+                        }
+                    }
+                    (Engine::Exact(e), _) => {
+                        let (times, outputs) = e.sample_outputs();
+                        let k = self.outputs.len();
+                        for (&t, o) in times.iter().zip(outputs.chunks_exact(k)) {
+                            handler.on_outputs(&self.model, t, o);
                         }
                     }
                     (Engine::Generic(g), Some(p)) => {
@@ -340,6 +383,8 @@ impl Simulation {
                             self.next_sample = (t / p + 1e-6).floor() as u64 + 1;
                             self.model.rhs(t, g.y(), &mut self.dy);
                             handler.on_sample(&self.model, t, g.y(), &self.dy[n..]);
+                            self.model.outputs_from_state(g.y(), &self.dy[n..], &mut self.outputs);
+                            handler.on_outputs(&self.model, t, &self.outputs);
                         }
                     }
                     (Engine::Generic(_), None) => {}
