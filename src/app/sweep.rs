@@ -203,7 +203,14 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
         seed: Some(c.seed),
         no_sync: false,
     };
-    let report = execute(&cfg, None, plan.duration_secs, None, Some((&partial, &args)), false)?;
+    let report = execute(
+        &cfg,
+        None,
+        plan.case_duration_secs(&cfg),
+        None,
+        Some((&partial, &args)),
+        false,
+    )?;
     let rel = PathBuf::from("bags").join(&id);
     let bag = out.join(&rel);
     std::fs::rename(&partial, &bag)

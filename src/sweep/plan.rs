@@ -17,6 +17,8 @@ struct SweepFile {
     /// ROS 2 params file, relative to the sweep file; default the embedded example.
     base_config: Option<PathBuf>,
     duration_s: f64,
+    /// Carrier revolutions added to `duration_s`, at each case's own speed.
+    duration_carrier_cycles: Option<f64>,
     #[serde(default)]
     seed: u64,
     record_rate_hz: Option<f64>,
@@ -71,7 +73,12 @@ pub struct Plan {
     /// one sweep agree on it, `sweep-merge` checks it.
     pub sha256: String,
     pub base_config: Option<PathBuf>,
+    /// Simulated time of every case; with `duration_carrier_cycles`, the
+    /// settling time before those cycles.
     pub duration_secs: f64,
+    /// Carrier revolutions after `duration_secs`, at each case's own
+    /// carrier speed (a sweep over speed then sees whole cycles).
+    pub duration_carrier_cycles: Option<f64>,
     pub seed: u64,
     pub record_rate_hz: Option<f64>,
     /// `set:` overrides, applied before the case's own.
@@ -107,7 +114,23 @@ impl Plan {
             field: field.into(),
             message,
         };
-        if !(file.duration_s.is_finite() && file.duration_s > 0.0) {
+        if let Some(n) = file.duration_carrier_cycles {
+            if !(n.is_finite() && n > 0.0) {
+                return Err(bad(
+                    "duration_carrier_cycles",
+                    format!("{n} must be a positive number of carrier revolutions"),
+                ));
+            }
+            if !(file.duration_s.is_finite() && file.duration_s >= 0.0) {
+                return Err(bad(
+                    "duration_s",
+                    format!(
+                        "{} must be a number of seconds >= 0 (the settling time before the carrier cycles)",
+                        file.duration_s
+                    ),
+                ));
+            }
+        } else if !(file.duration_s.is_finite() && file.duration_s > 0.0) {
             return Err(bad(
                 "duration_s",
                 format!("{} must be a positive number of seconds", file.duration_s),
@@ -143,12 +166,19 @@ impl Plan {
             sha256: format!("{:x}", hash.finalize()),
             base_config,
             duration_secs: file.duration_s,
+            duration_carrier_cycles: file.duration_carrier_cycles,
             seed: file.seed,
             record_rate_hz: file.record_rate_hz,
             fixed,
             parameters,
             cases,
         })
+    }
+
+    /// Simulated time of a case whose configuration is `cfg`.
+    pub fn case_duration_secs(&self, cfg: &crate::config::Config) -> f64 {
+        let cycles = self.duration_carrier_cycles.unwrap_or(0.0);
+        self.duration_secs + cycles * std::f64::consts::TAU / cfg.model.carrier_speed_rad_per_s()
     }
 
     /// The `name:=value` overrides of `case`: `set:` first, then its own.
@@ -242,42 +272,117 @@ pub fn case_seed(sweep_seed: u64, index: usize) -> u64 {
     mix(sweep_seed ^ mix(index as u64))
 }
 
-fn grid_cases(grid: &Mapping, seed: u64, path: &Path) -> Result<(Vec<Parameter>, Vec<Case>), SweepError> {
-    let mut axes = Vec::new();
-    for (name, v) in names_of(grid, "grid", path)? {
-        let Value::Sequence(values) = v else {
-            return Err(SweepError::Field {
-                path: path.into(),
-                field: format!("grid.{name}"),
-                message: "must be a list of values".into(),
-            });
+/// One axis of a grid: a parameter and its values, or a linked axis
+/// (several parameters that move together, one point per entry).
+struct Axis {
+    names: Vec<String>,
+    /// Per point, one value per name.
+    points: Vec<Vec<Value>>,
+}
+
+fn grid_axis(key: &Value, v: &Value, path: &Path) -> Result<Axis, SweepError> {
+    let label = key.as_str().unwrap_or_default().to_string();
+    let bad = |field: String, message: String| SweepError::Field {
+        path: path.into(),
+        field,
+        message,
+    };
+    let Value::Sequence(values) = v else {
+        return Err(bad(format!("grid.{label}"), "must be a list of values".into()));
+    };
+    if values.is_empty() {
+        return Err(bad(format!("grid.{label}"), "is an empty list".into()));
+    }
+    if !values.iter().any(|v| matches!(v, Value::Mapping(_))) {
+        let mut one = Mapping::new();
+        one.insert(key.clone(), v.clone());
+        let (name, _) = names_of(&one, "grid", path)?.remove(0);
+        return Ok(Axis {
+            names: vec![name],
+            points: values.iter().map(|v| vec![v.clone()]).collect(),
+        });
+    }
+    // A linked axis: `label: [{a: 1, b: 2}, {a: 3, b: 4}]`; every entry
+    // names the same parameters.
+    let mut names: Vec<String> = Vec::new();
+    let mut points = Vec::new();
+    for (i, entry) in values.iter().enumerate() {
+        let field = format!("grid.{label}[{i}]");
+        let Value::Mapping(m) = entry else {
+            return Err(bad(
+                field,
+                "must be a mapping of parameters like the other entries of this linked axis".into(),
+            ));
         };
-        if values.is_empty() {
+        let pairs = names_of(m, &field, path)?;
+        let these: Vec<&str> = pairs.iter().map(|(n, _)| n.as_str()).collect();
+        fn sorted(mut v: Vec<&str>) -> Vec<&str> {
+            v.sort_unstable();
+            v
+        }
+        if i == 0 {
+            names = these.iter().map(|n| n.to_string()).collect();
+        } else if sorted(these.clone()) != sorted(names.iter().map(String::as_str).collect()) {
+            return Err(bad(
+                field,
+                format!(
+                    "names {these:?}; every entry of a linked axis names the same parameters as the first, {names:?}"
+                ),
+            ));
+        }
+        points.push(
+            names
+                .iter()
+                .map(|n| {
+                    pairs
+                        .iter()
+                        .find(|(p, _)| p == n)
+                        .map(|(_, v)| v.clone())
+                        .unwrap_or(Value::Null)
+                })
+                .collect(),
+        );
+    }
+    Ok(Axis { names, points })
+}
+
+fn grid_cases(grid: &Mapping, seed: u64, path: &Path) -> Result<(Vec<Parameter>, Vec<Case>), SweepError> {
+    let mut axes: Vec<Axis> = Vec::new();
+    for (k, v) in grid {
+        let axis = grid_axis(k, v, path)?;
+        if let Some(dup) = axis.names.iter().find(|n| axes.iter().any(|a| a.names.contains(n))) {
             return Err(SweepError::Field {
                 path: path.into(),
-                field: format!("grid.{name}"),
-                message: "is an empty list".into(),
+                field: format!("grid.{}", k.as_str().unwrap_or_default()),
+                message: format!("sweeps `{dup}`, which another axis of the grid sweeps already"),
             });
         }
-        axes.push((name, values));
+        axes.push(axis);
     }
     let parameters = axes
         .iter()
-        .map(|(name, values)| Parameter {
-            name: name.clone(),
-            kind: kind_of(values.iter()),
+        .flat_map(|a| {
+            a.names.iter().enumerate().map(|(i, name)| Parameter {
+                name: name.clone(),
+                kind: kind_of(a.points.iter().map(|p| &p[i])),
+            })
         })
         .collect();
-    let total: usize = axes.iter().map(|(_, v)| v.len()).product();
+    let total: usize = axes.iter().map(|a| a.points.len()).product();
     let cases = (0..total)
         .map(|index| {
             // Mixed radix, the last axis fastest.
             let mut rest = index;
-            let mut values = vec![Value::Null; axes.len()];
-            for (slot, (_, vs)) in values.iter_mut().zip(&axes).rev() {
-                *slot = vs[rest % vs.len()].clone();
-                rest /= vs.len();
+            let mut picked = vec![0; axes.len()];
+            for (slot, a) in picked.iter_mut().zip(&axes).rev() {
+                *slot = rest % a.points.len();
+                rest /= a.points.len();
             }
+            let values = axes
+                .iter()
+                .zip(&picked)
+                .flat_map(|(a, &k)| a.points[k].iter().cloned())
+                .collect();
             Case {
                 index,
                 values,
