@@ -68,13 +68,15 @@ def cases(args, fig, measure):
     sweep file measures nothing twice). Returns the plan and [(row, numbers)]."""
     sweep = Path(args.sweep.get(fig, SWEEPS / FILES[fig]))
     out = Path(args.out) / fig
-    out.mkdir(parents=True, exist_ok=True)
     plan = yaml.safe_load(sweep.read_text())
     sha = sweep_sha(sweep, plan)
     cache_path = out / "metrics.json"
     cache = json.loads(cache_path.read_text()) if cache_path.is_file() else {}
     if cache.get("sweep_sha256") != sha:
+        # Another sweep file (or none yet): its output goes, `sweep` refuses to mix sweeps.
+        shutil.rmtree(out, ignore_errors=True)
         cache = {"sweep_sha256": sha, "cases": {}}
+    out.mkdir(parents=True, exist_ok=True)
     n = case_count(plan)
     shards = max(1, math.ceil(n / args.shard_cases))
     for i in range(shards):
@@ -85,6 +87,8 @@ def cases(args, fig, measure):
             cmd += ["--shard", f"{i}/{shards}"]
         print("+", " ".join(cmd), flush=True)
         r = subprocess.run(cmd)
+        if r.returncode not in (0, 1):  # 1: some case failed, listed in the manifest
+            sys.exit(f"{fig}: `{' '.join(cmd)}` exited with {r.returncode}")
         stem = "manifest" if shards == 1 else f"manifest.shard-{i}-of-{shards}"
         with open(out / f"{stem}.csv", newline="") as f:
             rows = list(csv.DictReader(f))
@@ -260,8 +264,14 @@ def fig13(args, numbers):
     table = {}
     for row, m in got:
         for gear in ("sun", "ring"):
+            both = m[gear]["both_flanks_mm"]
             table.setdefault(f"{reading(row)} {gear}", []).append(
-                {"mesh_frequency_hz": fnum(row, "operating.mesh_frequency_hz"), **m[gear]}
+                {
+                    "mesh_frequency_hz": fnum(row, "operating.mesh_frequency_hz"),
+                    "gap_closes_mm": m[gear]["gap_closes_mm"],
+                    # null: unbounded (both flanks touch through the backlash whatever the gap)
+                    "both_flanks_mm": None if math.isinf(both) else both,
+                }
             )
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharey=True)
     for ax, gear, title in zip(axes, ("sun", "ring"), ("sun-planet meshes", "ring-planet meshes")):
@@ -355,7 +365,9 @@ def measure15(tk, plan, row):
 def fig15_16(args, numbers):
     plan, got = cases(args, "fig15_16", measure15)
     data = {(reading(row), fnum(row, "sun_mesh.radial_gap_mm") < OUT_OF_REACH_MM): m for row, m in got}
-    for rd, tag in (("tied", ""), ("fixed", "_fixed_backlash")):
+    # Plots of the tied reading only: with Table 1's backlash the 0.90 mm gap
+    # never closes, so "with" and "without" are the same run (see the numbers).
+    for rd, tag in (("tied", ""),):
         bl = "b = 2 Δ tan α" if rd == "tied" else "b = 0.482 mm"
         # Figure 15: planet bearing forces (radial, tangential), with and without wedging.
         fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey="row")
@@ -464,21 +476,23 @@ def markdown(numbers):
         lines += ["## Figure 12", "", "| curve | L (mm) | H (mm) | plateau (% of cycle, mean over meshes) | never falls (by > 1 point) |", "|---|---|---|---|---|"]
         for k, v in numbers["fig12"]["curves"].items():
             lines.append(f"| {k} | {v['L_mm']} | {v['H_mm']} | {v['plateau_pct']:.1f} | {v['monotone']} |")
-        lines += ["", "| curve | " + " | ".join(f"{p['clearance_mm']:g}" for p in next(iter(numbers["fig12"]["curves"].values()))["points"]) + " |"]
+        lines += ["", "Wedged share of the analysed carrier cycle (%, mean over the six meshes; then at any mesh) against the clearance (mm):", "", "| curve | " + " | ".join(f"{p['clearance_mm']:g}" for p in next(iter(numbers["fig12"]["curves"].values()))["points"]) + " |"]
         lines.append("|---" * (1 + len(next(iter(numbers["fig12"]["curves"].values()))["points"])) + "|")
         for k, v in numbers["fig12"]["curves"].items():
             lines.append(f"| {k} | " + " | ".join(f"{p['mean_mesh_pct']:.1f}" for p in v["points"]) + " |")
-        lines.append(f"| (any mesh) {k} | " + " | ".join(f"{p['any_mesh_pct']:.1f}" for p in v["points"]) + " |")
+        for k, v in numbers["fig12"]["curves"].items():
+            lines.append(f"| {k}, at any mesh | " + " | ".join(f"{p['any_mesh_pct']:.1f}" for p in v["points"]) + " |")
         lines.append("")
     if "fig13" in numbers:
-        lines += ["## Figure 13 (mm)", "", "| f_m (Hz) | S-P closes | S-P both flanks | R-P closes | R-P both flanks | S-P closes, b = 0.482 | R-P closes, b = 0.482 |", "|---|---|---|---|---|---|---|"]
+        lines += ["## Figure 13: largest radial gap that still wedges (mm)", "", "Backlash tied to the gap (b = 2 Δ tan α) unless marked b = 0.482; `inf`: unbounded.", "", "| f_m (Hz) | S-P closes | S-P both flanks | R-P closes | R-P both flanks | S-P closes, b = 0.482 | R-P closes, b = 0.482 | S-P both flanks, b = 0.482 | R-P both flanks, b = 0.482 |", "|---|---|---|---|---|---|---|---|---|"]
         c = numbers["fig13"]["curves"]
         for i, f in enumerate(numbers["fig13"]["frequencies_hz"]):
-            g = lambda k, col: c[k][i][col]  # noqa: E731
+            g = lambda k, col: c[k][i][col] if c[k][i][col] is not None else math.inf  # noqa: E731
             lines.append(
                 f"| {f:g} | {g('tied sun', 'gap_closes_mm'):.3f} | {g('tied sun', 'both_flanks_mm'):.3f} | "
                 f"{g('tied ring', 'gap_closes_mm'):.3f} | {g('tied ring', 'both_flanks_mm'):.3f} | "
-                f"{g('fixed sun', 'gap_closes_mm'):.3f} | {g('fixed ring', 'gap_closes_mm'):.3f} |"
+                f"{g('fixed sun', 'gap_closes_mm'):.3f} | {g('fixed ring', 'gap_closes_mm'):.3f} | "
+                f"{g('fixed sun', 'both_flanks_mm'):.3f} | {g('fixed ring', 'both_flanks_mm'):.3f} |"
             )
         lines.append("")
     if "fig13_grid" in numbers:
@@ -494,7 +508,7 @@ def markdown(numbers):
                 )
         lines.append("")
     if "fig10" in numbers:
-        lines += ["## Figure 10 (kN)", "", "| f_m (Hz) | max |F_cr| | mean |F_cr| | in contact (% of cycle) |", "|---|---|---|---|"]
+        lines += ["## Figure 10: carrier-ring bearing force (kN) over the analysed carrier cycle", "", "| f_m (Hz) | largest magnitude | mean magnitude | in contact (% of cycle) |", "|---|---|---|---|"]
         for p in numbers["fig10"]["points"]:
             lines.append(f"| {p['mesh_frequency_hz']:g} | {p['max_kn']:.1f} | {p['mean_kn']:.1f} | {p['contact_pct']:.1f} |")
         lines.append("")
