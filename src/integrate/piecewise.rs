@@ -470,18 +470,19 @@ impl Propagator {
 /// rows of `A` are zero, so `A = [[A11, B], [0, 0]]` and
 /// `exp(A h) = [[E, F], [0, I]]`; returns `(E, F)`.
 fn taylor_top(a: &DMatrix<f64>, rows: usize, n: usize, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
-    let a11 = a.view((0, 0), (rows, rows)) * h;
-    let bh = a.view((0, rows), (rows, n)) * h;
+    // Paterson-Stockmeyer: I + X + X^2/2 + X^3/6 + X^3 (X/24 + X^2/120 + X^3/720)
+    // with X = A h, three products instead of six. A product of top rows is
+    // [U1, U2] [V1, V2] = [U1 V1, U1 V2] (the lower rows of V are zero).
+    let x1 = a.view((0, 0), (rows, rows)) * h;
+    let x2 = a.view((0, rows), (rows, n)) * h;
+    let (p1, p2) = (&x1 * &x1, &x1 * &x2);
+    let (q1, q2) = (&p1 * &x1, &p1 * &x2);
+    let r1 = &x1 / 24.0 + &p1 / 120.0 + &q1 / 720.0;
+    let r2 = &x2 / 24.0 + &p2 / 120.0 + &q2 / 720.0;
+    let (s1, s2) = (&q1 * &r1, &q1 * &r2);
     let mut e = DMatrix::<f64>::identity(rows, rows);
-    let mut f = DMatrix::<f64>::zeros(rows, n);
-    // term_k = term_{k-1} (A h) / k, top block row [t11, t12].
-    let mut t11 = DMatrix::<f64>::identity(rows, rows);
-    for k in 1..=6 {
-        let t12 = &t11 * &bh / k as f64;
-        t11 = &t11 * &a11 / k as f64;
-        e += &t11;
-        f += &t12;
-    }
+    e += &x1 + &p1 / 2.0 + &q1 / 6.0 + s1;
+    let f = &x2 + &p2 / 2.0 + &q2 / 6.0 + s2;
     (e, f)
 }
 
@@ -494,10 +495,9 @@ fn square_top(e: &DMatrix<f64>, f: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>
 /// (the padding rows stay zero).
 fn column_major_padded(m: &DMatrix<f64>, rows: usize, stride: usize) -> Vec<f64> {
     let mut cm = vec![0.0; stride * m.ncols()];
-    for j in 0..m.ncols() {
-        for i in 0..rows {
-            cm[j * stride + i] = m[(i, j)];
-        }
+    // DMatrix is column-major too: whole column prefixes at a time.
+    for (dst, src) in cm.chunks_exact_mut(stride).zip(m.as_slice().chunks_exact(m.nrows())) {
+        dst[..rows].copy_from_slice(&src[..rows]);
     }
     cm
 }
@@ -986,15 +986,16 @@ impl PiecewiseExact {
         let per = (self.opts.substep_secs / sp.period_secs + 1e-6).floor() as usize;
         let mut out = vec![Affine::new(column_major_padded(&c, no, os), os)];
         if let (Some(e_p), true) = (e_p, per >= 1) {
-            // exp(A p) = [[E, F], [0, I]] from its stored top rows.
-            let mut e = DMatrix::<f64>::identity(na, na);
-            for j in 0..na {
-                for i in 0..rows {
-                    e[(i, j)] = e_p[j * stride + i];
-                }
-            }
+            // exp(A p) = [[E, F], [0, I]] from its stored top rows, and
+            // [C1, C2] [[E, F], [0, I]] = [C1 E, C1 F + C2].
+            let e = DMatrix::<f64>::from_fn(rows, rows, |i, j| e_p[j * stride + i]);
+            let f = DMatrix::<f64>::from_fn(rows, n, |i, j| e_p[(rows + j) * stride + i]);
+            let (mut c1, mut c2) = (c.columns(0, rows).into_owned(), c.columns(rows, n).into_owned());
             for _ in 0..per {
-                c = &c * &e;
+                c2 = &c1 * &f + &c2;
+                c1 = &c1 * &e;
+                c.columns_mut(0, rows).copy_from(&c1);
+                c.columns_mut(rows, n).copy_from(&c2);
                 out.push(Affine::new(column_major_padded(&c, no, os), os));
             }
         }

@@ -4,9 +4,10 @@
 //! follows the planet as it passes the sensor (docs/MODEL.md, Sensors).
 
 use super::settings::{AccelerometerSettings, Direction};
-use super::window::Window;
+use super::window::{wrap, Window};
 use crate::model::outputs::{MESH0, RING_U, RING_X, RING_Y};
 use crate::model::{GearboxModel, GearboxParams};
+use std::f64::consts::{PI, TAU};
 
 /// The ring's acceleration in the fixed housing frame (m/s^2); `u` is its
 /// rotational acceleration as a length at the base circle (`r theta''`).
@@ -63,6 +64,9 @@ pub struct Accelerometer {
     sun_gain: f64,
     /// Planet angles in the carrier frame.
     planet_angles_rad: Vec<f64>,
+    /// `psi_j - angle`, wrapped: planet j's angle from the sensor is the
+    /// carrier angle plus this (one wrap per sample, not one per planet).
+    offsets_rad: Vec<f64>,
 }
 
 impl Accelerometer {
@@ -80,6 +84,7 @@ impl Accelerometer {
             ring_gain: s.ring_path_gain_m_per_s2_per_n,
             sun_gain: s.sun_path_gain_m_per_s2_per_n,
             planet_angles_rad: params.planet_angles_rad.clone(),
+            offsets_rad: params.planet_angles_rad.iter().map(|p| wrap(p - s.angle_rad)).collect(),
         }
     }
 
@@ -101,8 +106,16 @@ impl Accelerometer {
             rigid += ring.u_m_per_s2;
         }
         let mut paths = 0.0;
-        for j in 0..self.planet_angles_rad.len() {
-            let w = self.path_weight(j, carrier_angle_rad);
+        let phi = wrap(carrier_angle_rad);
+        for (j, off) in self.offsets_rad.iter().enumerate() {
+            // Both in (-pi, pi]: one turn at most to take off.
+            let mut d = phi + off;
+            if d > PI {
+                d -= TAU;
+            } else if d <= -PI {
+                d += TAU;
+            }
+            let w = self.window.weight_wrapped(d);
             if w == 0.0 {
                 continue;
             }

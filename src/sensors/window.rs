@@ -30,7 +30,12 @@ impl Window {
     /// `(-pi, pi]`, so the window is periodic in the planet's angle).
     #[inline]
     pub fn weight(&self, d: f64) -> f64 {
-        let d = wrap(d);
+        self.weight_wrapped(wrap(d))
+    }
+
+    /// [`weight`](Self::weight) for `d` already in `(-pi, pi]`.
+    #[inline]
+    pub fn weight_wrapped(&self, d: f64) -> f64 {
         match self.shape {
             WindowShape::Hann => {
                 if 2.0 * d.abs() >= self.width_rad {
