@@ -75,14 +75,32 @@ pub(super) fn execute(
         Some(r) => Some(SensorTopics::add(r, &sensor_msgs)?),
         None => None,
     };
-    // The faults topic as the node has it: latched, the configured faults at the start.
+    let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
+    // The faults topic as the node has it: latched, the faults at the start
+    // (the scenario's among them, pending until their onsets), then each
+    // change of the list (scenario growth), stamped with its tick's start.
+    let mut faults_topic = None;
     if let Some(r) = recorder.as_mut() {
         let ch = r.add_topic::<FaultState>("faults", crate::record::Qos::LATCHED)?;
-        r.write_message(ch, 0, &FaultState::of(0.0, &cfg.faults))?;
+        let first = FaultState::of(0.0, player.as_ref().map_or(&cfg.faults[..], |p| p.faults()));
+        r.write_message(ch, 0, &first)?;
+        faults_topic = Some((ch, first));
     }
+    let changed_faults: std::cell::Cell<Option<FaultState>> = Default::default();
     let on_tick = |s: &Sample, sensors: &mut Option<Sensors>| -> Result<()> {
         if let Some(w) = writer.as_mut() {
             csv_row(w, s)?;
+        }
+        if let (Some(r), Some((ch, last)), Some(m)) = (recorder.as_mut(), faults_topic.as_mut(), changed_faults.take())
+        {
+            if m.faults != last.faults {
+                r.write_message(*ch, m.header.stamp.as_nanos().max(0) as u64, &m)
+                    .map_err(|e| {
+                        record_error = Some(e);
+                        anyhow::anyhow!("recording failed")
+                    })?;
+                *last = m;
+            }
         }
         if let (Some(r), Some(v), Some(ch)) = (recorder.as_mut(), sensors.as_mut(), channels.as_ref()) {
             let recorded = r
@@ -116,10 +134,15 @@ pub(super) fn execute(
             b.finish_and_clear();
         }
     };
-    let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
     let inputs = |sim: &mut Simulation| -> Result<()> {
         if let Some(p) = player.as_mut() {
-            p.apply(sim).context("scenario: the fault list was refused")?;
+            let t = sim.t_secs();
+            if p.apply(sim)
+                .context("scenario: the fault list was refused")?
+                .faults_changed
+            {
+                changed_faults.set(Some(FaultState::of(t, p.faults())));
+            }
         }
         Ok(())
     };

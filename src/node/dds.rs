@@ -4,7 +4,7 @@
 
 use super::env::DdsEnvironment;
 use super::health::{self, RecentWindow};
-use super::live_viz::LiveItem;
+use super::live_viz::{self, LiveItem};
 use super::markers::{LiveMarkerSettings, SchematicTopics};
 use super::recorder::{RecordCounters, RecordItem};
 use super::{Control, Counters, Lateness, NodeError, TickOut};
@@ -587,13 +587,17 @@ pub(super) fn run(
                     }
                     if let Some(v) = &viz {
                         // A copy for the viewer (this thread may allocate; physics does not).
-                        // The tick and its vibration batch go, or are dropped, together.
-                        let vib = sensors_due.vibration.then(|| sensor_msgs.vibration.clone());
-                        offer(
-                            Some(v),
-                            LiveItem::Tick(Box::new(out.sample.clone()), vib),
-                            &counters.viz_dropped,
-                        );
+                        // The tick and its sensor batches go, or are dropped, together.
+                        let tick = live_viz::LiveTick {
+                            sample: out.sample.clone(),
+                            vibration: sensors_due.vibration.then(|| sensor_msgs.vibration.clone()),
+                            accelerometers: sensor_msgs
+                                .accelerometers
+                                .clone()
+                                .filter(|_| sensors_due.accelerometers),
+                            tacho: sensor_msgs.tacho.clone().filter(|_| sensors_due.tacho),
+                        };
+                        offer(Some(v), LiveItem::Tick(Box::new(tick)), &counters.viz_dropped);
                     }
                     forward(out, recorder.as_ref(), &pool, &rec_counters);
                     next = samples.try_recv().ok();
@@ -699,6 +703,11 @@ pub(super) fn run(
                 recorder.as_ref(),
                 RecordItem::Faults(msg.header.stamp.as_nanos().max(0) as u64, msg.clone()),
                 &rec_counters.dropped,
+            );
+            offer(
+                viz.as_ref(),
+                LiveItem::Faults(Box::new(msg.clone())),
+                &counters.viz_dropped,
             );
             let _ = topics.faults.publish(msg);
         }

@@ -262,10 +262,11 @@ pub fn run(
             let (tx, rx) = crossbeam_channel::bounded::<live_viz::LiveItem>(1024);
             let json = serde_json::to_vec(&config).unwrap_or_default();
             let planets = config.model.planet_count();
+            let sensors = !config.sensors.accelerometers.is_empty() || config.sensors.tacho.is_some();
             // Drops are counted by the sender (`offer`), in `counters.viz_dropped`.
             let handle = std::thread::Builder::new()
                 .name("rerun".into())
-                .spawn(move || live_viz::run(json, planets, sink, rx))
+                .spawn(move || live_viz::run(json, planets, sensors, sink, rx))
                 .expect("spawn rerun thread");
             (Some(tx), Some(handle))
         }

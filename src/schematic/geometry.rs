@@ -23,6 +23,11 @@ pub struct Geometry {
     /// Mesh load with equal sharing and no gravity (N): the force arrow scale.
     pub nominal_mesh_load_n: f64,
     pub mesh_frequency_hz: f64,
+    /// Tooth counts (0: unknown, a config without them), to place a tooth
+    /// on its pitch circle (`schematic::teeth`).
+    pub sun_teeth: u32,
+    pub planet_teeth: u32,
+    pub ring_teeth: u32,
     /// Where the geometry came from, for the legend.
     pub source: GeometrySource,
 }
@@ -55,6 +60,10 @@ struct RawModel {
 #[derive(Deserialize)]
 struct RawGeometry {
     ring_teeth: u32,
+    #[serde(default)]
+    sun_teeth: u32,
+    #[serde(default)]
+    planet_teeth: u32,
     centre_distance_m: f64,
     sun_pitch_diameter_m: f64,
     planet_pitch_diameter_m: f64,
@@ -85,6 +94,9 @@ impl Geometry {
             initial_carrier_angle_rad: m.initial_carrier_angle_rad,
             nominal_mesh_load_n: (m.carrier_torque_n_m / (n * g.centre_distance_m * (a_s.cos() + a_r.cos()))).abs(),
             mesh_frequency_hz: m.mesh_frequency_hz,
+            sun_teeth: g.sun_teeth,
+            planet_teeth: g.planet_teeth,
+            ring_teeth: g.ring_teeth,
             source: GeometrySource::Bag,
         })
     }
@@ -109,6 +121,9 @@ impl Geometry {
             initial_carrier_angle_rad: p.initial_carrier_angle_rad,
             nominal_mesh_load_n: p.nominal_mesh_load_n().abs(),
             mesh_frequency_hz: p.mesh_frequency_hz,
+            sun_teeth: g.sun_teeth,
+            planet_teeth: g.planet_teeth,
+            ring_teeth: g.ring_teeth,
             source,
         }
     }

@@ -5,6 +5,7 @@
 //! [`Schematic::update`] reuses its buffers.
 
 pub mod geometry;
+pub mod teeth;
 
 pub use geometry::{Geometry, GeometrySource};
 

@@ -5,6 +5,9 @@
 //! `batch_rows` rows: row-by-row `log` calls cost far more per value, and
 //! the replay must run well above real time.
 
+mod sensors;
+mod truth;
+
 use super::paths::{self, CARRIER_MILLIREV, SIM_TIME};
 use super::VizError;
 pub use crate::ros::wire::TickParts;
@@ -38,6 +41,8 @@ pub struct LoggerOptions {
     pub schematic_rate_hz: f64,
     /// Rows buffered per entity before sending (lower for live viewing).
     pub batch_rows: usize,
+    /// What the recording will hold, for the layout.
+    pub layout: super::blueprint::LayoutHints,
 }
 
 impl Default for LoggerOptions {
@@ -46,6 +51,7 @@ impl Default for LoggerOptions {
             exaggeration: schematic::DEFAULT_EXAGGERATION,
             schematic_rate_hz: 200.0,
             batch_rows: 4096,
+            layout: Default::default(),
         }
     }
 }
@@ -151,6 +157,14 @@ pub struct LoggedCounts {
     pub wedging_onsets: u64,
     pub vibration_samples: u64,
     pub commands: u64,
+    /// Accelerometer samples (each with every channel) and gaps in their
+    /// sample index (dropped batches).
+    pub accelerometer_samples: u64,
+    pub accelerometer_gaps: u64,
+    /// Carrier and sun pulses.
+    pub tacho_pulses: u64,
+    pub fault_messages: u64,
+    pub tooth_contact_ticks: u64,
 }
 
 /// Logs telemetry into a [`RecordingStream`]; see the module docs.
@@ -177,6 +191,8 @@ pub struct TelemetryLogger {
     dof_index: Option<DofIndex>,
     counts: LoggedCounts,
     live: Option<TickMessages>,
+    sensors: sensors::SensorLog,
+    truth: truth::TruthLog,
 }
 
 fn mesh_name(k: usize) -> String {
@@ -236,13 +252,15 @@ impl TelemetryLogger {
             dof_index: None,
             counts: LoggedCounts::default(),
             live: None,
+            sensors: Default::default(),
+            truth: Default::default(),
             rec,
             geo,
             opts,
             planets,
         };
         me.log_static()?;
-        super::blueprint::blueprint(planets, me.opts.exaggeration)
+        super::blueprint::blueprint(planets, me.opts.exaggeration, me.opts.layout)
             .send(&me.rec, rerun::blueprint::BlueprintActivation::default())?;
         Ok(me)
     }
@@ -382,7 +400,7 @@ impl TelemetryLogger {
              - Purple circles: planet bearings; purple arrow: bearing load (radial, tangential) on the planet.\n\
              - Arrows at each mesh: drive and back tooth force on the planet, **{:.1} mm per kN** (100 mm = nominal mesh load {:.1} kN).\n\
              - Mesh colour = contact state: grey SEPARATED, green DRIVE, blue BACK, **red WEDGED**.\n\
-             - White arrow at the centre: gravity direction (rotates in the carrier frame).\n\n\
+             - White arrow at the centre: gravity direction (rotates in the carrier frame).\n             - Labels by each mesh: the tooth pairs in contact (`S3:P12` = sun tooth 3 with planet tooth 12, `R` ring; 0-based), from the tooth-contact ground truth.\n             - **Magenta**: a damaged tooth (crack, spall) on its pitch circle, placed to within a tooth pitch, and a mesh where it is in contact.\n\n\
              Timelines: `{SIM_TIME}` (message stamps), `{CARRIER_MILLIREV}` (1000 = one carrier revolution, {:.3} s).\n\
              Schematic frames at {}.\n",
             self.opts.exaggeration,
@@ -392,6 +410,7 @@ impl TelemetryLogger {
             if self.opts.schematic_rate_hz > 0.0 { format!("{} Hz of simulation time", self.opts.schematic_rate_hz) } else { "every tick".into() },
         );
         rec.log_static(paths::LEGEND, &TextDocument::from_markdown(legend))?;
+        self.truth_static()?;
         Ok(())
     }
 
@@ -406,7 +425,9 @@ impl TelemetryLogger {
             TickMessages::new((0..layout.dim()).map(|i| layout.dof_name(i)).collect())
         });
         m.fill(s, crate::ros::wire::CARRIER_FRAME_ID);
-        let r = self.log_tick(TickParts::all(&m));
+        let r = self
+            .log_tooth_contacts(&m.tooth_contacts)
+            .and_then(|_| self.log_tick(TickParts::all(&m)));
         self.live = Some(m);
         r
     }
@@ -414,6 +435,7 @@ impl TelemetryLogger {
     /// Logs one tick's telemetry messages.
     pub fn log_tick(&mut self, p: TickParts<'_>) -> Result<(), VizError> {
         let Some(t) = p.stamp_ns() else { return Ok(()) };
+        self.show_onsets_before(t + 1);
         let rev = self.rev(t);
         let n = self.planets;
         self.counts.ticks += 1;
@@ -568,6 +590,14 @@ impl TelemetryLogger {
             s.bearing_vectors[j].push(pt(pl.bearing_n, scale));
         }
         s.gravity.push(pt(f.gravity_dir, len));
+        let contacts: Vec<[f32; 2]> = f
+            .planets
+            .iter()
+            .flat_map(|pl| [pt(pl.sun_contact_m, mm), pt(pl.ring_contact_m, mm)])
+            .collect();
+        let centres: Vec<[f32; 2]> = f.planets.iter().map(|pl| pt(pl.centre_m, mm)).collect();
+        let (sun, ring) = (pt(f.sun_m, mm), pt(f.ring_m, mm));
+        self.truth_frame(t, &contacts, sun, ring, &centres);
     }
 
     /// Logs one vibration batch (samples at `header.stamp + i / sample_rate_hz`).
@@ -620,9 +650,13 @@ impl TelemetryLogger {
         ] {
             g.flush(rec)?;
         }
+        for g in self.sensors.groups() {
+            g.flush(rec)?;
+        }
         let n = self.planets;
         let s = &mut self.schematic;
         let rows = s.times.len();
+        let mut frame_cols = None;
         if rows > 0 {
             let idx = time_columns(&mut s.times, &mut s.revs);
             let cols = || [idx.0.clone(), idx.1.clone()];
@@ -671,7 +705,10 @@ impl TelemetryLogger {
                     .with_vectors(s.gravity.drain(..))
                     .columns_of_unit_batches()?,
             )?;
+            frame_cols = Some([idx.0.clone(), idx.1.clone()]);
         }
+        self.flush_truth(frame_cols.as_ref())?;
+        let rec = &self.rec;
         for (k, st) in self.states.iter_mut().enumerate() {
             if st.times.is_empty() {
                 continue;
@@ -752,6 +789,9 @@ fn series_color(path: &str) -> Rgba32 {
             paths::CARRIER_RING_BEARING => Rgba32::from_rgb(200, 200, 200),
             paths::SUN_RING_BEARING => Rgba32::from_rgb(220, 170, 40),
             paths::VIBRATION_X | paths::CMD_AERO_FX => Rgba32::from_rgb(23, 190, 207),
+            paths::TACHO_CARRIER_PULSE => Rgba32::from_rgb(200, 200, 200),
+            paths::TACHO_SUN_PULSE => Rgba32::from_rgb(220, 170, 40),
+            p if p.starts_with(paths::FAULTS_SEVERITY) => truth::FAULT_COLOR,
             paths::VIBRATION_Y | paths::CMD_AERO_FY => Rgba32::from_rgb(255, 187, 120),
             paths::CMD_AERO_TZ => Rgba32::from_rgb(227, 119, 194),
             _ => Rgba32::from_rgb(230, 230, 230),

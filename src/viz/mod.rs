@@ -13,13 +13,15 @@ pub mod logger;
 pub mod paths;
 
 pub use crate::schematic::{Geometry, GeometrySource};
+pub use blueprint::LayoutHints;
 pub use logger::{LoggedCounts, LoggerOptions, TelemetryLogger, TickParts};
 pub use paths::{CARRIER_MILLIREV, SIM_TIME};
 
 use crate::record::RecordError;
+use crate::ros::faults::{FaultState, ToothContactsMsg};
 use crate::ros::wire::{
-    BearingLoads, Clock, DiagnosticArray, Float64, GearboxState, MarkerArray, MeshStates, Message, TFMessage,
-    ToothForces, Vibration, Wrench,
+    Accelerometers, BearingLoads, Clock, DiagnosticArray, Float64, GearboxState, MarkerArray, MeshStates, Message,
+    TFMessage, Tacho, ToothForces, Vibration, Wrench,
 };
 use mcap::records::Record;
 use std::collections::{BTreeMap, BTreeSet};
@@ -106,6 +108,14 @@ impl std::fmt::Display for ReplayReport {
             "replayed {shown} of {} messages from {} file(s): {} ticks, {} schematic frames, {} wedging onsets, {} vibration samples, {} commands",
             self.messages, self.files, self.counts.ticks, self.counts.schematic_frames, self.counts.wedging_onsets, self.counts.vibration_samples, self.counts.commands
         )?;
+        let c = &self.counts;
+        if c.accelerometer_samples + c.tacho_pulses + c.fault_messages + c.tooth_contact_ticks > 0 {
+            writeln!(
+                f,
+                "ground truth and sensors: {} accelerometer samples ({} gaps), {} tacho pulses, {} fault messages, {} tooth-contact ticks",
+                c.accelerometer_samples, c.accelerometer_gaps, c.tacho_pulses, c.fault_messages, c.tooth_contact_ticks
+            )?;
+        }
         writeln!(
             f,
             "geometry: {}",
@@ -136,6 +146,10 @@ enum Kind {
     Mesh,
     State,
     Vibration,
+    Accelerometers,
+    Tacho,
+    Faults,
+    Contacts,
     Torque,
     Aero,
     /// Known but not shown: its content is elsewhere (`/clock`) or not telemetry.
@@ -149,6 +163,10 @@ fn kind_of(topic: &str, type_name: &str) -> Option<Kind> {
         MeshStates::TYPE_NAME => Kind::Mesh,
         GearboxState::TYPE_NAME => Kind::State,
         Vibration::TYPE_NAME => Kind::Vibration,
+        Accelerometers::TYPE_NAME => Kind::Accelerometers,
+        Tacho::TYPE_NAME => Kind::Tacho,
+        FaultState::TYPE_NAME => Kind::Faults,
+        ToothContactsMsg::TYPE_NAME => Kind::Contacts,
         Float64::TYPE_NAME if topic.ends_with("carrier_torque") => Kind::Torque,
         Wrench::TYPE_NAME if topic.ends_with("aero_load") => Kind::Aero,
         // The schematic is drawn from the telemetry itself.
@@ -166,6 +184,7 @@ struct Pending {
     bearing: Option<BearingLoads>,
     mesh: Option<MeshStates>,
     state: Option<GearboxState>,
+    contacts: Option<ToothContactsMsg>,
 }
 
 impl Pending {
@@ -187,6 +206,8 @@ struct Replayer<'a> {
     opts: &'a LoggerOptions,
     geometry: Option<Geometry>,
     logger: Option<TelemetryLogger>,
+    /// The layout, from the topics seen before the first tick.
+    hints: LayoutHints,
     pending: Pending,
     /// Commands and vibration seen before the first telemetry message.
     early: Vec<(Kind, i64, Vec<u8>)>,
@@ -203,7 +224,15 @@ impl Replayer<'_> {
         if self.logger.is_none() {
             let geo = self.geometry();
             self.report.planets = planets;
-            self.logger = Some(TelemetryLogger::new(self.rec.clone(), geo, planets, self.opts.clone())?);
+            let opts = LoggerOptions {
+                layout: self.hints,
+                ..self.opts.clone()
+            };
+            self.logger = Some(TelemetryLogger::new(self.rec.clone(), geo, planets, opts)?);
+            // What came before (the latched faults at t = 0, say), in order.
+            for (kind, t, data) in std::mem::take(&mut self.early) {
+                self.other(kind, t, &data)?;
+            }
         }
         Ok(self.logger.as_mut().expect("created above"))
     }
@@ -222,7 +251,11 @@ impl Replayer<'_> {
         .flatten()
         .next()
         .unwrap_or_else(|| self.geometry().planets());
-        self.logger(planets)?.log_tick(p.parts())?;
+        let lg = self.logger(planets)?;
+        if let Some(c) = &p.contacts {
+            lg.log_tooth_contacts(c)?;
+        }
+        lg.log_tick(p.parts())?;
         Ok(())
     }
 
@@ -257,6 +290,11 @@ impl Replayer<'_> {
                 log_time,
                 &crate::record::decode_cdr::<Wrench>(data).map_err(|e| de(e, "aero_load"))?,
             ),
+            Kind::Accelerometers => lg.log_accelerometers(
+                &crate::record::decode_cdr::<Accelerometers>(data).map_err(|e| de(e, "accelerometers"))?,
+            ),
+            Kind::Tacho => lg.log_tacho(&crate::record::decode_cdr::<Tacho>(data).map_err(|e| de(e, "tacho"))?),
+            Kind::Faults => lg.log_faults(&crate::record::decode_cdr::<FaultState>(data).map_err(|e| de(e, "faults"))?),
             _ => Ok(()),
         }
     }
@@ -292,6 +330,7 @@ pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> 
         opts,
         geometry: None,
         logger: None,
+        hints: LayoutHints::default(),
         pending: Pending::default(),
         early: vec![],
         report: ReplayReport {
@@ -325,6 +364,11 @@ pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> 
                     ));
                     if kind.is_none() {
                         r.report.skipped.insert(c.topic.clone(), ty.clone());
+                    }
+                    match kind {
+                        Some(Kind::Accelerometers | Kind::Tacho) => r.hints.sensors = true,
+                        Some(Kind::Faults) => r.hints.faults = true,
+                        _ => {}
                     }
                     chans.insert(c.id, (c.topic, ty, kind, 0));
                 }
@@ -387,6 +431,12 @@ pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> 
                                 r.pending.state = Some(m);
                                 Ok(())
                             }
+                            Kind::Contacts => {
+                                let m: ToothContactsMsg = decode_cdr(&data).map_err(err)?;
+                                r.begin(m.header.stamp.as_nanos(), |p| p.contacts.is_some())?;
+                                r.pending.contacts = Some(m);
+                                Ok(())
+                            }
                             _ => r.other(kind, header.log_time as i64, &data).map_err(|e| match e {
                                 VizError::Decode { source, .. } => err(source),
                                 e => e,
@@ -416,15 +466,13 @@ pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> 
     }
     r.emit()?;
     if r.logger.is_none() && !r.early.is_empty() {
-        // Only commands or vibration: the planet count comes from the geometry.
+        // Only commands, sensors or faults: the planet count comes from the
+        // geometry (creating the logger logs what was kept).
         let n = r.geometry().planets();
-        r.logger(n)?;
-    }
-    for (kind, t, data) in std::mem::take(&mut r.early) {
-        r.other(kind, t, &data).map_err(|e| match e {
-            VizError::Decode { source, .. } => VizError::Decode {
+        r.logger(n).map_err(|e| match e {
+            VizError::Decode { source, topic, .. } => VizError::Decode {
                 path: bag.into(),
-                topic: format!("{kind:?}"),
+                topic,
                 type_name: String::new(),
                 index: 0,
                 source,

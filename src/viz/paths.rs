@@ -57,3 +57,35 @@ pub fn radial_closure(j: usize, gear: &str) -> String {
 pub fn contact_state(j: usize, gear: &str) -> String {
     format!("contact_state/planet_{j}/{gear}")
 }
+
+/// Accelerometer channel `channel` (its name carries the unit:
+/// `<name>_m_per_s2`, or `<name>_v` after a sensitivity).
+pub fn accelerometer(channel: &str) -> String {
+    format!("{ACCELEROMETERS}/{channel}")
+}
+pub const ACCELEROMETERS: &str = "sensors/accelerometers";
+pub const TACHO: &str = "sensors/tacho";
+/// The tacho's true carrier angle, wrapped to [0, 360).
+pub const TACHO_ANGLE: &str = "sensors/tacho/carrier_angle_deg";
+/// One point per pulse, at its time; the value is the revolution number.
+pub const TACHO_CARRIER_PULSE: &str = "sensors/tacho/carrier_pulse_n";
+pub const TACHO_SUN_PULSE: &str = "sensors/tacho/sun_pulse_n";
+
+/// The faults in force (markdown), from the faults topic.
+pub const FAULTS_ACTIVE: &str = "faults/active";
+/// Fault added, changed, cleared, onset.
+pub const FAULTS_EVENTS: &str = "faults/events";
+pub const FAULTS_SEVERITY: &str = "faults/severity";
+pub fn fault_severity(name: &str) -> String {
+    format!("{FAULTS_SEVERITY}/{name}")
+}
+/// Tooth-contact ground truth of planet `j`'s `gear` mesh: `leaf` is
+/// `sun_tooth`/`ring_tooth`, `planet_tooth` (newest pair in contact) or
+/// `faulted` (severity of a faulted tooth in contact, else 0).
+pub fn tooth_contact(j: usize, gear: &str, leaf: &str) -> String {
+    format!("tooth_contacts/planet_{j}/{gear}/{leaf}")
+}
+/// Tooth pairs in contact, labelled at each mesh of the schematic.
+pub const TOOTH_LABELS: &str = "schematic/tooth_contacts";
+/// The damaged teeth (crack, spall) on their pitch circles.
+pub const FAULTED_TEETH: &str = "schematic/faulted_teeth";
