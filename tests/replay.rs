@@ -82,13 +82,10 @@ fn sample_bag_to_rrd() {
     assert_eq!(report.planets, 3);
     assert_eq!(report.counts.ticks, 2000);
     assert!(report.cut_files.is_empty());
-    // The ground truth of issue 12 is not drawn in Rerun yet (and said so).
-    assert_eq!(
-        report.skipped.keys().collect::<Vec<_>>(),
-        ["/gearbox/faults", "/gearbox/tooth_contacts"],
-        "{:?}",
-        report.skipped
-    );
+    // Every topic of the sample is shown (issue 12: faults and tooth contacts too).
+    assert!(report.skipped.is_empty(), "{:?}", report.skipped);
+    assert_eq!(report.counts.tooth_contact_ticks, 2000);
+    assert_eq!(report.counts.fault_messages, 1);
     // Wedging onsets agree with `info`.
     let info = gearbox_sim::record::info(SAMPLE).unwrap();
     let info_events: u64 = info.wedging.iter().map(|w| w.events).sum();
@@ -469,4 +466,189 @@ fn run_spawns_a_real_viewer() {
     );
     assert!(r.blueprint_chunks > 0);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 12: a faulted run with accelerometers (51.2 kHz) and a tacho, its
+/// crack growing by scenario, replayed: each channel at its sample times,
+/// the pulses, the faults document changing with the faults topic, the
+/// severity series, the tooth-contact series and the faulted tooth on the
+/// schematic; counts against the bag as `record::info` reads it.
+#[test]
+fn faulted_run_with_sensors_to_rrd() {
+    let dir = tmp("faulted");
+    let scenario = dir.join("growth.yaml");
+    std::fs::write(
+        &scenario,
+        "seed: 1\nduration_s: 1.0\ngrowth_update_s: 0.2\ntimeline:\n  \
+         - fault: { at_s: 0.3, name: sun_crack, kind: crack, gear: sun, tooth: 3, severity: 0.1 }\n  \
+         - fault_growth: { at_s: 0.5, fault: sun_crack, duration_s: 0.4, to_severity: 0.5 }\n",
+    )
+    .unwrap();
+    let bag = dir.join("bag");
+    let out = common::bin()
+        .args(["simulate", "--duration", "1", "--scenario"])
+        .arg(&scenario)
+        .arg("--output")
+        .arg(&bag)
+        .args([
+            "--ros-args",
+            "--params-file",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/launch_configs/sensors_example.yaml"),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rrd_path = dir.join("faulted.rrd");
+    let report = replay_to(&bag, &rrd_path, &LoggerOptions::default()).unwrap();
+    assert!(report.skipped.is_empty(), "{:?}", report.skipped);
+    let info = gearbox_sim::record::info(&bag).unwrap();
+    let topic_count = |suffix: &str| {
+        info.topics
+            .iter()
+            .find(|t| t.name.ends_with(suffix))
+            .map_or(0, |t| t.message_count)
+    };
+    // The growth grid (0.2 s) changes the severity at 0.6 and 0.8 s (at 0.4 s
+    // nothing has grown yet); with the first message, 3 on the faults topic.
+    assert_eq!(topic_count("/faults"), 3);
+    assert_eq!(report.counts.fault_messages, 3);
+    assert_eq!(report.counts.ticks, 1000);
+    assert_eq!(report.counts.tooth_contact_ticks, 1000);
+    // 51.2 kHz for 1 s, two channels per sample; no batch lost.
+    assert_eq!(report.counts.accelerometer_samples, 51_200);
+    assert_eq!(report.counts.accelerometer_gaps, 0);
+
+    let rrd = read_rrd(&rrd_path);
+    let e = |p: &str| {
+        rrd.entities
+            .get(p)
+            .unwrap_or_else(|| panic!("entity {p} missing; have {:?}", rrd.entities.keys().collect::<Vec<_>>()))
+    };
+    for ch in ["top_v", "side_m_per_s2"] {
+        let a = e(&paths::accelerometer(ch));
+        assert_eq!(a.rows, 51_200, "{ch}");
+        assert!(a.archetypes.contains("Scalars") && a.archetypes.contains("SeriesLines"));
+    }
+    // The tacho: its angle once per tick; a pulse per carrier revolution
+    // (none in 1 s at the paper's speed is possible, so count from the bag).
+    assert_eq!(e(paths::TACHO_ANGLE).rows, 1000);
+    let pulses = tacho_pulses(&bag);
+    assert!(pulses.1 > 0, "the sun pulses at least once in 1 s");
+    assert_eq!(
+        rrd.entities.get(paths::TACHO_CARRIER_PULSE).map_or(0, |e| e.rows),
+        pulses.0
+    );
+    assert_eq!(e(paths::TACHO_SUN_PULSE).rows, pulses.1);
+    assert!(e(paths::TACHO_SUN_PULSE).archetypes.contains("SeriesPoints"));
+    // The faults document: at 0 (pending), at the onset 0.3 s (active),
+    // and at each growth step: 4 states.
+    let doc = e(paths::FAULTS_ACTIVE);
+    assert!(doc.archetypes.contains("TextDocument"));
+    assert_eq!(doc.rows, 4);
+    let sev = e(&paths::fault_severity("sun_crack"));
+    assert_eq!(sev.rows, 4);
+    // Added, onset, two growth steps.
+    assert_eq!(e(paths::FAULTS_EVENTS).rows, 4);
+    let texts = text_at(&rrd_path, paths::FAULTS_ACTIVE);
+    assert!(
+        texts[0].contains("pending") && texts[0].contains("sun tooth 3"),
+        "{}",
+        texts[0]
+    );
+    assert!(
+        texts[1].contains("**ACTIVE**") && texts[1].contains("0.100"),
+        "{}",
+        texts[1]
+    );
+    assert!(
+        texts[3].contains("**ACTIVE**") && texts[3].contains("0.400"),
+        "{}",
+        texts[3]
+    );
+    for j in 1..=3 {
+        for gear in ["sun", "ring"] {
+            for leaf in [format!("{gear}_tooth"), "planet_tooth".into(), "faulted".into()] {
+                assert_eq!(e(&paths::tooth_contact(j, gear, &leaf)).rows, 1000, "{j} {gear} {leaf}");
+            }
+        }
+    }
+    // The schematic: tooth labels at every frame, the faulted sun tooth on
+    // its pitch circle in every frame (pending, then active).
+    let labels = e(paths::TOOTH_LABELS);
+    assert!(labels.archetypes.contains("Points2D"));
+    assert_eq!(labels.rows as u64, report.counts.schematic_frames);
+    assert_eq!(e(paths::FAULTED_TEETH).rows as u64, report.counts.schematic_frames);
+    // Sun tooth 3 is in contact at some sun mesh during a sun revolution
+    // relative to the carrier, and the faulted series says so.
+    let faulted_ticks = faulted_contact_ticks(&bag);
+    assert!(faulted_ticks > 0, "the faulted tooth meshes in 0.7 s");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Carrier and sun pulses in the bag's tacho messages.
+fn tacho_pulses(bag: &Path) -> (usize, usize) {
+    let mut n = (0, 0);
+    for (topic, data) in bag_messages(bag) {
+        if topic.ends_with("/tacho") {
+            let m: gearbox_sim::ros::wire::Tacho = gearbox_sim::record::decode_cdr(&data).unwrap();
+            n.0 += m.carrier_pulse_times_s.len();
+            n.1 += m.sun_pulse_times_s.len();
+        }
+    }
+    n
+}
+
+/// Ticks after the onset with sun tooth 3 in contact at a sun mesh.
+fn faulted_contact_ticks(bag: &Path) -> usize {
+    bag_messages(bag)
+        .into_iter()
+        .filter(|(t, _)| t.ends_with("/tooth_contacts"))
+        .map(|(_, d)| gearbox_sim::record::decode_cdr::<gearbox_sim::ros::faults::ToothContactsMsg>(&d).unwrap())
+        .filter(|m| m.header.stamp.as_nanos() >= 300_000_000)
+        .filter(|m| m.meshes.iter().step_by(2).any(|x| x.gear_tooth.contains(&3)))
+        .count()
+}
+
+fn bag_messages(bag: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = vec![];
+    for f in gearbox_sim::record::bag_files(bag).unwrap() {
+        let buf = std::fs::read(&f).unwrap();
+        for m in mcap::MessageStream::new(&buf).unwrap() {
+            let m = m.unwrap();
+            out.push((m.channel.topic.clone(), m.data.into_owned()));
+        }
+    }
+    out
+}
+
+/// The text of every row of a TextDocument entity, in time order.
+fn text_at(rrd: &Path, entity: &str) -> Vec<String> {
+    let f = std::io::BufReader::new(std::fs::File::open(rrd).unwrap());
+    let mut rows: Vec<(i64, String)> = vec![];
+    for msg in DecoderApp::decode_eager(f).unwrap() {
+        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
+            continue;
+        };
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        if store.kind() == rerun::StoreKind::Blueprint
+            || chunk.entity_path().to_string().trim_start_matches('/') != entity
+        {
+            continue;
+        }
+        let times: Vec<i64> = chunk
+            .timelines()
+            .iter()
+            .find(|(t, _)| t.as_str() == viz::SIM_TIME)
+            .map(|(_, c)| c.times_raw().to_vec())
+            .unwrap_or_default();
+        let text = rerun::TextDocument::descriptor_text();
+        for (i, t) in chunk.iter_slices::<String>(text.component).enumerate() {
+            rows.push((
+                times.get(i).copied().unwrap_or(0),
+                t.first().map(|s| s.as_str().to_owned()).unwrap_or_default(),
+            ));
+        }
+    }
+    rows.sort_by_key(|r| r.0);
+    rows.into_iter().map(|r| r.1).collect()
 }
