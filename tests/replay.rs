@@ -309,6 +309,13 @@ fn run_streams_live_to_an_rrd() {
     );
     assert!(dropped < 100, "{dropped} dropped at real time");
     assert!(rows("vibration/accel_x_m_per_s2") >= 9 * (1000 - dropped));
+    // Issue 12: the tooth contacts come with each tick, the faults topic's
+    // first message (healthy: "No faults") at the start.
+    assert_eq!(rows(&paths::tooth_contact(1, "sun", "sun_tooth")) + dropped, 1000);
+    assert!(
+        rows(paths::FAULTS_ACTIVE) >= 1,
+        "the faults message reaches the live view"
+    );
     assert!(r.blueprint_chunks > 0);
     assert!(r.timelines.contains("sim_time"));
 }
