@@ -60,6 +60,9 @@ fn ticks_allocate_nothing() {
         ],
         true,
     );
+    // The anti-alias filter: 4 exact samples per output, the FIR's history
+    // preallocated.
+    ticks_allocate_nothing_with(&["sensors.anti_alias_oversampling:=4"], false);
 }
 
 fn ticks_allocate_nothing_with(extra: &[&str], prewarm: bool) {

@@ -229,6 +229,8 @@ pub struct RawSensors {
     pub accelerometers: BTreeMap<String, RawAccelerometer>,
     #[serde(default)]
     pub tacho: Option<RawTacho>,
+    #[serde(default)]
+    pub anti_alias_oversampling: Option<i64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -63,11 +63,19 @@ pub(super) fn validate(
             sun_pulses: t.sun_pulses.unwrap_or(false),
         }
     });
+    let anti_alias_oversampling = match r.anti_alias_oversampling {
+        Some(f) => {
+            c.check_count("sensors.anti_alias_oversampling", f);
+            f.clamp(1, 16) as u32
+        }
+        None => 1,
+    };
     SensorSettings {
         sample_rate_hz: rate,
         noise_seed,
         accelerometers,
         tacho,
+        anti_alias_oversampling,
     }
 }
 

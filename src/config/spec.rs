@@ -439,6 +439,13 @@ const SENSORS: &[(&str, &str, Bound, &str, bool)] = &[
         false,
     ),
     (
+        "sensors.anti_alias_oversampling",
+        "",
+        Bound::Range(1.0, 16.0),
+        "Anti-alias filter of every accelerometer channel and the vibration topic: sample at this multiple of the rate, low-pass (flat to 0.4 x rate, -80 dB from 0.5 x rate, zero phase) and decimate; output latency 27 samples. Omitted = 1: point samples of the exact solution, no filter (docs/MODEL.md, Sensors).",
+        false,
+    ),
+    (
         "sensors.noise_seed",
         "",
         Bound::Range(0.0, 9.007_199_254_740_992e15),

@@ -2,10 +2,12 @@
 //! planet-pass transmission paths (`accelerometer`, `window`), their signal
 //! chains (`conditioning`: noise, saturation, sensitivity, ADC), a
 //! tachometer (`tacho`), and the step handler that samples them at exact
-//! times into batches (`sampler`, `batch`). Settings: `settings`, built by
+//! times into batches (`sampler`, `batch`), optionally through an
+//! anti-alias filter (`antialias`). Settings: `settings`, built by
 //! `crate::config` from the `sensors:` section. Model: docs/MODEL.md, Sensors.
 
 pub mod accelerometer;
+pub mod antialias;
 pub mod batch;
 pub mod conditioning;
 pub mod sampler;

@@ -10,6 +10,7 @@
 //! the first step end at or past it with the generic steppers.
 
 use super::accelerometer::{ring_acceleration, steady_mesh_load_n, Accelerometer};
+use super::antialias::AntiAlias;
 use super::batch::SensorBatch;
 use super::conditioning::{NoiseStream, SignalChain};
 use super::settings::SensorSettings;
@@ -19,6 +20,8 @@ use crate::sim::StepHandler;
 
 /// Every sensor of a run, with its batch.
 pub struct Sensors {
+    /// Period of the exact samples: the output's, or a fraction of it with
+    /// the anti-alias filter.
     period_secs: f64,
     /// Index of the next sample due (`next_index * period`).
     next_index: u64,
@@ -31,6 +34,9 @@ pub struct Sensors {
     batch: SensorBatch,
     sample_capacity: usize,
     overflow: u64,
+    /// Raw values of one sample: ring x, ring y, then each accelerometer.
+    raw: Vec<f64>,
+    anti_alias: Option<AntiAlias>,
 }
 
 impl Sensors {
@@ -46,8 +52,11 @@ impl Sensors {
             .map(|a| Accelerometer::new(a, params))
             .collect();
         let pulse_capacity = Self::pulse_capacity_for(params, batch_secs);
+        let oversampling = settings.anti_alias_oversampling.max(1);
         Sensors {
-            period_secs: 1.0 / rate,
+            period_secs: 1.0 / (rate * oversampling as f64),
+            raw: vec![0.0; 2 + accelerometers.len()],
+            anti_alias: (oversampling > 1).then(|| AntiAlias::new(oversampling, 2 + accelerometers.len())),
             next_index: 1,
             seed: settings.noise_seed,
             chains: settings.accelerometers.iter().map(SignalChain::new).collect(),
@@ -77,8 +86,17 @@ impl Sensors {
         (batch_secs * sun_rev_per_s).ceil() as usize + 4
     }
 
+    /// The output rate (the samples' clock).
     pub fn sample_rate_hz(&self) -> f64 {
-        1.0 / self.period_secs
+        self.batch.sample_rate_hz
+    }
+
+    /// How long after its time an output sample is complete (s): the
+    /// anti-alias filter's half length, 0 without one. Time stamps are exact.
+    pub fn latency_secs(&self) -> f64 {
+        self.anti_alias
+            .as_ref()
+            .map_or(0.0, |f| f.latency_output_samples() as f64 / self.batch.sample_rate_hz)
     }
 
     /// Accelerometer channels.
@@ -97,13 +115,16 @@ impl Sensors {
         for (c, n) in self.noise.iter_mut().enumerate() {
             *n = NoiseStream::new(self.seed, c as u64);
         }
+        if let Some(f) = &mut self.anti_alias {
+            f.reset();
+        }
         if let Some(tacho) = &mut self.tacho {
             tacho.restart(t);
         }
         self.clear();
     }
 
-    /// Time of the next sample due (s).
+    /// Time of the next exact sample due (s).
     pub fn next_due_secs(&self) -> f64 {
         self.next_index as f64 * self.period_secs
     }
@@ -111,8 +132,38 @@ impl Sensors {
     /// Takes sample `index` from the state `y` and accelerations `a` at
     /// time `t` (the sample's time, for exact sampling) and moves the clock
     /// past it.
+    /// With the anti-alias filter, `index` counts the exact samples and
+    /// an output is made at every `R`-th (docs/MODEL.md, Sensors).
     pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, y: &[f64], a: &[f64]) {
         self.next_index = index + 1;
+        let ring = ring_acceleration(model, t, y, a);
+        self.raw[0] = ring.x_m_per_s2;
+        self.raw[1] = ring.y_m_per_s2;
+        if !self.accelerometers.is_empty() {
+            // The stiffness the step into `t` used, as `rhs` does.
+            model.mesh_forces_frozen(&y[..model.dofs()], &mut self.meshes);
+            let steady = steady_mesh_load_n(model);
+            let phi = model.carrier_angle_rad(t);
+            for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
+                *v = a.acceleration(phi, &ring, &self.meshes, steady);
+            }
+        }
+        let (index, t) = match &mut self.anti_alias {
+            None => (index, t),
+            Some(f) => {
+                for (c, v) in self.raw.iter().enumerate() {
+                    f.push(c, *v);
+                }
+                let Some(k) = f.advance(index) else {
+                    return;
+                };
+                for (c, v) in self.raw.iter_mut().enumerate() {
+                    *v = f.output(c);
+                }
+                // The filter is zero-phase: output k is the signal at its time.
+                (k, k as f64 / self.batch.sample_rate_hz)
+            }
+        };
         if self.batch.samples() == 0 {
             self.batch.first_sample_index = index;
             self.batch.start_secs = t;
@@ -125,21 +176,10 @@ impl Sensors {
             self.overflow += 1;
             return;
         }
-        let ring = ring_acceleration(model, t, y, a);
-        self.batch.ring_x_m_per_s2.push(ring.x_m_per_s2);
-        self.batch.ring_y_m_per_s2.push(ring.y_m_per_s2);
-        if self.accelerometers.is_empty() {
-            return;
-        }
-        // The stiffness the step into `t` used, as `rhs` does.
-        model.mesh_forces_frozen(&y[..model.dofs()], &mut self.meshes);
-        let steady = steady_mesh_load_n(model);
-        let phi = model.carrier_angle_rad(t);
-        for ((a, chain), noise) in self.accelerometers.iter().zip(&self.chains).zip(&mut self.noise) {
-            let true_accel = a.acceleration(phi, &ring, &self.meshes, steady);
-            self.batch
-                .data
-                .push(chain.output(true_accel, noise.next_standard_normal()));
+        self.batch.ring_x_m_per_s2.push(self.raw[0]);
+        self.batch.ring_y_m_per_s2.push(self.raw[1]);
+        for ((chain, noise), v) in self.chains.iter().zip(&mut self.noise).zip(&self.raw[2..]) {
+            self.batch.data.push(chain.output(*v, noise.next_standard_normal()));
         }
     }
 

@@ -134,6 +134,9 @@ pub struct SensorSettings {
     /// ROS 2 parameters file are a map, whose order means nothing.
     pub accelerometers: Vec<AccelerometerSettings>,
     pub tacho: Option<TachoSettings>,
+    /// Anti-alias filter: sample at this multiple of the rate, low-pass
+    /// and decimate (`antialias`); 1 = point samples of the exact solution.
+    pub anti_alias_oversampling: u32,
 }
 
 impl SensorSettings {
@@ -145,6 +148,7 @@ impl SensorSettings {
             noise_seed: 0,
             accelerometers: Vec::new(),
             tacho: None,
+            anti_alias_oversampling: 1,
         }
     }
 
