@@ -11,7 +11,7 @@ gearbox_sim:
     sensors:
       sample_rate_hz: 51200.0     # every channel, and the vibration topic (default: simulation.vibration_sample_rate_hz)
       noise_seed: 1               # noise streams per channel from this seed (default 0)
-      anti_alias_oversampling: 4  # sample at 4x, low-pass and decimate, as a DAQ does (default 1: no filter)
+      anti_alias_oversampling: 1  # 1 (default): point samples; 4: sample at 4x, low-pass, decimate, as a DAQ does
       accelerometers:             # named entries; channel <name>_m_per_s2 (or <name>_v with a sensitivity)
         top:
           angle_deg: 90.0         # on the housing, fixed frame, from +x counter-clockwise; +y is up
