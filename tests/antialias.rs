@@ -12,7 +12,6 @@ use gearbox_sim::config::Config;
 use gearbox_sim::sensors::antialias::{PASSBAND_FRACTION, STOPBAND_ATTENUATION_DB, STOPBAND_FRACTION};
 use gearbox_sim::sensors::Sensors;
 use gearbox_sim::sim::Simulation;
-use rustfft::num_complex::Complex;
 use std::f64::consts::PI;
 
 const RATE_HZ: f64 = 2048.0;
@@ -119,15 +118,7 @@ fn spectrum(cfg: &Config, secs: f64) -> Vec<f64> {
         }
         s.clear();
     }
-    let n = x.len();
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let mut buf: Vec<Complex<f64>> = x
-        .iter()
-        .enumerate()
-        .map(|(i, v)| Complex::new((v - mean) * (0.5 - 0.5 * (2.0 * PI * i as f64 / n as f64).cos()), 0.0))
-        .collect();
-    rustfft::FftPlanner::new().plan_fft_forward(n).process(&mut buf);
-    buf[..n / 2].iter().map(|c| c.norm() / n as f64).collect()
+    common::hann_spectrum(&x)
 }
 
 #[test]

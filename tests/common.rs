@@ -126,3 +126,21 @@ pub fn ros2_ws_if_built() -> Option<std::path::PathBuf> {
         .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/ros2-ws/install"));
     ws.join("setup.bash").exists().then_some(ws)
 }
+
+/// Hann-windowed amplitude spectrum of `x` (mean removed); bin `k` is at
+/// `k rate / len`.
+pub fn hann_spectrum(x: &[f64]) -> Vec<f64> {
+    use rustfft::num_complex::Complex;
+    let n = x.len();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let mut buf: Vec<Complex<f64>> = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos();
+            Complex::new((v - mean) * w, 0.0)
+        })
+        .collect();
+    rustfft::FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    buf[..n / 2].iter().map(|c| c.norm() / n as f64).collect()
+}

@@ -57,19 +57,6 @@ fn signal(cfg: &Config, secs: f64) -> Vec<f64> {
     out
 }
 
-/// Hann-windowed amplitude spectrum; bin `k` is at `k RATE / len`.
-fn spectrum(x: &[f64]) -> Vec<f64> {
-    let n = x.len();
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let mut buf: Vec<Complex<f64>> = x
-        .iter()
-        .enumerate()
-        .map(|(i, v)| Complex::new((v - mean) * (0.5 - 0.5 * (2.0 * PI * i as f64 / n as f64).cos()), 0.0))
-        .collect();
-    rustfft::FftPlanner::new().plan_fft_forward(n).process(&mut buf);
-    buf[..n / 2].iter().map(|c| c.norm() / n as f64).collect()
-}
-
 /// Largest amplitude within one bin of `f_hz`.
 fn line(spec: &[f64], len: usize, f_hz: f64) -> f64 {
     let k = (f_hz * len as f64 / RATE_HZ).round() as usize;
@@ -172,7 +159,7 @@ fn issue12_tooth_faults_add_lines_at_their_characteristic_frequencies() {
         let secs = case.turns / f_c;
         let (h, x) = (signal(&healthy, secs), signal(&faulty, secs));
         assert_eq!(h.len(), x.len());
-        let (sh, sx) = (spectrum(&h), spectrum(&x));
+        let (sh, sx) = (common::hann_spectrum(&h), common::hann_spectrum(&x));
         let len = h.len();
         // The fault frequency and its second harmonic.
         let mut shown = Vec::new();
