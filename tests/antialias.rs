@@ -9,6 +9,7 @@
 mod common;
 
 use gearbox_sim::config::Config;
+use gearbox_sim::model::outputs;
 use gearbox_sim::sensors::antialias::{PASSBAND_FRACTION, STOPBAND_ATTENUATION_DB, STOPBAND_FRACTION};
 use gearbox_sim::sensors::Sensors;
 use gearbox_sim::sim::Simulation;
@@ -33,24 +34,21 @@ fn config_with(oversampling: u32, extra: &[&str]) -> Config {
 
 /// The `vibration` channel (ring x, fixed frame) when the ring's
 /// acceleration is `tone(t)` along x: the sensors sampled directly at their
-/// exact-sample times, as the stepper would call them.
+/// exact-sample times, as the simulation would call them.
 fn through_sensors(cfg: &Config, secs: f64, tone: impl Fn(f64) -> f64) -> (Vec<f64>, u64, f64) {
     let sim = Simulation::new(cfg).unwrap();
     let model = sim.model();
-    let n = model.dofs();
-    let r = model.layout().ring();
     let mut s = Sensors::new(&cfg.sensors, model, secs + 1.0);
     let fine = RATE_HZ * cfg.sensors.anti_alias_oversampling as f64;
-    let y = vec![0.0; 2 * n];
-    let mut a = vec![0.0; n];
+    let mut o = vec![0.0; model.output_count()];
     for i in 1..=(secs * fine) as u64 {
         let t = i as f64 / fine;
-        // At rest the fixed-frame acceleration is R(phi) a_carrier-frame.
+        // The outputs hold the ring's absolute acceleration on the carrier axes.
         let (sn, cs) = model.carrier_angle_rad(t).sin_cos();
         let v = tone(t);
-        a[r] = cs * v;
-        a[r + 1] = -sn * v;
-        s.sample(model, i, t, &y, &a);
+        o[outputs::RING_X] = cs * v;
+        o[outputs::RING_Y] = -sn * v;
+        s.sample(model, i, t, &o);
     }
     let b = s.batch();
     (b.ring_x_m_per_s2.clone(), b.first_sample_index, b.start_secs)

@@ -3,11 +3,12 @@
 //! tacho pulses, between two calls to [`Sensors::clear`]. Shared by `run`
 //! (the node's physics thread) and `simulate --output`.
 //!
-//! A sample needs only the time, the state and accelerations at that time
-//! and the model ([`Sensors::sample`]), which the simulation reports at
-//! every multiple of the period (`StepHandler::on_sample`): exactly there
-//! with the exact stepper (from the exact solution inside its steps), at
-//! the first step end at or past it with the generic steppers.
+//! A sample needs only the time, the model's outputs at that time (the
+//! ring's acceleration and the net mesh forces, `model::outputs`) and the
+//! model ([`Sensors::sample`]), which the simulation reports at every
+//! multiple of the period (`StepHandler::on_outputs`): exactly there with
+//! the exact stepper (which propagates the outputs alone inside its
+//! steps), at the first step end at or past it with the generic steppers.
 
 use super::accelerometer::{ring_acceleration, steady_mesh_load_n, Accelerometer};
 use super::antialias::AntiAlias;
@@ -15,7 +16,7 @@ use super::batch::SensorBatch;
 use super::conditioning::{NoiseStream, SignalChain};
 use super::settings::SensorSettings;
 use super::tacho::Tacho;
-use crate::model::{GearboxModel, MeshForce};
+use crate::model::GearboxModel;
 use crate::sim::StepHandler;
 
 /// Every sensor of a run, with its batch.
@@ -30,7 +31,9 @@ pub struct Sensors {
     chains: Vec<SignalChain>,
     noise: Vec<NoiseStream>,
     tacho: Option<Tacho>,
-    meshes: Vec<MeshForce>,
+    /// The steady mesh load removed from each mesh force (N), as of the
+    /// last step (the loads change between ticks only).
+    steady_n: f64,
     batch: SensorBatch,
     sample_capacity: usize,
     overflow: u64,
@@ -64,7 +67,7 @@ impl Sensors {
                 .map(|c| NoiseStream::new(settings.noise_seed, c as u64))
                 .collect(),
             tacho: settings.tacho.as_ref().map(|t| Tacho::new(t, params)),
-            meshes: vec![MeshForce::default(); 2 * params.planet_count()],
+            steady_n: steady_mesh_load_n(model),
             batch: SensorBatch::with_capacity(rate, accelerometers.len(), sample_capacity, pulse_capacity),
             accelerometers,
             sample_capacity,
@@ -129,28 +132,24 @@ impl Sensors {
         self.next_index as f64 * self.period_secs
     }
 
-    /// Takes sample `index` from the state `y` and accelerations `a` at
-    /// time `t` (the sample's time, for exact sampling) and moves the clock
-    /// past it.
-    /// With the anti-alias filter, `index` counts the exact samples and
-    /// an output is made at every `R`-th (docs/MODEL.md, Sensors).
-    pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, y: &[f64], a: &[f64]) {
+    /// Takes sample `index` from the model's outputs `o` at time `t` (the
+    /// sample's time, for exact sampling) and moves the clock past it.
+    ///
+    /// With the anti-alias filter, `index` counts the exact samples, whose
+    /// raw values feed the filter; an output is made at every `R`-th
+    /// (docs/MODEL.md, Sensors).
+    pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, o: &[f64]) {
         self.next_index = index + 1;
-        let ring = ring_acceleration(model, t, y, a);
-        self.raw[0] = ring.x_m_per_s2;
-        self.raw[1] = ring.y_m_per_s2;
-        if !self.accelerometers.is_empty() {
-            // The stiffness the step into `t` used, as `rhs` does.
-            model.mesh_forces_frozen(&y[..model.dofs()], &mut self.meshes);
-            let steady = steady_mesh_load_n(model);
-            let phi = model.carrier_angle_rad(t);
-            for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
-                *v = a.acceleration(phi, &ring, &self.meshes, steady);
-            }
-        }
         let (index, t) = match &mut self.anti_alias {
             None => (index, t),
             Some(f) => {
+                let phi = model.carrier_angle_rad(t);
+                let ring = ring_acceleration(o, phi.sin_cos());
+                self.raw[0] = ring.x_m_per_s2;
+                self.raw[1] = ring.y_m_per_s2;
+                for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
+                    *v = a.acceleration(phi, &ring, o, self.steady_n);
+                }
                 for (c, v) in self.raw.iter().enumerate() {
                     f.push(c, *v);
                 }
@@ -170,16 +169,43 @@ impl Sensors {
         }
         if self.batch.samples() >= self.sample_capacity {
             // Keep each noise stream on its sample index.
-            for n in &mut self.noise {
-                n.next_standard_normal();
+            for (n, chain) in self.noise.iter_mut().zip(&self.chains) {
+                if chain.noisy() {
+                    n.next_standard_normal();
+                }
             }
             self.overflow += 1;
             return;
         }
-        self.batch.ring_x_m_per_s2.push(self.raw[0]);
-        self.batch.ring_y_m_per_s2.push(self.raw[1]);
-        for ((chain, noise), v) in self.chains.iter().zip(&mut self.noise).zip(&self.raw[2..]) {
-            self.batch.data.push(chain.output(*v, noise.next_standard_normal()));
+        let filtered = self.anti_alias.is_some();
+        let phi = model.carrier_angle_rad(t);
+        let ring = ring_acceleration(o, phi.sin_cos());
+        let (rx, ry) = if filtered {
+            (self.raw[0], self.raw[1])
+        } else {
+            (ring.x_m_per_s2, ring.y_m_per_s2)
+        };
+        self.batch.ring_x_m_per_s2.push(rx);
+        self.batch.ring_y_m_per_s2.push(ry);
+        for (c, ((a, chain), noise)) in self
+            .accelerometers
+            .iter()
+            .zip(&self.chains)
+            .zip(&mut self.noise)
+            .enumerate()
+        {
+            let true_accel = if filtered {
+                self.raw[2 + c]
+            } else {
+                a.acceleration(phi, &ring, o, self.steady_n)
+            };
+            // No draw without noise (the stream stays on its index all the same).
+            let z = if chain.noisy() {
+                noise.next_standard_normal()
+            } else {
+                0.0
+            };
+            self.batch.data.push(chain.output(true_accel, z));
         }
     }
 
@@ -204,7 +230,8 @@ impl StepHandler for Sensors {
         Some(self.period_secs)
     }
 
-    fn on_step(&mut self, _: &GearboxModel, _t_prev: f64, t: f64, _: &[f64]) {
+    fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, _: &[f64]) {
+        self.steady_n = steady_mesh_load_n(model);
         if let Some(tacho) = &mut self.tacho {
             let b = &mut self.batch;
             self.overflow += tacho.advance(t, &mut b.carrier_pulse_times_secs, &mut b.sun_pulse_times_secs);
@@ -212,12 +239,12 @@ impl StepHandler for Sensors {
         }
     }
 
-    fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
+    fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
         // The latest sample due at or before `t`: the one at `t`, with the exact stepper.
         let index = (t / self.period_secs + 1e-6).floor() as u64;
         if index < self.next_index {
             return;
         }
-        self.sample(model, index, t, y, a);
+        self.sample(model, index, t, o);
     }
 }
