@@ -90,7 +90,8 @@ fn run_inner(
     share_faults(&sim, counters);
     // One carrier cycle ahead and back: the first real-time cycle then
     // finds every regime propagator built.
-    let vib_period = Some(1.0 / config.sensors.sample_rate_hz);
+    // The exact samples' period (a fraction of the output's with the anti-alias filter).
+    let vib_period = Some(1.0 / (config.sensors.sample_rate_hz * config.sensors.anti_alias_oversampling as f64));
     sim.prewarm(config.model.carrier_period_secs().min(10.0), vib_period)
         .map_err(|e| Fault::Start(format!("{e:#}")))?;
     let tick_secs = sim.tick_secs();
