@@ -4,14 +4,24 @@
 //! - `ticks.parquet`: one row per recorded tick, the telemetry topics
 //!   (`tooth_forces`, `bearing_loads`, `mesh_states`, `state`) joined on
 //!   their header stamp, plus the applied carrier torque.
-//! - `vibration.parquet`: one row per accelerometer sample at its exact
+//!   The tooth pairs in contact (`tooth_contacts`) and the fault labels
+//!   (from the recorded `faults` topic) are columns of it too.
+//! - `vibration.parquet`: one row per ring-accelerometer sample at its exact
 //!   time (batch start + i / sample rate).
+//! - `accelerometers.parquet`, `tacho.parquet`, `tacho_pulses.parquet`
+//!   ([`sensors`]) and `faults.parquet` ([`faults`]).
 //!
 //! Every file's footer holds the bag's configuration JSON, program version
 //! and seed. A new topic is one more [`Table`] in [`tables`].
 
+mod faults;
+mod sensors;
+
+pub use faults::FaultTimeline;
+
 use crate::columnar::{Cell, Column, Kind, TableError, TableWriter};
 use crate::record::{decode_cdr, RecordError};
+use crate::ros::faults::{FaultState, ToothContactsMsg};
 use crate::ros::wire::{BearingLoads, Float64, GearboxState, MeshStates, Message, ToothForces, Vibration};
 use mcap::records::Record;
 use std::collections::BTreeMap;
@@ -47,6 +57,8 @@ pub struct BagContext {
     pub seed: Option<String>,
     /// `model.carrier_torque_n_m` of the configuration.
     pub carrier_torque_n_m: Option<f64>,
+    /// Every message of the `faults` topic, for the per-tick labels.
+    pub faults: FaultTimeline,
 }
 
 impl BagContext {
@@ -65,7 +77,8 @@ impl BagContext {
     }
 }
 
-/// One output table, fed the messages of the topics it takes.
+/// One output table, fed the messages of the topics it takes (a topic may
+/// feed several tables).
 pub trait Table {
     /// File stem: `<out>/<name>.parquet`.
     fn name(&self) -> &'static str;
@@ -130,6 +143,25 @@ impl Sink {
         }
     }
 
+    /// Adds a footer entry, if the file is not open yet and has none of that key.
+    fn footer_once(&mut self, key: &str, value: impl FnOnce() -> String) {
+        if self.writer.is_none() && !self.footer.iter().any(|(k, _)| k == key) {
+            self.footer.push((key.into(), value()));
+        }
+    }
+
+    /// Opens the file with these columns if no row did: a table whose topic
+    /// is in the bag exists even without rows.
+    fn ensure(&mut self, columns: &[(&str, Kind)]) {
+        if self.writer.is_none() && self.error.is_none() {
+            let columns = columns.iter().map(|(n, k)| Column::new(*n, *k)).collect();
+            match TableWriter::create(&self.path, columns, self.footer.clone()) {
+                Ok(w) => self.writer = Some(w),
+                Err(e) => self.error = Some(e),
+            }
+        }
+    }
+
     fn finish(self) -> Result<Option<(PathBuf, u64)>, TableError> {
         if let Some(e) = self.error {
             return Err(e);
@@ -143,7 +175,14 @@ impl Sink {
 
 /// The tables of an export. A new topic type: a `Table` here.
 pub fn tables(ctx: &BagContext) -> Vec<Box<dyn Table>> {
-    vec![Box::new(Ticks::new(ctx.carrier_torque_n_m)), Box::new(VibrationTable)]
+    vec![
+        Box::new(Ticks::new(ctx.carrier_torque_n_m, ctx.faults.clone())),
+        Box::new(VibrationTable),
+        Box::new(sensors::AccelerometersTable),
+        Box::new(sensors::TachoTable),
+        Box::<sensors::TachoPulsesTable>::default(),
+        Box::<faults::FaultsTable>::default(),
+    ]
 }
 
 /// What [`export_parquet`] wrote.
@@ -180,8 +219,8 @@ pub fn export_parquet(bag: &Path, out: &Path) -> Result<ExportReport, ExportErro
     for path in &files {
         let buf = crate::record::read::read(path)?;
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
-        // Channel id -> (topic, type, table, messages so far).
-        let mut chans: BTreeMap<u16, (String, String, Option<usize>, u64)> = BTreeMap::new();
+        // Channel id -> (topic, type, tables, messages so far).
+        let mut chans: BTreeMap<u16, (String, String, Vec<usize>, u64)> = BTreeMap::new();
         crate::record::read::scan(path, &buf, |rec| {
             match rec {
                 Record::Schema { header, .. } => {
@@ -189,19 +228,22 @@ pub fn export_parquet(bag: &Path, out: &Path) -> Result<ExportReport, ExportErro
                 }
                 Record::Channel(c) => {
                     let ty = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                    let table = tables.iter().position(|t| t.takes(&c.topic, &ty));
-                    if table.is_none() {
+                    let takers: Vec<usize> = (0..tables.len()).filter(|&t| tables[t].takes(&c.topic, &ty)).collect();
+                    if takers.is_empty() {
                         skipped.insert(c.topic.clone(), ty.clone());
                     }
                     found.push(format!("{} ({ty})", c.topic));
-                    chans.insert(c.id, (c.topic, ty, table, 0));
+                    chans.insert(c.id, (c.topic, ty, takers, 0));
                 }
                 Record::Message { header, data } => {
-                    let Some((topic, ty, Some(t), count)) = chans.get_mut(&header.channel_id) else {
+                    let Some((topic, ty, takers, count)) = chans.get_mut(&header.channel_id) else {
                         return Ok(());
                     };
                     *count += 1;
-                    if let Err(DecodeFailed(source)) = tables[*t].message(&mut sinks[*t], ty, header.log_time, &data) {
+                    let failed = takers
+                        .iter()
+                        .find_map(|&t| tables[t].message(&mut sinks[t], ty, header.log_time, &data).err());
+                    if let Some(DecodeFailed(source)) = failed {
                         failure = Some(ExportError::Decode {
                             path: path.clone(),
                             topic: topic.clone(),
@@ -247,13 +289,42 @@ pub fn export_parquet(bag: &Path, out: &Path) -> Result<ExportReport, ExportErro
     })
 }
 
-/// The configuration, version and seed, from the first file that has them.
+/// The configuration, version and seed, from the first file that has them,
+/// and every `faults` message of every file.
 fn context(files: &[PathBuf]) -> Result<BagContext, ExportError> {
     let mut ctx = BagContext::default();
+    let mut failure = None;
     for path in files {
         let buf = crate::record::read::read(path)?;
+        let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+        // Channels of the faults topic: id -> (topic, messages so far).
+        let mut faults: BTreeMap<u16, (String, u64)> = BTreeMap::new();
         crate::record::read::scan(path, &buf, |rec| {
             match rec {
+                Record::Schema { header, .. } => {
+                    schemas.insert(header.id, header.name);
+                }
+                Record::Channel(c) if schemas.get(&c.schema_id).map(String::as_str) == Some(FaultState::TYPE_NAME) => {
+                    faults.insert(c.id, (c.topic, 0));
+                }
+                Record::Message { header, data } => {
+                    if let Some((topic, count)) = faults.get_mut(&header.channel_id) {
+                        *count += 1;
+                        if let Err(source) = ctx.faults.push(&data) {
+                            failure = Some(ExportError::Decode {
+                                path: path.clone(),
+                                topic: topic.clone(),
+                                type_name: FaultState::TYPE_NAME.into(),
+                                index: *count - 1,
+                                source,
+                            });
+                            return Err(RecordError::NotABag {
+                                path: path.clone(),
+                                reason: "export failed".into(),
+                            });
+                        }
+                    }
+                }
                 Record::Attachment { header, data, .. }
                     if header.name == "gearbox_sim/config.json" && ctx.config_json.is_none() =>
                 {
@@ -270,10 +341,8 @@ fn context(files: &[PathBuf]) -> Result<BagContext, ExportError> {
                 _ => {}
             }
             Ok(())
-        })?;
-        if ctx.config_json.is_some() {
-            break;
-        }
+        })
+        .map_err(|e| failure.take().unwrap_or(e.into()))?;
     }
     Ok(ctx)
 }
@@ -288,6 +357,7 @@ enum Part {
     Bearing(BearingLoads),
     Mesh(MeshStates),
     State(GearboxState),
+    Teeth(ToothContactsMsg),
 }
 
 /// The four telemetry topics of a tick, joined on their stamp.
@@ -297,19 +367,24 @@ struct Ticks {
     bearing: Option<BearingLoads>,
     mesh: Option<MeshStates>,
     state: Option<GearboxState>,
+    teeth: Option<ToothContactsMsg>,
     /// The configured carrier torque, then each recorded command from its time on.
     torque_n_m: Option<f64>,
+    /// The label columns.
+    faults: FaultTimeline,
 }
 
 impl Ticks {
-    fn new(torque_n_m: Option<f64>) -> Self {
+    fn new(torque_n_m: Option<f64>, faults: FaultTimeline) -> Self {
         Ticks {
             stamp_ns: None,
             tooth: None,
             bearing: None,
             mesh: None,
             state: None,
+            teeth: None,
             torque_n_m,
+            faults,
         }
     }
 
@@ -324,6 +399,7 @@ impl Ticks {
         if let Some(t) = self.torque_n_m {
             row.push(f("carrier_torque_n_m".into(), t));
         }
+        self.faults.labels(stamp, &mut row);
         let tooth = self.tooth.take();
         let mesh = self.mesh.take();
         let planets = tooth
@@ -378,6 +454,9 @@ impl Ticks {
                 ));
             }
         }
+        if let Some(t) = self.teeth.take() {
+            tooth_pairs(&t, &mut row);
+        }
         if let Some(b) = self.bearing.take() {
             for j in 0..b.planet_radial_n.len() {
                 let p = j + 1;
@@ -417,6 +496,32 @@ impl Ticks {
     }
 }
 
+/// The tooth pairs in contact per mesh: `planet_<j>.<sun|ring>.pair_<k>.<sun|ring>_tooth`
+/// and `.planet_tooth` (0-based tooth indices), k = 0, 1 (null when one pair).
+fn tooth_pairs(t: &ToothContactsMsg, row: &mut Vec<(String, Kind, Option<Cell>)>) {
+    for m in &t.meshes {
+        let gear = if m.mesh == crate::ros::faults::MeshTeethMsg::SUN_PLANET {
+            "sun"
+        } else {
+            "ring"
+        };
+        let p = m.planet + 1;
+        for k in 0..2 {
+            let cell = |v: Option<&u32>| v.map(|&i| Cell::I64(i as i64));
+            row.push((
+                format!("planet_{p}.{gear}.pair_{k}.{gear}_tooth"),
+                Kind::I64,
+                cell(m.gear_tooth.get(k)),
+            ));
+            row.push((
+                format!("planet_{p}.{gear}.pair_{k}.planet_tooth"),
+                Kind::I64,
+                cell(m.planet_tooth.get(k)),
+            ));
+        }
+    }
+}
+
 fn state_name(s: u8) -> &'static str {
     match s {
         MeshStates::SEPARATED => "separated",
@@ -438,6 +543,7 @@ impl Table for Ticks {
             BearingLoads::TYPE_NAME,
             MeshStates::TYPE_NAME,
             GearboxState::TYPE_NAME,
+            ToothContactsMsg::TYPE_NAME,
         ]
         .contains(&ty)
             || (ty == Float64::TYPE_NAME && topic.ends_with("/carrier_torque"))
@@ -459,6 +565,8 @@ impl Table for Ticks {
             Part::Bearing(decode_cdr(data)?)
         } else if ty == MeshStates::TYPE_NAME {
             Part::Mesh(decode_cdr(data)?)
+        } else if ty == ToothContactsMsg::TYPE_NAME {
+            Part::Teeth(decode_cdr(data)?)
         } else {
             Part::State(decode_cdr(data)?)
         };
@@ -467,6 +575,7 @@ impl Table for Ticks {
             Part::Bearing(m) => &m.header,
             Part::Mesh(m) => &m.header,
             Part::State(m) => &m.header,
+            Part::Teeth(m) => &m.header,
         };
         let ns = header.stamp.as_nanos().max(0) as u64;
         if self.stamp_ns != Some(ns) {
@@ -478,6 +587,7 @@ impl Table for Ticks {
             Part::Bearing(m) => self.bearing = Some(m),
             Part::Mesh(m) => self.mesh = Some(m),
             Part::State(m) => self.state = Some(m),
+            Part::Teeth(m) => self.teeth = Some(m),
         }
         Ok(())
     }

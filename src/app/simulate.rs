@@ -75,14 +75,25 @@ pub(super) fn execute(
         Some(r) => Some(SensorTopics::add(r, &sensor_msgs)?),
         None => None,
     };
-    // The faults topic as the node has it: latched, the configured faults at the start.
+    // The faults topic as the node has it: latched, the configured faults
+    // at the start, then every change the scenario makes (onsets, growth).
+    let mut faults_ch = None;
     if let Some(r) = recorder.as_mut() {
-        let ch = r.add_topic::<FaultState>("faults", crate::record::Qos::LATCHED)?;
-        r.write_message(ch, 0, &FaultState::of(0.0, &cfg.faults))?;
+        faults_ch = r.add_topic::<FaultState>("faults", crate::record::Qos::LATCHED)?;
+        r.write_message(faults_ch, 0, &FaultState::of(0.0, &cfg.faults))?;
     }
+    // A change of the scenario's faults at a tick's start, recorded with that tick.
+    let faults_changed: std::cell::RefCell<Option<FaultState>> = Default::default();
     let on_tick = |s: &Sample, sensors: &mut Option<Sensors>| -> Result<()> {
         if let Some(w) = writer.as_mut() {
             csv_row(w, s)?;
+        }
+        if let (Some(r), Some(m)) = (recorder.as_mut(), faults_changed.borrow_mut().take()) {
+            let t_ns = m.header.stamp.as_nanos().max(0) as u64;
+            if let Err(e) = r.write_message(faults_ch, t_ns, &m) {
+                record_error = Some(e);
+                anyhow::bail!("recording failed");
+            }
         }
         if let (Some(r), Some(v), Some(ch)) = (recorder.as_mut(), sensors.as_mut(), channels.as_ref()) {
             let recorded = r
@@ -119,7 +130,11 @@ pub(super) fn execute(
     let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
     let inputs = |sim: &mut Simulation| -> Result<()> {
         if let Some(p) = player.as_mut() {
-            p.apply(sim).context("scenario: the fault list was refused")?;
+            let t = sim.t_secs();
+            let inputs = p.apply(sim).context("scenario: the fault list was refused")?;
+            if inputs.faults_changed && record.is_some() {
+                *faults_changed.borrow_mut() = Some(FaultState::of(t, p.faults()));
+            }
         }
         Ok(())
     };

@@ -203,7 +203,16 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
         seed: Some(c.seed),
         no_sync: false,
     };
-    let report = execute(&cfg, None, plan.duration_secs, None, Some((&partial, &args)), false)?;
+    // The case's seed drives the scenario's randomness (its turbulence).
+    let scenario = match &plan.scenario {
+        Some(p) => {
+            let mut s = crate::scenario::Scenario::load(p, &cfg)?;
+            s.seed = c.seed;
+            Some(s)
+        }
+        None => None,
+    };
+    let report = execute(&cfg, scenario, plan.duration_secs, None, Some((&partial, &args)), false)?;
     let rel = PathBuf::from("bags").join(&id);
     let bag = out.join(&rel);
     std::fs::rename(&partial, &bag)

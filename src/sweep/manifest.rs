@@ -47,6 +47,9 @@ pub struct Row {
     /// section, `[]` for none (ok cases).
     #[serde(default)]
     pub faults: String,
+    /// The scenario file every case plays, as the sweep file names it (empty: none).
+    #[serde(default)]
+    pub scenario: String,
     pub sweep_sha256: String,
     /// Cases in the whole sweep (all shards).
     pub sweep_cases: usize,
@@ -54,7 +57,7 @@ pub struct Row {
 
 /// The columns before and after the parameters.
 const LEAD: &str = "case";
-const TAIL: [&str; 9] = [
+const TAIL: [&str; 10] = [
     "seed",
     "bag",
     "status",
@@ -62,6 +65,7 @@ const TAIL: [&str; 9] = [
     "wall_time_s",
     "wedging_events",
     "faults",
+    "scenario",
     "sweep_sha256",
     "sweep_cases",
 ];
@@ -136,6 +140,7 @@ pub fn write_manifest(
             format!("{:.3}", r.wall_time_s),
             r.wedging_events.map(|e| e.to_string()).unwrap_or_default(),
             r.faults.clone(),
+            r.scenario.clone(),
             r.sweep_sha256.clone(),
             r.sweep_cases.to_string(),
         ]);
@@ -157,6 +162,7 @@ pub fn write_manifest(
         Column::new("wall_time_s", Kind::F64),
         Column::new("wedging_events", Kind::I64),
         Column::new("faults", Kind::Str),
+        Column::new("scenario", Kind::Str),
         Column::new("sweep_sha256", Kind::Str),
         Column::new("sweep_cases", Kind::I64),
     ]);
@@ -175,8 +181,9 @@ pub fn write_manifest(
         tail[4].push(Some(Cell::F64(r.wall_time_s)));
         tail[5].push(r.wedging_events.map(|e| Cell::I64(e as i64)));
         tail[6].push((!r.faults.is_empty()).then(|| Cell::Str(r.faults.clone())));
-        tail[7].push(Some(Cell::Str(r.sweep_sha256.clone())));
-        tail[8].push(Some(Cell::I64(r.sweep_cases as i64)));
+        tail[7].push((!r.scenario.is_empty()).then(|| Cell::Str(r.scenario.clone())));
+        tail[8].push(Some(Cell::Str(r.sweep_sha256.clone())));
+        tail[9].push(Some(Cell::I64(r.sweep_cases as i64)));
     }
     let pq_path = dir.join(format!("{stem}.parquet"));
     let meta = vec![(
@@ -280,8 +287,9 @@ pub fn read_manifest(path: &Path) -> Result<Manifest, SweepError> {
             wall_time_s: field(t + 4).parse().unwrap_or(f64::NAN),
             wedging_events: field(t + 5).parse().ok(),
             faults: field(t + 6).into(),
-            sweep_sha256: field(t + 7).into(),
-            sweep_cases: num(t + 8)? as usize,
+            scenario: field(t + 7).into(),
+            sweep_sha256: field(t + 8).into(),
+            sweep_cases: num(t + 9)? as usize,
         });
     }
     Ok(Manifest {
@@ -440,6 +448,7 @@ pub fn failed_row(plan: &Plan, case: usize, error: String, wall_time_s: f64) -> 
         wall_time_s,
         wedging_events: None,
         faults: String::new(),
+        scenario: plan.scenario_name.clone().unwrap_or_default(),
         sweep_sha256: plan.sha256.clone(),
         sweep_cases: plan.cases.len(),
     }

@@ -16,7 +16,10 @@ use std::path::{Path, PathBuf};
 struct SweepFile {
     /// ROS 2 params file, relative to the sweep file; default the embedded example.
     base_config: Option<PathBuf>,
-    duration_s: f64,
+    /// Scenario file of every case, relative to the sweep file.
+    scenario: Option<PathBuf>,
+    /// Default: the scenario's `duration_s`.
+    duration_s: Option<f64>,
     #[serde(default)]
     seed: u64,
     record_rate_hz: Option<f64>,
@@ -71,6 +74,11 @@ pub struct Plan {
     /// one sweep agree on it, `sweep-merge` checks it.
     pub sha256: String,
     pub base_config: Option<PathBuf>,
+    /// The scenario of every case (resolved against the sweep file's
+    /// directory); each case plays it with its own seed.
+    pub scenario: Option<PathBuf>,
+    /// The scenario as the sweep file names it (the manifest's `scenario`).
+    pub scenario_name: Option<String>,
     pub duration_secs: f64,
     pub seed: u64,
     pub record_rate_hz: Option<f64>,
@@ -107,24 +115,49 @@ impl Plan {
             field: field.into(),
             message,
         };
-        if !(file.duration_s.is_finite() && file.duration_s > 0.0) {
-            return Err(bad(
-                "duration_s",
-                format!("{} must be a positive number of seconds", file.duration_s),
-            ));
-        }
         let mut hash = Sha256::new();
         hash.update(&text);
-        let base_config = file.base_config.map(|b| match path.parent() {
+        let relative = |b: PathBuf| match path.parent() {
             Some(dir) if b.is_relative() => dir.join(b),
             _ => b,
-        });
+        };
+        let base_config = file.base_config.map(relative);
         if let Some(b) = &base_config {
             let base = std::fs::read(b).map_err(|source| SweepError::Read {
                 path: b.clone(),
                 source,
             })?;
             hash.update(&base);
+        }
+        let scenario_name = file.scenario.as_ref().map(|p| p.display().to_string());
+        let scenario = file.scenario.map(relative);
+        let mut scenario_duration = None;
+        if let Some(s) = &scenario {
+            let bytes = std::fs::read(s).map_err(|source| SweepError::Read {
+                path: s.clone(),
+                source,
+            })?;
+            // The whole scenario is validated per case, against that case's model.
+            scenario_duration = serde_yaml_ng::from_slice::<Value>(&bytes)
+                .ok()
+                .and_then(|v| v.get("duration_s").and_then(Value::as_f64));
+            hash.update(&bytes);
+        }
+        let duration_s = file.duration_s.or(scenario_duration).ok_or_else(|| {
+            bad(
+                "duration_s",
+                if scenario.is_some() {
+                    "is missing, and the scenario gives none".into()
+                } else {
+                    "is missing".into()
+                },
+            )
+        })?;
+        if !(duration_s.is_finite() && duration_s > 0.0) {
+            return Err(bad(
+                "duration_s",
+                format!("{duration_s} must be a positive number of seconds"),
+            ));
         }
         let fixed = names_of(&file.set, "set", path)?;
         let (parameters, cases) = match (file.grid, file.random) {
@@ -142,7 +175,9 @@ impl Plan {
             file: path.into(),
             sha256: format!("{:x}", hash.finalize()),
             base_config,
-            duration_secs: file.duration_s,
+            scenario,
+            scenario_name,
+            duration_secs: duration_s,
             seed: file.seed,
             record_rate_hz: file.record_rate_hz,
             fixed,
