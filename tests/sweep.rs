@@ -104,6 +104,7 @@ fn two_shards_merge_to_the_unsharded_manifest() {
             "error",
             "wedging_events",
             "faults",
+            "scenario",
             "sweep_sha256",
             "sweep_cases"
         ]
@@ -371,8 +372,12 @@ fn bad_sweep_files_are_refused_naming_the_field() {
             "needs finite 0 < lo <= hi",
         ),
         (
-            "duration_s: 1\nscenario: x.yaml\ngrid: {}\n",
-            "unknown field `scenario`",
+            "scenario: x.yaml\ngrid:\n  operating.carrier_torque_n_m: [1.0]\n",
+            "`scenario` cannot read",
+        ),
+        (
+            "grid:\n  operating.carrier_torque_n_m: [1.0]\n",
+            "`duration_s` is missing",
         ),
     ];
     for (i, (text, want)) in cases.iter().enumerate() {
@@ -460,5 +465,78 @@ grid:
     let labels: serde_json::Value = serde_json::from_str(&m[2][col("faults")]).unwrap();
     assert_eq!(labels[0]["name"], "crack1", "{labels}");
     assert_eq!(labels[0]["severity"], 0.3, "{labels}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+const SCENARIO_CHECK: &str = r#"
+import sys
+import pyarrow.parquet as pq
+a, b, again = (pq.read_table(f"{d}/ticks.parquet").to_pydict() for d in sys.argv[1:4])
+# The scenario's crack, from the recorded faults topic: 0 before 0.1 s, then growing.
+sev = a["fault.c.severity"]
+assert all(s == 0.0 for t, s in zip(a["time_s"], sev) if t < 0.1 - 1e-9), sev[:120]
+assert sev[-1] > 0.35 and sev == sorted(sev), sev[-1]
+# Same configuration, other case seed: other turbulence, other forces.
+assert a["planet_1.sun.drive_n"] != b["planet_1.sun.drive_n"]
+# The same case again: the same run, bit for bit.
+assert a["planet_1.sun.drive_n"] == again["planet_1.sun.drive_n"]
+print("scenario sweep ok")
+"#;
+
+#[test]
+fn a_sweep_plays_its_scenario_in_every_case_with_the_case_seed() {
+    let d = tempdir("scenario");
+    std::fs::create_dir_all(d.join("scenarios")).unwrap();
+    write(
+        &d.join("scenarios/gust_crack.yaml"),
+        "seed: 5
+duration_s: 0.4
+growth_update_s: 0.01
+timeline:
+  - turbulence: { at_s: 0.0, intensity: 0.2, time_scale_s: 0.05 }
+  - fault: { at_s: 0.1, name: c, kind: crack, gear: sun, tooth: 3, severity: 0.1 }
+  - fault_growth: { at_s: 0.2, fault: c, duration_s: 0.15, to_severity: 0.4 }
+",
+    );
+    // Two cases of one configuration: only their seeds differ.
+    let file = write(
+        &d.join("sweep.yaml"),
+        "scenario: scenarios/gust_crack.yaml   # relative to this file; duration from it
+seed: 9
+grid:
+  gravity_enabled: [true, true]
+",
+    );
+    let f = file.to_str().unwrap();
+    let (one, two) = (d.join("one"), d.join("two"));
+    ok(&["sweep", f, "--output", one.to_str().unwrap(), "--jobs", "2"]);
+    ok(&["sweep", f, "--output", two.to_str().unwrap(), "--jobs", "1"]);
+    let m = rows(&one.join("manifest.csv"));
+    let col = |name: &str| m[0].iter().position(|h| h == name).unwrap();
+    let plan = Plan::load(&file).unwrap();
+    assert_eq!(plan.duration_secs, 0.4);
+    for (k, row) in m[1..].iter().enumerate() {
+        assert_eq!(row[col("status")], "ok", "{row:?}");
+        assert_eq!(row[col("scenario")], "scenarios/gust_crack.yaml");
+        assert_eq!(row[col("seed")], plan.cases[k].seed.to_string());
+    }
+    let mut tables = Vec::new();
+    for (dir, case) in [(&one, 0), (&one, 1), (&two, 0)] {
+        let bag = dir.join(format!("bags/case_0000{case}"));
+        let out = dir.join(format!("tables_{case}"));
+        ok(&["export", bag.to_str().unwrap(), "--parquet", out.to_str().unwrap()]);
+        tables.push(out);
+    }
+    let py = std::process::Command::new(common::test_python())
+        .args(["-c", SCENARIO_CHECK])
+        .args(&tables)
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&py.stdout),
+        String::from_utf8_lossy(&py.stderr)
+    );
     let _ = std::fs::remove_dir_all(&d);
 }

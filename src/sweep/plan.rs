@@ -133,10 +133,7 @@ impl Plan {
         let scenario = file.scenario.map(relative);
         let mut scenario_duration = None;
         if let Some(s) = &scenario {
-            let bytes = std::fs::read(s).map_err(|source| SweepError::Read {
-                path: s.clone(),
-                source,
-            })?;
+            let bytes = std::fs::read(s).map_err(|e| bad("scenario", format!("cannot read {}: {e}", s.display())))?;
             // The whole scenario is validated per case, against that case's model.
             scenario_duration = serde_yaml_ng::from_slice::<Value>(&bytes)
                 .ok()
