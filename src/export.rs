@@ -87,7 +87,9 @@ pub trait Table {
     /// One message (CDR payload) at `time_ns`, in recording order.
     fn message(&mut self, out: &mut Sink, type_name: &str, time_ns: u64, data: &[u8]) -> Result<(), DecodeFailed>;
     /// Writes what is still buffered.
-    fn end(&mut self, out: &mut Sink) -> Result<(), ExportError>;
+    fn end(&mut self, _out: &mut Sink) -> Result<(), ExportError> {
+        Ok(())
+    }
 }
 
 /// A payload that did not decode (the caller adds where it was).
@@ -620,10 +622,6 @@ impl Table for VibrationTable {
                 f("accel_y_m_per_s2".into(), *y),
             ]);
         }
-        Ok(())
-    }
-
-    fn end(&mut self, _out: &mut Sink) -> Result<(), ExportError> {
         Ok(())
     }
 }

@@ -4,13 +4,41 @@
 
 mod common;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 fn tempdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("gearbox-export-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// `gearbox-sim export BAG --parquet OUT`, asserted to succeed; its stdout.
+fn export(bag: &Path, out: &Path) -> String {
+    let exp = common::bin()
+        .arg("export")
+        .arg(bag)
+        .arg("--parquet")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(exp.status.success(), "{}", String::from_utf8_lossy(&exp.stderr));
+    String::from_utf8_lossy(&exp.stdout).into_owned()
+}
+
+/// Runs the pyarrow check `script` with `args`, asserted to pass.
+fn pyarrow_check(script: &str, args: &[&Path]) {
+    let py = std::process::Command::new(common::test_python())
+        .args(["-c", script])
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "pyarrow check failed:\n{}{}",
+        String::from_utf8_lossy(&py.stdout),
+        String::from_utf8_lossy(&py.stderr)
+    );
 }
 
 const CHECK: &str = r#"
@@ -84,28 +112,9 @@ fn export_matches_the_simulate_csv_of_the_same_run() {
         .output()
         .unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let exp = common::bin()
-        .arg("export")
-        .arg(&bag)
-        .arg("--parquet")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&exp.stdout);
-    assert!(exp.status.success(), "{}", String::from_utf8_lossy(&exp.stderr));
+    let stdout = export(&bag, &out);
     assert!(stdout.contains("ticks.parquet (300 rows)"), "{stdout}");
-    let py = std::process::Command::new(common::test_python())
-        .args(["-c", CHECK])
-        .arg(&out)
-        .arg(&csv)
-        .output()
-        .unwrap();
-    assert!(
-        py.status.success(),
-        "pyarrow check failed:\n{}{}",
-        String::from_utf8_lossy(&py.stdout),
-        String::from_utf8_lossy(&py.stderr)
-    );
+    pyarrow_check(CHECK, &[&out, &csv]);
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -254,15 +263,7 @@ fn export_has_accelerometers_tacho_fault_labels_and_tooth_contacts() {
         .output()
         .unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let exp = common::bin()
-        .arg("export")
-        .arg(&bag)
-        .arg("--parquet")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&exp.stdout);
-    assert!(exp.status.success(), "{}", String::from_utf8_lossy(&exp.stderr));
+    let stdout = export(&bag, &out);
     for t in [
         "accelerometers",
         "tacho",
@@ -273,16 +274,6 @@ fn export_has_accelerometers_tacho_fault_labels_and_tooth_contacts() {
     ] {
         assert!(stdout.contains(&format!("{t}.parquet")), "{t}: {stdout}");
     }
-    let py = std::process::Command::new(common::test_python())
-        .args(["-c", CHECK_SENSORS_FAULTS])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        py.status.success(),
-        "pyarrow check failed:\n{}{}",
-        String::from_utf8_lossy(&py.stdout),
-        String::from_utf8_lossy(&py.stderr)
-    );
+    pyarrow_check(CHECK_SENSORS_FAULTS, &[&out]);
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -52,10 +52,6 @@ impl Table for AccelerometersTable {
         }
         Ok(())
     }
-
-    fn end(&mut self, _out: &mut Sink) -> Result<(), ExportError> {
-        Ok(())
-    }
 }
 
 /// `gearbox_msgs/Tacho`: the true carrier angle and speed per message.
@@ -82,10 +78,6 @@ impl Table for TachoTable {
                 Some(Cell::I64(m.carrier_revolutions as i64)),
             ),
         ]);
-        Ok(())
-    }
-
-    fn end(&mut self, _out: &mut Sink) -> Result<(), ExportError> {
         Ok(())
     }
 }
