@@ -134,6 +134,7 @@ fn claim(out: &Path, plan: &Plan) -> Result<(), SweepError> {
     let v = serde_json::json!({
         "sweep_file": plan.file.display().to_string(),
         "sweep_sha256": plan.sha256,
+        "scenario": plan.scenario_name,
         "cases": plan.cases.len(),
         "program_version": format!("gearbox-sim {}", env!("CARGO_PKG_VERSION")),
     });
