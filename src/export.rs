@@ -55,8 +55,11 @@ pub struct BagContext {
     pub config_json: Option<String>,
     pub program_version: Option<String>,
     pub seed: Option<String>,
-    /// `model.carrier_torque_n_m` of the configuration.
+    /// `model.carrier_torque_n_m` of the configuration; `None` when a
+    /// recorded scenario drives the torque (its timeline is not a topic).
     pub carrier_torque_n_m: Option<f64>,
+    /// The YAML of the scenario the run played, if one.
+    pub scenario_yaml: Option<String>,
     /// Every message of the `faults` topic, for the per-tick labels.
     pub faults: FaultTimeline,
 }
@@ -68,6 +71,7 @@ impl BagContext {
             ("gearbox_sim.config_json", &self.config_json),
             ("gearbox_sim.version", &self.program_version),
             ("gearbox_sim.seed", &self.seed),
+            ("gearbox_sim.scenario_yaml", &self.scenario_yaml),
         ] {
             if let Some(v) = v {
                 m.push((k.to_string(), v.clone()));
@@ -194,6 +198,8 @@ pub struct ExportReport {
     pub files: Vec<(PathBuf, u64)>,
     /// Topics without a table, with their types.
     pub skipped: BTreeMap<String, String>,
+    /// A recorded scenario set the torque: `ticks` has no `carrier_torque_n_m`.
+    pub torque_from_scenario: bool,
 }
 
 /// Exports the bag in `bag` into `<out>/*.parquet`.
@@ -288,6 +294,7 @@ pub fn export_parquet(bag: &Path, out: &Path) -> Result<ExportReport, ExportErro
     Ok(ExportReport {
         files: written,
         skipped,
+        torque_from_scenario: ctx.scenario_yaml.as_deref().is_some_and(scenario_drives_torque),
     })
 }
 
@@ -339,6 +346,7 @@ fn context(files: &[PathBuf]) -> Result<BagContext, ExportError> {
                 Record::Metadata(m) if m.name == "gearbox_sim" && ctx.program_version.is_none() => {
                     ctx.program_version = m.metadata.get("gearbox_sim.version").cloned();
                     ctx.seed = m.metadata.get("gearbox_sim.seed").cloned();
+                    ctx.scenario_yaml = m.metadata.get("gearbox_sim.scenario_yaml").cloned();
                 }
                 _ => {}
             }
@@ -346,7 +354,22 @@ fn context(files: &[PathBuf]) -> Result<BagContext, ExportError> {
         })
         .map_err(|e| failure.take().unwrap_or(e.into()))?;
     }
+    if ctx.scenario_yaml.as_deref().is_some_and(scenario_drives_torque) {
+        ctx.carrier_torque_n_m = None;
+    }
     Ok(ctx)
+}
+
+/// Whether a scenario's timeline sets the carrier torque: then the
+/// configured value is not the applied one, and no column beats a wrong one.
+fn scenario_drives_torque(yaml: &str) -> bool {
+    let Ok(v) = serde_yaml_ng::from_str::<serde_yaml_ng::Value>(yaml) else {
+        return true;
+    };
+    let kinds = ["torque_step", "torque_ramp", "torque_series", "turbulence"];
+    v.get("timeline")
+        .and_then(|t| t.as_sequence())
+        .is_some_and(|entries| entries.iter().any(|e| kinds.iter().any(|k| e.get(k).is_some())))
 }
 
 fn f(name: String, v: f64) -> (String, Kind, Option<Cell>) {

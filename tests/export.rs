@@ -216,6 +216,8 @@ for t, s, act in zip(tt, lab, ticks["faults.active_n"]):
 assert lab == sorted(lab) and lab[-1] == sev[-1], (lab[-1], sev[-1])
 assert ticks["faults.active_n"][-1] == 2
 assert ticks["faults.max_severity"][-1] == max(lab[-1], ticks["fault.clearance.carrier_ring.severity"][-1])
+# This scenario leaves the torque alone: the configured one.
+assert all(x == 1.8e5 for x in ticks["carrier_torque_n_m"])
 # Tooth contacts: indices within the tooth counts; one or two pairs.
 for j in (1, 2, 3):
     s0 = ticks[f"planet_{j}.sun.pair_0.sun_tooth"]

@@ -478,6 +478,10 @@ assert all(s == 0.0 for t, s in zip(a["time_s"], sev) if t < 0.1 - 1e-9), sev[:1
 assert sev[-1] > 0.35 and sev == sorted(sev), sev[-1]
 # Same configuration, other case seed: other turbulence, other forces.
 assert a["planet_1.sun.drive_n"] != b["planet_1.sun.drive_n"]
+# The scenario's turbulence sets the torque: no (wrong) configured-torque column.
+assert "carrier_torque_n_m" not in a
+meta = pq.read_schema(f"{sys.argv[1]}/ticks.parquet").metadata
+assert b"turbulence" in meta[b"gearbox_sim.scenario_yaml"]
 # The same case again: the same run, bit for bit.
 assert a["planet_1.sun.drive_n"] == again["planet_1.sun.drive_n"]
 print("scenario sweep ok")

@@ -5,6 +5,11 @@ use std::path::Path;
 
 pub(super) fn export(bag: &Path, out: &Path) -> Result<()> {
     let r = crate::export::export_parquet(bag, out)?;
+    if r.torque_from_scenario {
+        eprintln!(
+            "note: no carrier_torque_n_m column: the recorded scenario sets the torque, and its timeline is not a recorded topic"
+        );
+    }
     for (path, rows) in &r.files {
         println!("{} ({rows} rows)", path.display());
     }
