@@ -213,7 +213,14 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
         }
         None => None,
     };
-    let report = execute(&cfg, scenario, plan.duration_secs, None, Some((&partial, &args)), false)?;
+    let report = execute(
+        &cfg,
+        scenario,
+        plan.case_duration_secs(&cfg),
+        None,
+        Some((&partial, &args)),
+        false,
+    )?;
     let rel = PathBuf::from("bags").join(&id);
     let bag = out.join(&rel);
     std::fs::rename(&partial, &bag)
