@@ -134,6 +134,7 @@ fn claim(out: &Path, plan: &Plan) -> Result<(), SweepError> {
     let v = serde_json::json!({
         "sweep_file": plan.file.display().to_string(),
         "sweep_sha256": plan.sha256,
+        "scenario": plan.scenario_name,
         "cases": plan.cases.len(),
         "program_version": format!("gearbox-sim {}", env!("CARGO_PKG_VERSION")),
     });
@@ -203,9 +204,18 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
         seed: Some(c.seed),
         no_sync: false,
     };
+    // The case's seed drives the scenario's randomness (its turbulence).
+    let scenario = match &plan.scenario {
+        Some(p) => {
+            let mut s = crate::scenario::Scenario::load(p, &cfg)?;
+            s.seed = c.seed;
+            Some(s)
+        }
+        None => None,
+    };
     let report = execute(
         &cfg,
-        None,
+        scenario,
         plan.case_duration_secs(&cfg),
         None,
         Some((&partial, &args)),
