@@ -27,10 +27,10 @@ fn main() {
     let duration: f64 = flag("--duration").and_then(|v| v.parse().ok()).unwrap_or(60.0);
     let load: usize = flag("--load").and_then(|v| v.parse().ok()).unwrap_or(0);
     // Everything after `--ros-args` goes to the node (sensors, faults, ...).
-    let node_args: Vec<String> = args
-        .iter()
-        .position(|a| a == "--ros-args")
-        .map_or(Vec::new(), |i| args[i..].to_vec());
+    let node_args: Vec<String> = args.iter().position(|a| a == "--ros-args").map_or(Vec::new(), |i| {
+        args[i..].iter().filter(|a| *a != "--bench").cloned().collect()
+    });
+    // (cargo bench appends `--bench`.)
     if std::env::var_os("GEARBOX_IN_NETNS").is_none() {
         let status = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
             .arg(std::env::current_exe().unwrap())
