@@ -27,7 +27,7 @@ use std::f64::consts::PI;
 
 /// Above twice the top natural frequency (3.9 kHz), so the resonances that
 /// every stiffness switch rings do not fold into the band (a sample is the
-/// signal at its instant: there is no anti-alias filter).
+/// signal at its instant: the anti-alias filter is off by default).
 const RATE_HZ: f64 = 16384.0;
 
 fn config(extra: &[&str]) -> Config {

@@ -388,7 +388,7 @@ fn planet_pass_config(planets: u32, gravity: bool, angles: &[f64]) -> Config {
         .flat_map(|(i, a)| path_sensor(&format!("s{i}"), *a))
         .collect();
     // 12288 Hz = 24576 carrier orders, a multiple of 12: aliases of the
-    // broadband stiffness-switch jumps (no anti-alias filter) fold onto
+    // broadband stiffness-switch jumps (anti-alias filter off) fold onto
     // carrier orders of the same class mod 3 and mod 4, so they obey the
     // planet-count rule too.
     config(

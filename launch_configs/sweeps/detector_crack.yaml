@@ -10,7 +10,8 @@ seed: 2026
 record_rate_hz: 100.0                  # ticks, tacho and accelerometer batches every 10 ms
 set:
   # Above twice the top natural frequency (3.9 kHz): no resonance folds into
-  # the band (there is no anti-alias filter; docs/MODEL.md "Sensors").
+  # the band without the anti-alias filter, which is off by default
+  # (sensors.anti_alias_oversampling; docs/MODEL.md "Sensors").
   simulation.vibration_sample_rate_hz: 16384.0
   sensors.accelerometers.top.angle_deg: 90.0
   sensors.accelerometers.top.noise_rms_m_per_s2: 0.05
