@@ -1,6 +1,6 @@
 //! Issue 12: a sampler at CM rates reads the state at its exact sample
 //! times. The exact stepper produces the states inside its steps from the
-//! exact solution of each window (`PiecewiseExact::set_sample_period`);
+//! exact solution of each window (`PiecewiseExact::set_sampling`);
 //! they must equal the states of a run that stops at every sample time.
 
 use gearbox_sim::config::{Config, ConfigSource, IntegratorSettings};

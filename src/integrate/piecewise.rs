@@ -188,7 +188,7 @@ pub struct PiecewiseStatistics {
     /// Steps handed to DOPRI5 after `max_events_per_step` events.
     pub event_cap_fallbacks: u64,
     /// States produced at sample times inside steps (see
-    /// [`PiecewiseExact::set_sample_period`]).
+    /// [`PiecewiseExact::set_sampling`]).
     pub samples: u64,
     /// Sample times whose window started off the sample grid (one extra
     /// propagation to the first sample).
@@ -371,6 +371,26 @@ struct Sampling {
     dy: Vec<f64>,
     /// The chain's state (augmented).
     z: Vec<f64>,
+}
+
+impl Sampling {
+    /// The next sample time in the window `(t0, t1]`, moving past it;
+    /// `None` past `t1`. Times before the window, or with no room left (which
+    /// the capacity set for the substep rules out; the buffers never grow),
+    /// are passed over.
+    fn next_in(&mut self, t0: f64, t1: f64) -> Option<f64> {
+        let eps = 1e-9 * self.period_secs;
+        loop {
+            let tk = self.next as f64 * self.period_secs;
+            if tk > t1 + eps {
+                return None;
+            }
+            self.next += 1;
+            if tk > t0 + eps && self.times.len() < self.times.capacity() {
+                return Some(tk);
+            }
+        }
+    }
 }
 
 /// What a propagation needs besides the regime and the buffers.
@@ -710,20 +730,15 @@ impl PiecewiseExact {
         }
     }
 
-    /// States at every multiple of `period_secs` inside later steps
-    /// (`None`: off). Steps still end where they did; what lies inside
-    /// comes from the exact solution of each window (the sample-period
-    /// propagator `exp(A p)` chained from the window start), so a fast
+    /// `kind` (states or the system's outputs, `outputs` of them: its
+    /// [`output_count`](PiecewiseLinear::output_count)) at every multiple of
+    /// `period_secs` inside later steps (`None`: off). Steps still end where
+    /// they did; what lies inside comes from the exact solution of each
+    /// window (the sample-period propagator `exp(A p)`, or the output
+    /// propagators `C exp(A j p)`, from the window start), so a fast
     /// sampler costs a product per sample, not a step. While on, the
     /// substep is rounded down to a multiple of the period, so full
     /// windows start on sample times. Regimes are rebuilt on a change.
-    pub fn set_sample_period(&mut self, period_secs: Option<f64>) {
-        self.set_sampling(period_secs, SampleKind::States, 0);
-    }
-
-    /// As [`set_sample_period`](Self::set_sample_period), producing `kind`
-    /// at each sample time; `outputs` is the system's
-    /// [`output_count`](PiecewiseLinear::output_count) (for `Outputs`).
     pub fn set_sampling(&mut self, period_secs: Option<f64>, kind: SampleKind, outputs: usize) {
         let p = period_secs.filter(|p| p.is_finite() && *p > 0.0);
         if p == self.sampling.as_ref().map(|s| s.period_secs)
@@ -1094,19 +1109,7 @@ impl PiecewiseExact {
         let s_level = self.opts.levels + 1;
         let regime = &mut self.regimes[self.cur];
         let mut first = true;
-        loop {
-            let tk = sp.next as f64 * p;
-            if tk > t1 + eps {
-                break;
-            }
-            sp.next += 1;
-            if tk <= t0 + eps {
-                continue;
-            }
-            if sp.times.len() == sp.times.capacity() {
-                // Cannot happen with the capacity set for the substep; never grow.
-                continue;
-            }
+        while let Some(tk) = sp.next_in(t0, t1) {
             let state: &[f64] = if tk >= t1 - eps {
                 &self.z_end
             } else {
@@ -1158,19 +1161,7 @@ impl PiecewiseExact {
         // The base is `z` (or `sp.z` once an off-grid start was propagated);
         // `j`: sample periods from it.
         let (mut base_is_z, mut j, mut first) = (true, 0usize, true);
-        loop {
-            let tk = sp.next as f64 * p;
-            if tk > t1 + eps {
-                break;
-            }
-            sp.next += 1;
-            if tk <= t0 + eps {
-                continue;
-            }
-            if sp.times.len() == sp.times.capacity() {
-                // Cannot happen with the capacity set for the substep; never grow.
-                continue;
-            }
+        while let Some(tk) = sp.next_in(t0, t1) {
             let (m, state): (usize, &[f64]) = if tk >= t1 - eps {
                 (0, &self.z_end)
             } else {

@@ -40,21 +40,16 @@ pub fn steady_mesh_load_n(model: &GearboxModel) -> f64 {
     let l = model.loads();
     let torque =
         l.carrier_torque_n_m + l.external_torque_n_m + if l.aero.enabled { l.aero.mean_torque_n_m } else { 0.0 };
-    torque * steady_load_per_torque(model.params())
-}
-
-/// `1 / (N r_c (cos a_s + cos a_r))`: the steady mesh load per carrier
-/// torque (1/m).
-pub fn steady_load_per_torque(p: &GearboxParams) -> f64 {
-    1.0 / (p.planet_count() as f64
-        * p.geometry.centre_distance_m
-        * (p.sun_mesh.pressure_angle_rad.cos() + p.ring_mesh.pressure_angle_rad.cos()))
+    let p = model.params();
+    torque
+        / (p.planet_count() as f64
+            * p.geometry.centre_distance_m
+            * (p.sun_mesh.pressure_angle_rad.cos() + p.ring_mesh.pressure_angle_rad.cos()))
 }
 
 /// One accelerometer's model (no signal chain: see `conditioning`).
 #[derive(Debug, Clone)]
 pub struct Accelerometer {
-    angle_rad: f64,
     /// Unit axis in the fixed frame.
     axis: (f64, f64),
     tangential: bool,
@@ -62,8 +57,6 @@ pub struct Accelerometer {
     rigid_body_gain: f64,
     ring_gain: f64,
     sun_gain: f64,
-    /// Planet angles in the carrier frame.
-    planet_angles_rad: Vec<f64>,
     /// `psi_j - angle`, wrapped: planet j's angle from the sensor is the
     /// carrier angle plus this (one wrap per sample, not one per planet).
     offsets_rad: Vec<f64>,
@@ -73,7 +66,6 @@ impl Accelerometer {
     pub fn new(s: &AccelerometerSettings, params: &GearboxParams) -> Self {
         let (sa, ca) = s.angle_rad.sin_cos();
         Accelerometer {
-            angle_rad: s.angle_rad,
             axis: match s.direction {
                 Direction::Radial => (ca, sa),
                 Direction::Tangential => (-sa, ca),
@@ -83,17 +75,8 @@ impl Accelerometer {
             rigid_body_gain: s.rigid_body_gain,
             ring_gain: s.ring_path_gain_m_per_s2_per_n,
             sun_gain: s.sun_path_gain_m_per_s2_per_n,
-            planet_angles_rad: params.planet_angles_rad.clone(),
             offsets_rad: params.planet_angles_rad.iter().map(|p| wrap(p - s.angle_rad)).collect(),
         }
-    }
-
-    /// Transmission-path weight of planet `j` at carrier angle `phi`: the
-    /// planet is at `phi + psi_j` in the fixed frame.
-    #[inline]
-    pub fn path_weight(&self, j: usize, carrier_angle_rad: f64) -> f64 {
-        self.window
-            .weight(carrier_angle_rad + self.planet_angles_rad[j] - self.angle_rad)
     }
 
     /// The true acceleration along the axis (m/s^2): `ring` the ring's

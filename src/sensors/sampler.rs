@@ -140,16 +140,17 @@ impl Sensors {
     /// (docs/MODEL.md, Sensors).
     pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, o: &[f64]) {
         self.next_index = index + 1;
+        // The true values at `t`: the ring's x and y, then each channel.
+        let phi = model.carrier_angle_rad(t);
+        let ring = ring_acceleration(o, phi.sin_cos());
+        self.raw[0] = ring.x_m_per_s2;
+        self.raw[1] = ring.y_m_per_s2;
+        for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
+            *v = a.acceleration(phi, &ring, o, self.steady_n);
+        }
         let (index, t) = match &mut self.anti_alias {
             None => (index, t),
             Some(f) => {
-                let phi = model.carrier_angle_rad(t);
-                let ring = ring_acceleration(o, phi.sin_cos());
-                self.raw[0] = ring.x_m_per_s2;
-                self.raw[1] = ring.y_m_per_s2;
-                for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
-                    *v = a.acceleration(phi, &ring, o, self.steady_n);
-                }
                 for (c, v) in self.raw.iter().enumerate() {
                     f.push(c, *v);
                 }
@@ -177,35 +178,16 @@ impl Sensors {
             self.overflow += 1;
             return;
         }
-        let filtered = self.anti_alias.is_some();
-        let phi = model.carrier_angle_rad(t);
-        let ring = ring_acceleration(o, phi.sin_cos());
-        let (rx, ry) = if filtered {
-            (self.raw[0], self.raw[1])
-        } else {
-            (ring.x_m_per_s2, ring.y_m_per_s2)
-        };
-        self.batch.ring_x_m_per_s2.push(rx);
-        self.batch.ring_y_m_per_s2.push(ry);
-        for (c, ((a, chain), noise)) in self
-            .accelerometers
-            .iter()
-            .zip(&self.chains)
-            .zip(&mut self.noise)
-            .enumerate()
-        {
-            let true_accel = if filtered {
-                self.raw[2 + c]
-            } else {
-                a.acceleration(phi, &ring, o, self.steady_n)
-            };
+        self.batch.ring_x_m_per_s2.push(self.raw[0]);
+        self.batch.ring_y_m_per_s2.push(self.raw[1]);
+        for ((v, chain), noise) in self.raw[2..].iter().zip(&self.chains).zip(&mut self.noise) {
             // No draw without noise (the stream stays on its index all the same).
             let z = if chain.noisy() {
                 noise.next_standard_normal()
             } else {
                 0.0
             };
-            self.batch.data.push(chain.output(true_accel, z));
+            self.batch.data.push(chain.output(*v, z));
         }
     }
 
