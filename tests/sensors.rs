@@ -581,3 +581,56 @@ fn default_config_keeps_the_single_ring_accelerometer() {
     sim.advance_tick(&mut s).unwrap();
     assert_eq!(s.batch().samples(), 20);
 }
+
+#[test]
+fn issue12_batched_sampling_equals_sample_by_sample() {
+    // The sensors take the exact stepper's samples a window at a time, the
+    // carrier angle and the Hann phases turned by tables from each window's
+    // first sample; sample by sample (the `Spy`) they are computed afresh.
+    // Both must agree to rounding, on Hann and Gaussian windows, radial and
+    // tangential, across a planet's wrap at +-pi under a full-turn window,
+    // and as a planet enters a narrow window.
+    let probe = config(51_200.0, &[], &[]);
+    let sim = Simulation::new(&probe).unwrap();
+    let w = sim.model().params().carrier_speed_rad_per_s();
+    let psi0 = sim.model().params().planet_angles_rad[0];
+    // Planet 0 passes the sensor's back (d = pi) 10 ms into the run.
+    let wrap_deg = (psi0 - PI + 0.01 * w).to_degrees();
+    let wrap_angle = format!("accelerometers.wrap.angle_deg:={wrap_deg}");
+    // And enters a 30-degree window (d = -15 deg) at 10 ms.
+    let edge_deg = (psi0 + 0.01 * w).to_degrees() + 15.0;
+    let edge_angle = format!("accelerometers.narrow.angle_deg:={edge_deg}");
+    let sensors = [
+        "accelerometers.top.angle_deg:=90.0",
+        "accelerometers.side.angle_deg:=10.0",
+        "accelerometers.side.direction:=tangential",
+        "accelerometers.side.window:=gaussian",
+        wrap_angle.as_str(),
+        "accelerometers.wrap.window_width_deg:=360.0",
+        edge_angle.as_str(),
+        "accelerometers.narrow.window_width_deg:=30.0",
+    ];
+    let cfg = config(51_200.0, &sensors, &[]);
+    let ticks = 20;
+    let (batched, first) = run_channels(&cfg, ticks);
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let mut spy = Spy {
+        sensors: Sensors::new(&cfg.sensors, sim.model(), 1.0),
+        times: Vec::new(),
+    };
+    for _ in 0..ticks {
+        sim.advance_tick(&mut spy).unwrap();
+    }
+    assert_eq!(first, 1);
+    for (c, ch) in batched.iter().enumerate() {
+        let one: Vec<f64> = spy.sensors.batch().channel(c).collect();
+        assert_eq!(one.len(), ch.len(), "channel {c}: as many samples");
+        let scale = ch.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = ch.iter().zip(&one).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        eprintln!("channel {c}: batched off by {:.1e} of its largest", worst / scale);
+        assert!(
+            scale > 0.0 && worst <= 1e-12 * scale,
+            "channel {c}: {worst:e} off (largest {scale:e})"
+        );
+    }
+}

@@ -214,11 +214,52 @@ struct Regime {
     /// With state sampling on: `A_v`, the acceleration rows of `A` (stride
     /// `n` rounded up to 8); empty otherwise.
     accel: Affine,
-    /// With output sampling on: `C exp(A j p)` for `j = 0..=J` (`J` sample
-    /// periods per substep), column-major over the augmented state with the
-    /// outputs' padded stride, and the outputs' constants `d`.
-    outputs: Vec<Affine>,
-    output_offset: Vec<f64>,
+    /// With output sampling on: the output propagators (empty otherwise).
+    outputs: OutputStack,
+}
+
+/// `C exp(A j p)` for `j = 0..=J` (`J` sample periods per substep) stacked
+/// by `j` (block `j` is rows `j no .. (j + 1) no`), column-major over the
+/// augmented state: the outputs at every sample time of a window are one
+/// product with the window's base state, not one call per sample.
+struct OutputStack {
+    m: Vec<f64>,
+    /// Column stride: `(J + 1) no` rounded up to 8.
+    stride: usize,
+    /// `J + 1`.
+    blocks: usize,
+    /// The `u` columns times `u`, valid while `gen` is the stepper's `u_gen`.
+    forced: Vec<f64>,
+    gen: u64,
+    /// The outputs' constants `d`.
+    offset: Vec<f64>,
+}
+
+impl OutputStack {
+    fn empty() -> Self {
+        OutputStack {
+            m: Vec::new(),
+            stride: 0,
+            blocks: 0,
+            forced: Vec::new(),
+            gen: 0,
+            offset: Vec::new(),
+        }
+    }
+
+    /// `out = M z + forced` over the first `out.len()` rows (a multiple of
+    /// 8); `rows` is where the `u` part of `z` starts.
+    fn apply(&mut self, one: MatVec, prefix: MatVecPrefix, rows: usize, u_gen: u64, z: &[f64], out: &mut [f64]) {
+        let stride = self.stride;
+        if self.gen != u_gen {
+            one(&self.m[stride * rows..], &z[rows..], &mut self.forced);
+            self.gen = u_gen;
+        }
+        prefix(&self.m[..stride * rows], stride, &z[..rows], out);
+        for (o, f) in out.iter_mut().zip(&self.forced) {
+            *o += f;
+        }
+    }
 }
 
 /// `M z` for a column-major `M` over the augmented state, whose `u`
@@ -308,6 +349,7 @@ pub struct PiecewiseExact {
     /// once for this CPU.
     kernel: MatVec,
     kernel2: MatVec2,
+    kernel_prefix: MatVecPrefix,
     /// `z` holds the state (and `key` its regime) between steps.
     z_valid: bool,
     key: Option<u128>,
@@ -351,13 +393,14 @@ pub struct PiecewiseExact {
 struct Sampling {
     period_secs: f64,
     kind: SampleKind,
-    /// Outputs per sample time and their padded stride (output sampling).
+    /// Outputs per sample time (output sampling).
     n_out: usize,
-    out_stride: usize,
+    /// Blocks of the regimes' output stacks: `J + 1`.
+    blocks: usize,
     /// `n_out` values per sample time (output sampling).
     outputs: Vec<f64>,
-    /// One output vector, padded.
-    o_tmp: Vec<f64>,
+    /// The outputs of one window's stack, padded to its stride.
+    o_stack: Vec<f64>,
     /// Index `k` of the next sample time `k p` to produce.
     next: u64,
     times: Vec<f64>,
@@ -626,6 +669,48 @@ fn block<const B: usize>(m: &[f64], v: &[f64], out: &mut [f64], r: usize, stride
     B
 }
 
+/// `out = M v` over the first `out.len()` rows (a multiple of 8) of `M`,
+/// column-major with column stride `stride`.
+type MatVecPrefix = fn(&[f64], usize, &[f64], &mut [f64]);
+
+#[inline(always)]
+fn matvec_prefix_blocks(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
+    let cols = m.len() / stride;
+    let rows = out.len();
+    let mut r = 0;
+    while r < rows {
+        match rows - r {
+            48.. => r += block::<48>(m, v, out, r, stride, cols),
+            40 => r += block::<40>(m, v, out, r, stride, cols),
+            32 => r += block::<32>(m, v, out, r, stride, cols),
+            24 => r += block::<24>(m, v, out, r, stride, cols),
+            16 => r += block::<16>(m, v, out, r, stride, cols),
+            _ => r += block::<8>(m, v, out, r, stride, cols),
+        }
+    }
+}
+
+fn matvec_prefix_generic(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    for (col, &vj) in m.chunks_exact(stride).zip(v) {
+        for (o, &e) in out.iter_mut().zip(col) {
+            *o += e * vj;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn matvec_prefix_avx2_fma_inner(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
+    matvec_prefix_blocks(m, stride, v, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+fn matvec_prefix_avx2_fma(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
+    // SAFETY: only selected after `is_x86_feature_detected!` said yes.
+    unsafe { matvec_prefix_avx2_fma_inner(m, stride, v, out) }
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn matvec_avx2_fma_inner(m: &[f64], v: &[f64], out: &mut [f64]) {
@@ -658,12 +743,12 @@ fn matvec2_generic(m: &[f64], v1: &[f64], v2: &[f64], o1: &mut [f64], o2: &mut [
 /// `(o1, o2) = (M v1, M v2)`, `M` column-major with column stride `o1.len()`.
 type MatVec2 = fn(&[f64], &[f64], &[f64], &mut [f64], &mut [f64]);
 
-fn select_kernel() -> (MatVec, MatVec2) {
+fn select_kernel() -> (MatVec, MatVec2, MatVecPrefix) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        return (matvec_avx2_fma, matvec2_avx2_fma);
+        return (matvec_avx2_fma, matvec2_avx2_fma, matvec_prefix_avx2_fma);
     }
-    (matvec_generic, matvec2_generic)
+    (matvec_generic, matvec2_generic, matvec_prefix_generic)
 }
 
 impl PiecewiseExact {
@@ -705,6 +790,7 @@ impl PiecewiseExact {
             c_scratch: vec![0.0; n],
             kernel: select_kernel().0,
             kernel2: select_kernel().1,
+            kernel_prefix: select_kernel().2,
             z_valid: false,
             key: None,
             segment_ready: false,
@@ -759,14 +845,22 @@ impl PiecewiseExact {
             }
             let cap = (self.opts.substep_secs / p).ceil() as usize + 2;
             let states = kind == SampleKind::States;
-            let out_stride = outputs.next_multiple_of(4);
+            // As `output_propagators` counts them.
+            let blocks = (self.opts.substep_secs / p + 1e-6).floor() as usize + 1;
             Sampling {
                 period_secs: p,
                 kind,
                 n_out: outputs,
-                out_stride,
+                blocks,
                 outputs: Vec::with_capacity(if states { 0 } else { cap * outputs }),
-                o_tmp: vec![0.0; out_stride],
+                o_stack: vec![
+                    0.0;
+                    if states {
+                        0
+                    } else {
+                        (blocks * outputs).next_multiple_of(8)
+                    }
+                ],
                 next: 0,
                 times: Vec::with_capacity(cap),
                 states: Vec::with_capacity(if states { cap * 2 * self.n } else { 0 }),
@@ -951,13 +1045,12 @@ impl PiecewiseExact {
             Vec::new()
         };
         let accel_stride = if accel.is_empty() { 0 } else { n.next_multiple_of(8) };
-        let (outputs, output_offset) = match &self.sampling {
+        let outputs = match &self.sampling {
             Some(sp) if sp.kind == SampleKind::Outputs => self.output_propagators(sys, key, &a, levels.last()),
-            _ => (Vec::new(), Vec::new()),
+            _ => OutputStack::empty(),
         };
         Regime {
             outputs,
-            output_offset,
             accel: Affine::new(accel, accel_stride),
             levels,
             a: a_cm,
@@ -968,20 +1061,20 @@ impl PiecewiseExact {
         }
     }
 
-    /// `C exp(A j p)` for `j = 0..=J` and the constants `d` of regime
-    /// `key`'s outputs: `C = [Cs, 0, 0] + Ca A_v` over the augmented state;
-    /// `e_p` is `exp(A p)` (top block row, column-major), absent when the
-    /// period exceeds the substep (then `J = 0`).
+    /// The output propagators of regime `key` (`C exp(A j p)`, `j = 0..=J`,
+    /// and the constants `d`): `C = [Cs, 0, 0] + Ca A_v` over the augmented
+    /// state; `e_p` is `exp(A p)` (top block row, column-major), absent when
+    /// the period exceeds the substep (then `J = 0`).
     fn output_propagators<S: PiecewiseLinear>(
         &self,
         sys: &S,
         key: u128,
         a: &DMatrix<f64>,
         e_p: Option<&Vec<f64>>,
-    ) -> (Vec<Affine>, Vec<f64>) {
+    ) -> OutputStack {
         let (n, na, rows, stride) = (self.n, self.na, self.rows, self.stride);
         let sp = self.sampling.as_ref().expect("output sampling");
-        let (no, os) = (sp.n_out, sp.out_stride);
+        let no = sp.n_out;
         let (mut cs, mut ca, mut d) = (vec![0.0; no * 2 * n], vec![0.0; no * n], vec![0.0; no]);
         sys.regime_outputs(key, &mut cs, &mut ca, &mut d);
         let mut c = DMatrix::<f64>::zeros(no, na);
@@ -998,23 +1091,39 @@ impl PiecewiseExact {
                 }
             }
         }
-        let per = (self.opts.substep_secs / sp.period_secs + 1e-6).floor() as usize;
-        let mut out = vec![Affine::new(column_major_padded(&c, no, os), os)];
-        if let (Some(e_p), true) = (e_p, per >= 1) {
+        let blocks = sp.blocks;
+        let os = sp.o_stack.len();
+        let mut m = vec![0.0; os * na];
+        let put = |m: &mut [f64], b: usize, c: &DMatrix<f64>| {
+            for (col, src) in m.chunks_exact_mut(os).zip(c.as_slice().chunks_exact(no)) {
+                col[b * no..(b + 1) * no].copy_from_slice(src);
+            }
+        };
+        put(&mut m, 0, &c);
+        if let (Some(e_p), true) = (e_p, blocks > 1) {
             // exp(A p) = [[E, F], [0, I]] from its stored top rows, and
             // [C1, C2] [[E, F], [0, I]] = [C1 E, C1 F + C2].
             let e = DMatrix::<f64>::from_fn(rows, rows, |i, j| e_p[j * stride + i]);
             let f = DMatrix::<f64>::from_fn(rows, n, |i, j| e_p[(rows + j) * stride + i]);
-            let (mut c1, mut c2) = (c.columns(0, rows).into_owned(), c.columns(rows, n).into_owned());
-            for _ in 0..per {
-                c2 = &c1 * &f + &c2;
-                c1 = &c1 * &e;
-                c.columns_mut(0, rows).copy_from(&c1);
-                c.columns_mut(rows, n).copy_from(&c2);
-                out.push(Affine::new(column_major_padded(&c, no, os), os));
+            let mut tmp = DMatrix::<f64>::zeros(no, rows);
+            for b in 1..blocks {
+                {
+                    let (c1, mut c2) = c.columns_range_pair_mut(0..rows, rows..na);
+                    c2.gemm(1.0, &c1, &f, 1.0);
+                    tmp.gemm(1.0, &c1, &e, 0.0);
+                }
+                c.columns_mut(0, rows).copy_from(&tmp);
+                put(&mut m, b, &c);
             }
         }
-        (out, d)
+        OutputStack {
+            m,
+            stride: os,
+            blocks,
+            forced: vec![0.0; os],
+            gen: 0,
+            offset: d,
+        }
     }
 
     /// Makes `key` the current regime, building it if new.
@@ -1145,10 +1254,12 @@ impl PiecewiseExact {
         }
     }
 
-    /// [`emit_samples`](Self::emit_samples) for output sampling: each
-    /// output is `C exp(A j p) z_b + d` from a base state `z_b` (the window
-    /// start when it is on the sample grid, else the first sample's state),
-    /// so no state is formed per sample.
+    /// [`emit_samples`](Self::emit_samples) for output sampling: the
+    /// outputs at the window's sample times are `C exp(A j p) z_b + d`, all
+    /// from one product of the output stack with a base state `z_b`: the
+    /// window start when it is on the sample grid (`j` from 1), else the
+    /// state propagated to the first sample (`j` from 0). No state is formed
+    /// per sample.
     fn emit_outputs(&mut self, t0: f64, t1: f64) {
         let prop = self.propagator();
         let Some(sp) = self.sampling.as_mut() else {
@@ -1157,43 +1268,70 @@ impl PiecewiseExact {
         let p = sp.period_secs;
         let eps = 1e-9 * p;
         let regime = &mut self.regimes[self.cur];
-        let top = regime.outputs.len() - 1;
-        // The base is `z` (or `sp.z` once an off-grid start was propagated);
-        // `j`: sample periods from it.
-        let (mut base_is_z, mut j, mut first) = (true, 0usize, true);
+        let no = sp.n_out;
+        let first = sp.times.len();
         while let Some(tk) = sp.next_in(t0, t1) {
-            let (m, state): (usize, &[f64]) = if tk >= t1 - eps {
-                (0, &self.z_end)
-            } else {
-                if first && top >= 1 && ((tk - t0) - p).abs() <= eps {
-                    j = 1;
-                } else if first || j >= top {
-                    // Off the grid (or, by rounding, past the stored
-                    // powers): propagate to this sample, the base from here.
-                    if first {
-                        self.pstats.off_grid_samples += 1;
-                    }
-                    prop.run(
-                        regime,
-                        tk - t0,
-                        &self.z,
-                        &mut sp.z,
-                        &mut self.z_tmp,
-                        &mut self.z_tay,
-                        &mut self.pstats.matvecs,
-                    );
-                    (base_is_z, j) = (false, 0);
-                } else {
-                    j += 1;
-                }
-                first = false;
-                (j, if base_is_z { &self.z } else { &sp.z })
-            };
-            regime.outputs[m].apply(self.kernel, self.rows, self.u_gen, state, &mut sp.o_tmp);
             sp.times.push(tk);
-            for (o, d) in sp.o_tmp[..sp.n_out].iter().zip(&regime.output_offset) {
-                sp.outputs.push(o + d);
+        }
+        // A sample at the window's end is the end state's (as the state
+        // sampler has it), the others come from the base.
+        let at_end = sp.times.len() > first && sp.times[sp.times.len() - 1] >= t1 - eps;
+        let inner = sp.times.len() - usize::from(at_end);
+        let mut k = first;
+        while k < inner {
+            let tk = sp.times[k];
+            // Base and the block of its first sample.
+            let (base_is_z, j0) = if k == first && regime.outputs.blocks > 1 && ((tk - t0) - p).abs() <= eps {
+                (true, 1)
+            } else {
+                // Off the grid (or, by rounding, past the stored blocks):
+                // propagate to this sample, the base from here.
+                if k == first {
+                    self.pstats.off_grid_samples += 1;
+                }
+                prop.run(
+                    regime,
+                    tk - t0,
+                    &self.z,
+                    &mut sp.z,
+                    &mut self.z_tmp,
+                    &mut self.z_tay,
+                    &mut self.pstats.matvecs,
+                );
+                (false, 0)
+            };
+            let count = (inner - k).min(regime.outputs.blocks - j0);
+            let used = ((j0 + count) * no).next_multiple_of(8);
+            let base = if base_is_z { &self.z } else { &sp.z };
+            regime.outputs.apply(
+                self.kernel,
+                self.kernel_prefix,
+                self.rows,
+                self.u_gen,
+                base,
+                &mut sp.o_stack[..used],
+            );
+            for b in j0..j0 + count {
+                let o = &sp.o_stack[b * no..(b + 1) * no];
+                sp.outputs
+                    .extend(o.iter().zip(&regime.outputs.offset).map(|(o, d)| o + d));
             }
+            self.pstats.samples += count as u64;
+            k += count;
+        }
+        if at_end {
+            let used = no.next_multiple_of(8);
+            regime.outputs.apply(
+                self.kernel,
+                self.kernel_prefix,
+                self.rows,
+                self.u_gen,
+                &self.z_end,
+                &mut sp.o_stack[..used],
+            );
+            let o = &sp.o_stack[..no];
+            sp.outputs
+                .extend(o.iter().zip(&regime.outputs.offset).map(|(o, d)| o + d));
             self.pstats.samples += 1;
         }
     }
@@ -1513,8 +1651,8 @@ impl PiecewiseExact {
                         sp.states.extend_from_slice(self.fallback.y());
                         sp.accels.extend_from_slice(&sp.dy[n..]);
                     } else {
-                        sys.outputs(self.fallback.y(), &sp.dy[n..], &mut sp.o_tmp[..sp.n_out]);
-                        sp.outputs.extend_from_slice(&sp.o_tmp[..sp.n_out]);
+                        sys.outputs(self.fallback.y(), &sp.dy[n..], &mut sp.o_stack[..sp.n_out]);
+                        sp.outputs.extend_from_slice(&sp.o_stack[..sp.n_out]);
                     }
                     self.pstats.samples += 1;
                 }

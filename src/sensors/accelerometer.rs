@@ -60,11 +60,33 @@ pub struct Accelerometer {
     /// `psi_j - angle`, wrapped: planet j's angle from the sensor is the
     /// carrier angle plus this (one wrap per sample, not one per planet).
     offsets_rad: Vec<f64>,
+    /// For runs of consecutive samples (`acceleration_in_run`): the carrier
+    /// turn per sample (rad), `(cos, sin)` of the Hann phase `pi d / w`
+    /// turned by `m` samples for `m < RUN_TABLE`, and each planet's angle
+    /// from the sensor with the `(cos, sin)` of its phase at the run's base.
+    step_rad: f64,
+    phase_steps: Vec<(f64, f64)>,
+    base: Vec<(f64, f64, f64)>,
+}
+
+/// Samples a run's tables reach; a longer run starts again from a new base.
+pub const RUN_TABLE: usize = 64;
+
+/// `(cos m a, sin m a)` for `m < RUN_TABLE`.
+pub fn turn_table(a: f64) -> Vec<(f64, f64)> {
+    (0..RUN_TABLE)
+        .map(|m| {
+            let (s, c) = (m as f64 * a).sin_cos();
+            (c, s)
+        })
+        .collect()
 }
 
 impl Accelerometer {
-    pub fn new(s: &AccelerometerSettings, params: &GearboxParams) -> Self {
+    /// `period_secs`: that of the exact samples (for runs of them).
+    pub fn new(s: &AccelerometerSettings, params: &GearboxParams, period_secs: f64) -> Self {
         let (sa, ca) = s.angle_rad.sin_cos();
+        let step_rad = params.carrier_speed_rad_per_s() * period_secs;
         Accelerometer {
             axis: match s.direction {
                 Direction::Radial => (ca, sa),
@@ -76,7 +98,78 @@ impl Accelerometer {
             ring_gain: s.ring_path_gain_m_per_s2_per_n,
             sun_gain: s.sun_path_gain_m_per_s2_per_n,
             offsets_rad: params.planet_angles_rad.iter().map(|p| wrap(p - s.angle_rad)).collect(),
+            step_rad,
+            phase_steps: turn_table(PI * step_rad / s.window_width_rad),
+            base: vec![(0.0, 1.0, 0.0); params.planet_angles_rad.len()],
         }
+    }
+
+    /// Planet `j`'s angle from the sensor, `d` in `(-pi, pi]`, for the
+    /// carrier angle `phi` in `(-pi, pi]`.
+    #[inline]
+    fn planet_angle(&self, phi: f64, j: usize) -> f64 {
+        // Both in (-pi, pi]: one turn at most to take off.
+        let d = phi + self.offsets_rad[j];
+        if d > PI {
+            d - TAU
+        } else if d <= -PI {
+            d + TAU
+        } else {
+            d
+        }
+    }
+
+    /// Starts a run of consecutive samples at the carrier angle `phi` (in
+    /// `(-pi, pi]`): see [`acceleration_in_run`](Self::acceleration_in_run).
+    pub fn start_run(&mut self, phi: f64) {
+        let hann = self.window.is_hann();
+        for j in 0..self.base.len() {
+            let d = self.planet_angle(phi, j);
+            let (s, c) = if hann {
+                (PI * d / self.window.width_rad()).sin_cos()
+            } else {
+                (0.0, 1.0)
+            };
+            self.base[j] = (d, c, s);
+        }
+    }
+
+    /// [`acceleration`](Self::acceleration) `m < RUN_TABLE` samples after
+    /// the run's start, the Hann weights from the start's phases turned by
+    /// the table (the same values to rounding, without a cosine or a wrap
+    /// per planet and sample).
+    #[inline]
+    pub fn acceleration_in_run(&self, m: usize, ring: &RingAcceleration, o: &[f64], steady_n: f64) -> f64 {
+        let mut rigid = ring.x_m_per_s2 * self.axis.0 + ring.y_m_per_s2 * self.axis.1;
+        if self.tangential {
+            rigid += ring.u_m_per_s2;
+        }
+        let (cm, sm) = self.phase_steps[m];
+        let half = 0.5 * self.window.width_rad();
+        let hann = self.window.is_hann();
+        let mut paths = 0.0;
+        for (j, &(d0, c0, s0)) in self.base.iter().enumerate() {
+            let d = d0 + m as f64 * self.step_rad;
+            let w = if d > PI || d <= -PI {
+                // Past the wrap: the exact weight (once a turn).
+                self.window.weight(d)
+            } else if hann {
+                if d.abs() >= half {
+                    continue;
+                }
+                let c = c0 * cm - s0 * sm;
+                c * c
+            } else {
+                self.window.weight_wrapped(d)
+            };
+            if w == 0.0 {
+                continue;
+            }
+            let f_sun = o[MESH0 + 2 * j] - steady_n;
+            let f_ring = o[MESH0 + 2 * j + 1] - steady_n;
+            paths += w * (self.ring_gain * f_ring + self.sun_gain * f_sun);
+        }
+        self.rigid_body_gain * rigid + paths
     }
 
     /// The true acceleration along the axis (m/s^2): `ring` the ring's
@@ -90,15 +183,8 @@ impl Accelerometer {
         }
         let mut paths = 0.0;
         let phi = wrap(carrier_angle_rad);
-        for (j, off) in self.offsets_rad.iter().enumerate() {
-            // Both in (-pi, pi]: one turn at most to take off.
-            let mut d = phi + off;
-            if d > PI {
-                d -= TAU;
-            } else if d <= -PI {
-                d += TAU;
-            }
-            let w = self.window.weight_wrapped(d);
+        for j in 0..self.offsets_rad.len() {
+            let w = self.window.weight_wrapped(self.planet_angle(phi, j));
             if w == 0.0 {
                 continue;
             }

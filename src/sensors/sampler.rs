@@ -10,12 +10,13 @@
 //! the exact stepper (which propagates the outputs alone inside its
 //! steps), at the first step end at or past it with the generic steppers.
 
-use super::accelerometer::{ring_acceleration, steady_mesh_load_n, Accelerometer};
+use super::accelerometer::{ring_acceleration, steady_mesh_load_n, turn_table, Accelerometer, RUN_TABLE};
 use super::antialias::AntiAlias;
 use super::batch::SensorBatch;
 use super::conditioning::{NoiseStream, SignalChain};
 use super::settings::SensorSettings;
 use super::tacho::Tacho;
+use super::window::wrap;
 use crate::model::GearboxModel;
 use crate::sim::StepHandler;
 
@@ -39,6 +40,9 @@ pub struct Sensors {
     overflow: u64,
     /// Raw values of one sample: ring x, ring y, then each accelerometer.
     raw: Vec<f64>,
+    /// `(cos, sin)` of the carrier's turn over `m` exact samples, for runs
+    /// of them (`on_output_batch`).
+    carrier_steps: Vec<(f64, f64)>,
     anti_alias: Option<AntiAlias>,
 }
 
@@ -47,17 +51,19 @@ impl Sensors {
     /// time (more is counted as overflow, not kept).
     pub fn new(settings: &SensorSettings, model: &GearboxModel, batch_secs: f64) -> Self {
         let rate = settings.sample_rate_hz;
+        let oversampling = settings.anti_alias_oversampling.max(1);
+        let period_secs = 1.0 / (rate * oversampling as f64);
         let sample_capacity = (batch_secs * rate).ceil() as usize + 4;
         let params = model.params();
         let accelerometers: Vec<Accelerometer> = settings
             .accelerometers
             .iter()
-            .map(|a| Accelerometer::new(a, params))
+            .map(|a| Accelerometer::new(a, params, period_secs))
             .collect();
         let pulse_capacity = Self::pulse_capacity_for(params, batch_secs);
-        let oversampling = settings.anti_alias_oversampling.max(1);
         Sensors {
-            period_secs: 1.0 / (rate * oversampling as f64),
+            period_secs,
+            carrier_steps: turn_table(params.carrier_speed_rad_per_s() * period_secs),
             raw: vec![0.0; 2 + accelerometers.len()],
             anti_alias: (oversampling > 1).then(|| AntiAlias::new(oversampling, 2 + accelerometers.len())),
             next_index: 1,
@@ -139,7 +145,6 @@ impl Sensors {
     /// raw values feed the filter; an output is made at every `R`-th
     /// (docs/MODEL.md, Sensors).
     pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, o: &[f64]) {
-        self.next_index = index + 1;
         // The true values at `t`: the ring's x and y, then each channel.
         let phi = model.carrier_angle_rad(t);
         let ring = ring_acceleration(o, phi.sin_cos());
@@ -148,6 +153,45 @@ impl Sensors {
         for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
             *v = a.acceleration(phi, &ring, o, self.steady_n);
         }
+        self.take_raw(index, t);
+    }
+
+    /// Consecutive exact samples `first + m` at `times` from the outputs
+    /// (`k` per time): the carrier angle and the window phases come from
+    /// the run's first sample turned by tables, not from a sine and a
+    /// cosine per sample and planet; otherwise as [`sample`](Self::sample).
+    fn sample_run(&mut self, model: &GearboxModel, first: u64, times: &[f64], outputs: &[f64], k: usize) {
+        let mut base: Option<(u64, f64, f64)> = None;
+        for (i, (&t, o)) in times.iter().zip(outputs.chunks_exact(k)).enumerate() {
+            let index = first + i as u64;
+            let m = match base {
+                Some((b, ..)) if index - b < RUN_TABLE as u64 => (index - b) as usize,
+                _ => {
+                    let phi = wrap(model.carrier_angle_rad(t));
+                    let (s, c) = phi.sin_cos();
+                    for a in &mut self.accelerometers {
+                        a.start_run(phi);
+                    }
+                    base = Some((index, s, c));
+                    0
+                }
+            };
+            let (_, s0, c0) = base.expect("set above");
+            let (cm, sm) = self.carrier_steps[m];
+            let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm));
+            self.raw[0] = ring.x_m_per_s2;
+            self.raw[1] = ring.y_m_per_s2;
+            for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
+                *v = a.acceleration_in_run(m, &ring, o, self.steady_n);
+            }
+            self.take_raw(index, t);
+        }
+    }
+
+    /// Sample `index` at `t` from its true values in `raw`: through the
+    /// anti-alias filter (if any), the signal chain and into the batch.
+    fn take_raw(&mut self, index: u64, t: f64) {
+        self.next_index = index + 1;
         let (index, t) = match &mut self.anti_alias {
             None => (index, t),
             Some(f) => {
@@ -228,5 +272,26 @@ impl StepHandler for Sensors {
             return;
         }
         self.sample(model, index, t, o);
+    }
+
+    fn on_output_batch(&mut self, model: &GearboxModel, times: &[f64], outputs: &[f64]) {
+        let k = model.output_count();
+        // The exact stepper's times are consecutive multiples of the period;
+        // anything else goes sample by sample.
+        let index = |t: f64| (t / self.period_secs + 1e-6).floor() as u64;
+        let first = index(times[0]);
+        let p = self.period_secs;
+        let consecutive = first >= self.next_index
+            && times
+                .iter()
+                .enumerate()
+                .all(|(i, &t)| (t - (first + i as u64) as f64 * p).abs() <= 1e-9 * p);
+        if consecutive {
+            self.sample_run(model, first, times, outputs, k);
+        } else {
+            for (&t, o) in times.iter().zip(outputs.chunks_exact(k)) {
+                self.on_outputs(model, t, o);
+            }
+        }
     }
 }

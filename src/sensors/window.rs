@@ -26,6 +26,14 @@ impl Window {
         }
     }
 
+    pub fn is_hann(&self) -> bool {
+        self.shape == WindowShape::Hann
+    }
+
+    pub fn width_rad(&self) -> f64 {
+        self.width_rad
+    }
+
     /// Weight in [0, 1] at angular distance `d` (rad, any value: wrapped to
     /// `(-pi, pi]`, so the window is periodic in the planet's angle).
     #[inline]

@@ -53,6 +53,16 @@ pub trait StepHandler {
     fn on_sample(&mut self, _model: &GearboxModel, _t: f64, _y: &[f64], _a: &[f64]) {}
     /// At the same times, the model's outputs there (`model::outputs`).
     fn on_outputs(&mut self, _model: &GearboxModel, _t: f64, _o: &[f64]) {}
+    /// Several sample times of one step at once, in order, with
+    /// `model.output_count()` outputs per time (what the exact stepper
+    /// produces per window); by default, one
+    /// [`on_outputs`](Self::on_outputs) per time.
+    fn on_output_batch(&mut self, model: &GearboxModel, times: &[f64], outputs: &[f64]) {
+        let k = model.output_count();
+        for (&t, o) in times.iter().zip(outputs.chunks_exact(k)) {
+            self.on_outputs(model, t, o);
+        }
+    }
 }
 
 /// Both handlers see every step, in order.
@@ -75,6 +85,10 @@ impl<A: StepHandler, B: StepHandler> StepHandler for (&mut A, &mut B) {
     fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
         self.0.on_outputs(model, t, o);
         self.1.on_outputs(model, t, o);
+    }
+    fn on_output_batch(&mut self, model: &GearboxModel, times: &[f64], outputs: &[f64]) {
+        self.0.on_output_batch(model, times, outputs);
+        self.1.on_output_batch(model, times, outputs);
     }
 }
 
@@ -99,6 +113,11 @@ impl<H: StepHandler> StepHandler for Option<H> {
     fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
         if let Some(h) = self {
             h.on_outputs(model, t, o);
+        }
+    }
+    fn on_output_batch(&mut self, model: &GearboxModel, times: &[f64], outputs: &[f64]) {
+        if let Some(h) = self {
+            h.on_output_batch(model, times, outputs);
         }
     }
 }
@@ -371,9 +390,8 @@ impl Simulation {
                     }
                     (Engine::Exact(e), _) => {
                         let (times, outputs) = e.sample_outputs();
-                        let k = self.outputs.len();
-                        for (&t, o) in times.iter().zip(outputs.chunks_exact(k)) {
-                            handler.on_outputs(&self.model, t, o);
+                        if !times.is_empty() {
+                            handler.on_output_batch(&self.model, times, outputs);
                         }
                     }
                     (Engine::Generic(g), Some(p)) => {
