@@ -385,6 +385,7 @@ pub struct PiecewiseExact {
     /// multiple of the sample period while sampling.
     base_substep: f64,
     sampling: Option<Sampling>,
+    exp_work: ExpWork,
 }
 
 /// States at the multiples of a sample period inside steps, collected
@@ -529,38 +530,93 @@ impl Propagator {
     }
 }
 
-/// `exp(A h)` by a degree-6 Taylor series, top block row only: the `u`
-/// rows of `A` are zero, so `A = [[A11, B], [0, 0]]` and
-/// `exp(A h) = [[E, F], [0, I]]`; returns `(E, F)`.
-fn taylor_top(a: &DMatrix<f64>, rows: usize, n: usize, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
-    // Paterson-Stockmeyer: I + X + X^2/2 + X^3/6 + X^3 (X/24 + X^2/120 + X^3/720)
-    // with X = A h, three products instead of six. A product of top rows is
-    // [U1, U2] [V1, V2] = [U1 V1, U1 V2] (the lower rows of V are zero).
-    let x1 = a.view((0, 0), (rows, rows)) * h;
-    let x2 = a.view((0, rows), (rows, n)) * h;
-    let (p1, p2) = (&x1 * &x1, &x1 * &x2);
-    let (q1, q2) = (&p1 * &x1, &p1 * &x2);
-    let r1 = &x1 / 24.0 + &p1 / 120.0 + &q1 / 720.0;
-    let r2 = &x2 / 24.0 + &p2 / 120.0 + &q2 / 720.0;
-    let (s1, s2) = (&q1 * &r1, &q1 * &r2);
-    let mut e = DMatrix::<f64>::identity(rows, rows);
-    e += &x1 + &p1 / 2.0 + &q1 / 6.0 + s1;
-    let f = &x2 + &p2 / 2.0 + &q2 / 6.0 + s2;
-    (e, f)
+/// Scratch of a regime's set-up, allocated once per stepper: top block
+/// rows `[U1, U2]` (`rows` x `na`), column-major with the propagators'
+/// padded stride, as the levels store them. `e` ends up holding
+/// `[E, F]` of `exp(A h)`.
+struct ExpWork {
+    rows: usize,
+    stride: usize,
+    na: usize,
+    e: Vec<f64>,
+    e2: Vec<f64>,
+    x: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    r: Vec<f64>,
 }
 
-/// `[[E, F], [0, I]]^2 = [[E^2, E F + F], [0, I]]`.
-fn square_top(e: &DMatrix<f64>, f: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-    (e * e, e * f + f)
+impl ExpWork {
+    fn new(rows: usize, stride: usize, na: usize) -> Self {
+        let z = || vec![0.0; stride * na];
+        ExpWork {
+            rows,
+            stride,
+            na,
+            e: z(),
+            e2: z(),
+            x: z(),
+            p: z(),
+            q: z(),
+            r: z(),
+        }
+    }
+
+    /// `out = [U1 V1, U1 V2]`: the top rows of the product of two matrices
+    /// whose `u` rows are zero, a column at a time with the stepper's
+    /// matrix-vector kernel (`U1` stays in cache; far fewer instructions
+    /// than a general GEMM at these sizes).
+    fn top_mul(kernel: MatVec, rows: usize, stride: usize, u: &[f64], v: &[f64], out: &mut [f64]) {
+        let u1 = &u[..stride * rows];
+        for (vc, oc) in v.chunks_exact(stride).zip(out.chunks_exact_mut(stride)) {
+            kernel(u1, &vc[..rows], oc);
+        }
+    }
+
+    /// `[E, F]` of `exp(A h)` into `e` by a degree-6 Taylor series, from
+    /// `A`'s top rows `a` (the `u` rows of `A` are zero, so
+    /// `A = [[A11, B], [0, 0]]` and `exp(A h) = [[E, F], [0, I]]`).
+    fn taylor_top(&mut self, kernel: MatVec, a: &[f64], h: f64) {
+        // Paterson-Stockmeyer: I + X + X^2/2 + X^3/6 + X^3 (X/24 + X^2/120 + X^3/720)
+        // with X = A h, three products instead of six.
+        let (rows, stride) = (self.rows, self.stride);
+        for (x, a) in self.x.iter_mut().zip(a) {
+            *x = a * h;
+        }
+        Self::top_mul(kernel, rows, stride, &self.x, &self.x, &mut self.p);
+        Self::top_mul(kernel, rows, stride, &self.p, &self.x, &mut self.q);
+        for (((r, x), p), q) in self.r.iter_mut().zip(&self.x).zip(&self.p).zip(&self.q) {
+            *r = x / 24.0 + p / 120.0 + q / 720.0;
+        }
+        Self::top_mul(kernel, rows, stride, &self.q, &self.r, &mut self.e2);
+        for ((((e, s), x), p), q) in self.e.iter_mut().zip(&self.e2).zip(&self.x).zip(&self.p).zip(&self.q) {
+            *e = x + p / 2.0 + q / 6.0 + s;
+        }
+        for i in 0..rows {
+            self.e[i * stride + i] += 1.0;
+        }
+    }
+
+    /// `[[E, F], [0, I]]^2 = [[E^2, E F + F], [0, I]]`, in place.
+    fn square_top(&mut self, kernel: MatVec) {
+        let (rows, stride) = (self.rows, self.stride);
+        Self::top_mul(kernel, rows, stride, &self.e, &self.e, &mut self.e2);
+        for (o, f) in self.e2[stride * rows..].iter_mut().zip(&self.e[stride * rows..]) {
+            *o += f;
+        }
+        std::mem::swap(&mut self.e, &mut self.e2);
+        debug_assert_eq!(self.e.len(), stride * self.na);
+    }
 }
 
 /// The first `rows` rows of `m`, column-major with column stride `stride`
 /// (the padding rows stay zero).
 fn column_major_padded(m: &DMatrix<f64>, rows: usize, stride: usize) -> Vec<f64> {
-    let mut cm = vec![0.0; stride * m.ncols()];
+    let mut cm = Vec::with_capacity(stride * m.ncols());
     // DMatrix is column-major too: whole column prefixes at a time.
-    for (dst, src) in cm.chunks_exact_mut(stride).zip(m.as_slice().chunks_exact(m.nrows())) {
-        dst[..rows].copy_from_slice(&src[..rows]);
+    for src in m.as_slice().chunks_exact(m.nrows()) {
+        cm.extend_from_slice(&src[..rows]);
+        cm.resize(cm.len() + stride - rows, 0.0);
     }
     cm
 }
@@ -813,6 +869,7 @@ impl PiecewiseExact {
             omega_bound: sys.frequency_bound_rad_per_s().max(1.0),
             base_substep: opts_substep,
             sampling: None,
+            exp_work: ExpWork::new(rows, stride, na),
         }
     }
 
@@ -990,46 +1047,36 @@ impl PiecewiseExact {
         // only the top block row is formed (half the work of the full one).
         let l = self.opts.levels;
         let h_min = self.opts.substep_secs / (1u64 << l) as f64;
-        let (mut e, mut f) = taylor_top(&a, rows, n, h_min);
+        let a_cm = column_major_padded(&a, rows, stride);
+        let (kernel, w) = (self.kernel, &mut self.exp_work);
+        w.taylor_top(kernel, &a_cm, h_min);
         let mut levels = vec![Vec::new(); l + 1];
-        let mut top = DMatrix::<f64>::zeros(rows, na);
         for k in (0..=l).rev() {
             if k < l {
-                (e, f) = square_top(&e, &f);
+                w.square_top(kernel);
             }
-            top.view_mut((0, 0), (rows, rows)).copy_from(&e);
-            top.view_mut((0, rows), (rows, n)).copy_from(&f);
-            levels[k] = column_major_padded(&top, rows, stride);
+            levels[k] = w.e.clone();
         }
         if let Some(sp) = &self.sampling {
             // exp(A p): Taylor where |A p / 2^q| is below the levels' own
             // finest step, then q squarings.
             let p = sp.period_secs;
             let q = (p / h_min).log2().ceil().max(0.0) as u32;
-            let (mut e, mut f) = taylor_top(&a, rows, n, p / f64::from(1u32 << q));
+            w.taylor_top(kernel, &a_cm, p / f64::from(1u32 << q));
             for _ in 0..q {
-                (e, f) = square_top(&e, &f);
+                w.square_top(kernel);
             }
-            top.view_mut((0, 0), (rows, rows)).copy_from(&e);
-            top.view_mut((0, rows), (rows, n)).copy_from(&f);
-            levels.push(column_major_padded(&top, rows, stride));
+            levels.push(w.e.clone());
         }
-        let a_cm = column_major_padded(&a, rows, stride);
         self.pstats.regimes_built += 1;
         let count = levels.len();
         let forced = vec![vec![0.0; stride]; count];
         // P A_v: the probe applied to the acceleration rows of A.
-        let (m, ms) = (self.m, self.m_stride);
+        // Column j is P times the acceleration rows of A's column j.
+        let ms = self.m_stride;
         let mut probe_accel = vec![0.0; ms * na];
-        for j in 0..na {
-            for k in 0..n {
-                let akj = a[(n + k, j)];
-                if akj != 0.0 {
-                    for i in 0..m {
-                        probe_accel[j * ms + i] += self.probe[k * ms + i] * akj;
-                    }
-                }
-            }
+        for (j, out) in probe_accel.chunks_exact_mut(ms).enumerate() {
+            (self.kernel)(&self.probe, &a.column(j).as_slice()[n..2 * n], out);
         }
         // A_v for the samples' accelerations.
         let accel = if self.sampling.as_ref().is_some_and(|s| s.kind == SampleKind::States) {
@@ -1063,8 +1110,8 @@ impl PiecewiseExact {
 
     /// The output propagators of regime `key` (`C exp(A j p)`, `j = 0..=J`,
     /// and the constants `d`): `C = [Cs, 0, 0] + Ca A_v` over the augmented
-    /// state; `e_p` is `exp(A p)` (top block row, column-major), absent when
-    /// the period exceeds the substep (then `J = 0`).
+    /// state; `e_p` is `exp(A p)` (top block row, column-major, the levels'
+    /// stride), unused when the period exceeds the substep (then `J = 0`).
     fn output_propagators<S: PiecewiseLinear>(
         &self,
         sys: &S,
@@ -1077,16 +1124,18 @@ impl PiecewiseExact {
         let no = sp.n_out;
         let (mut cs, mut ca, mut d) = (vec![0.0; no * 2 * n], vec![0.0; no * n], vec![0.0; no]);
         sys.regime_outputs(key, &mut cs, &mut ca, &mut d);
-        let mut c = DMatrix::<f64>::zeros(no, na);
+        // C column-major, its column stride `no` rounded up to 8 (the kernel's).
+        let cst = no.next_multiple_of(8);
+        let mut c = vec![0.0; cst * na];
         for o in 0..no {
             for j in 0..2 * n {
-                c[(o, j)] = cs[o * 2 * n + j];
+                c[j * cst + o] = cs[o * 2 * n + j];
             }
             for k in 0..n {
                 let w = ca[o * n + k];
                 if w != 0.0 {
                     for j in 0..na {
-                        c[(o, j)] += w * a[(n + k, j)];
+                        c[j * cst + o] += w * a[(n + k, j)];
                     }
                 }
             }
@@ -1094,25 +1143,25 @@ impl PiecewiseExact {
         let blocks = sp.blocks;
         let os = sp.o_stack.len();
         let mut m = vec![0.0; os * na];
-        let put = |m: &mut [f64], b: usize, c: &DMatrix<f64>| {
-            for (col, src) in m.chunks_exact_mut(os).zip(c.as_slice().chunks_exact(no)) {
-                col[b * no..(b + 1) * no].copy_from_slice(src);
+        let put = |m: &mut [f64], b: usize, c: &[f64]| {
+            for (col, src) in m.chunks_exact_mut(os).zip(c.chunks_exact(cst)) {
+                col[b * no..(b + 1) * no].copy_from_slice(&src[..no]);
             }
         };
         put(&mut m, 0, &c);
         if let (Some(e_p), true) = (e_p, blocks > 1) {
-            // exp(A p) = [[E, F], [0, I]] from its stored top rows, and
-            // [C1, C2] [[E, F], [0, I]] = [C1 E, C1 F + C2].
-            let e = DMatrix::<f64>::from_fn(rows, rows, |i, j| e_p[j * stride + i]);
-            let f = DMatrix::<f64>::from_fn(rows, n, |i, j| e_p[(rows + j) * stride + i]);
-            let mut tmp = DMatrix::<f64>::zeros(no, rows);
+            // exp(A p) = [[E, F], [0, I]], and
+            // [C1, C2] [[E, F], [0, I]] = [C1 E, C1 F + C2]: column `k` of the
+            // product is C1 times column `k` of [E, F] (plus C2's own).
+            let mut next = vec![0.0; cst * na];
             for b in 1..blocks {
-                {
-                    let (c1, mut c2) = c.columns_range_pair_mut(0..rows, rows..na);
-                    c2.gemm(1.0, &c1, &f, 1.0);
-                    tmp.gemm(1.0, &c1, &e, 0.0);
+                for (k, oc) in next.chunks_exact_mut(cst).enumerate() {
+                    (self.kernel)(&c[..cst * rows], &e_p[k * stride..k * stride + rows], oc);
                 }
-                c.columns_mut(0, rows).copy_from(&tmp);
+                for (o, c2) in next[cst * rows..].iter_mut().zip(&c[cst * rows..]) {
+                    *o += c2;
+                }
+                std::mem::swap(&mut c, &mut next);
                 put(&mut m, b, &c);
             }
         }

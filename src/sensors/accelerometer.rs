@@ -148,8 +148,11 @@ impl Accelerometer {
         let half = 0.5 * self.window.width_rad();
         let hann = self.window.is_hann();
         let mut paths = 0.0;
-        for (j, &(d0, c0, s0)) in self.base.iter().enumerate() {
-            let d = d0 + m as f64 * self.step_rad;
+        let turn = m as f64 * self.step_rad;
+        // Planet j: sun mesh 2j, ring mesh 2j + 1.
+        let forces = o[MESH0..MESH0 + 2 * self.base.len()].chunks_exact(2);
+        for (&(d0, c0, s0), f) in self.base.iter().zip(forces) {
+            let d = d0 + turn;
             let w = if d > PI || d <= -PI {
                 // Past the wrap: the exact weight (once a turn).
                 self.window.weight(d)
@@ -165,9 +168,7 @@ impl Accelerometer {
             if w == 0.0 {
                 continue;
             }
-            let f_sun = o[MESH0 + 2 * j] - steady_n;
-            let f_ring = o[MESH0 + 2 * j + 1] - steady_n;
-            paths += w * (self.ring_gain * f_ring + self.sun_gain * f_sun);
+            paths += w * (self.ring_gain * (f[1] - steady_n) + self.sun_gain * (f[0] - steady_n));
         }
         self.rigid_body_gain * rigid + paths
     }

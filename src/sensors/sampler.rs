@@ -161,30 +161,23 @@ impl Sensors {
     /// the run's first sample turned by tables, not from a sine and a
     /// cosine per sample and planet; otherwise as [`sample`](Self::sample).
     fn sample_run(&mut self, model: &GearboxModel, first: u64, times: &[f64], outputs: &[f64], k: usize) {
-        let mut base: Option<(u64, f64, f64)> = None;
-        for (i, (&t, o)) in times.iter().zip(outputs.chunks_exact(k)).enumerate() {
-            let index = first + i as u64;
-            let m = match base {
-                Some((b, ..)) if index - b < RUN_TABLE as u64 => (index - b) as usize,
-                _ => {
-                    let phi = wrap(model.carrier_angle_rad(t));
-                    let (s, c) = phi.sin_cos();
-                    for a in &mut self.accelerometers {
-                        a.start_run(phi);
-                    }
-                    base = Some((index, s, c));
-                    0
-                }
-            };
-            let (_, s0, c0) = base.expect("set above");
-            let (cm, sm) = self.carrier_steps[m];
-            let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm));
-            self.raw[0] = ring.x_m_per_s2;
-            self.raw[1] = ring.y_m_per_s2;
-            for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
-                *v = a.acceleration_in_run(m, &ring, o, self.steady_n);
+        for (r, (times, outputs)) in times.chunks(RUN_TABLE).zip(outputs.chunks(RUN_TABLE * k)).enumerate() {
+            let phi = wrap(model.carrier_angle_rad(times[0]));
+            let (s0, c0) = phi.sin_cos();
+            for a in &mut self.accelerometers {
+                a.start_run(phi);
             }
-            self.take_raw(index, t);
+            let index0 = first + (r * RUN_TABLE) as u64;
+            for (m, (&t, o)) in times.iter().zip(outputs.chunks_exact(k)).enumerate() {
+                let (cm, sm) = self.carrier_steps[m];
+                let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm));
+                self.raw[0] = ring.x_m_per_s2;
+                self.raw[1] = ring.y_m_per_s2;
+                for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
+                    *v = a.acceleration_in_run(m, &ring, o, self.steady_n);
+                }
+                self.take_raw(index0 + m as u64, t);
+            }
         }
     }
 
