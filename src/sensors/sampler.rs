@@ -168,6 +168,29 @@ impl Sensors {
                 a.start_run(phi);
             }
             let index0 = first + (r * RUN_TABLE) as u64;
+            // Straight into the batch where nothing else can happen: no
+            // filter, no noise, room for the whole run.
+            let direct = self.anti_alias.is_none()
+                && self.batch.samples() + times.len() <= self.sample_capacity
+                && !self.chains.iter().any(SignalChain::noisy);
+            if direct {
+                let b = &mut self.batch;
+                if b.samples() == 0 {
+                    b.first_sample_index = index0;
+                    b.start_secs = times[0];
+                }
+                for (m, (o, &(cm, sm))) in outputs.chunks_exact(k).zip(&self.carrier_steps).enumerate() {
+                    let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm));
+                    b.ring_x_m_per_s2.push(ring.x_m_per_s2);
+                    b.ring_y_m_per_s2.push(ring.y_m_per_s2);
+                    for (a, chain) in self.accelerometers.iter().zip(&self.chains) {
+                        b.data
+                            .push(chain.output(a.acceleration_in_run(m, &ring, o, self.steady_n), 0.0));
+                    }
+                }
+                self.next_index = index0 + times.len() as u64;
+                continue;
+            }
             for (m, (&t, o)) in times.iter().zip(outputs.chunks_exact(k)).enumerate() {
                 let (cm, sm) = self.carrier_steps[m];
                 let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm));
