@@ -733,6 +733,17 @@ type MatVecPrefix = fn(&[f64], usize, &[f64], &mut [f64]);
 fn matvec_prefix_blocks(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
     let cols = m.len() / stride;
     let rows = out.len();
+    // Few rows (a short window's samples, a window end): fixed-size column
+    // prefixes, no bounds checks, the sums in registers.
+    match rows {
+        8 => return prefix_whole::<8>(m, stride, v, out),
+        16 => return prefix_whole::<16>(m, stride, v, out),
+        24 => return prefix_whole::<24>(m, stride, v, out),
+        32 => return prefix_whole::<32>(m, stride, v, out),
+        40 => return prefix_whole::<40>(m, stride, v, out),
+        48 => return prefix_whole::<48>(m, stride, v, out),
+        _ => {}
+    }
     let mut r = 0;
     while r < rows {
         match rows - r {
@@ -744,6 +755,18 @@ fn matvec_prefix_blocks(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
             _ => r += block::<8>(m, v, out, r, stride, cols),
         }
     }
+}
+
+#[inline(always)]
+fn prefix_whole<const B: usize>(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
+    let mut acc = [0.0f64; B];
+    for (col, &vj) in m.chunks_exact(stride).zip(v) {
+        let col: &[f64; B] = col[..B].try_into().expect("B <= stride");
+        for i in 0..B {
+            acc[i] = col[i].mul_add(vj, acc[i]);
+        }
+    }
+    out[..B].copy_from_slice(&acc);
 }
 
 fn matvec_prefix_generic(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
