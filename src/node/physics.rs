@@ -5,7 +5,7 @@
 
 use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
-use crate::model::Loads;
+use crate::model::{FaultKind, Loads};
 use crate::ros::faults;
 use crate::scenario::{Player, Scenario};
 use crate::sensors::Sensors;
@@ -88,11 +88,11 @@ fn run_inner(
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // The configured faults are the first ground truth the faults topic carries.
     share_faults(&sim, counters);
-    // One carrier cycle ahead and back: the first real-time cycle then
-    // finds every regime propagator built.
+    // Ahead and back (see `prewarm_secs`): the first real-time cycles then
+    // find every regime propagator built.
     // The exact samples' period (a fraction of the output's with the anti-alias filter).
     let vib_period = Some(1.0 / (config.sensors.sample_rate_hz * config.sensors.anti_alias_oversampling as f64));
-    sim.prewarm(config.model.carrier_period_secs().min(10.0), vib_period)
+    sim.prewarm(prewarm_secs(config, &sim), vib_period)
         .map_err(|e| Fault::Start(format!("{e:#}")))?;
     let tick_secs = sim.tick_secs();
     let mut vib = Sensors::new(
@@ -167,7 +167,7 @@ fn run_inner(
                 Control::Step => steps_pending += 1,
                 Control::Reset => {
                     sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
-                    sim.prewarm(config.model.carrier_period_secs().min(10.0), vib_period)
+                    sim.prewarm(prewarm_secs(config, &sim), vib_period)
                         .map_err(|e| Fault::Start(format!("{e:#}")))?;
                     loads = sim.model().loads().clone();
                     commanded_torque = configured_torque;
@@ -394,5 +394,23 @@ fn sleep_until(due: Instant) {
     }
     while Instant::now() < due {
         std::hint::spin_loop();
+    }
+}
+
+/// How far `prewarm` runs: one carrier cycle, at most 10 s; with a tooth
+/// crack or spall the whole 10 s, because the faulty tooth meets the other
+/// meshes' stiffness phases in new combinations (new regimes) for about
+/// that long (the paper example with a sun-tooth crack: 339 regimes by
+/// 10 s, none more by 60 s; one carrier cycle there is 2 s).
+fn prewarm_secs(config: &Config, sim: &Simulation) -> f64 {
+    let tooth_fault = sim
+        .model()
+        .faults()
+        .iter()
+        .any(|f| matches!(f.kind, FaultKind::Crack { .. } | FaultKind::Spall { .. }));
+    if tooth_fault {
+        10.0
+    } else {
+        config.model.carrier_period_secs().min(10.0)
     }
 }
