@@ -247,17 +247,31 @@ impl OutputStack {
         }
     }
 
-    /// `out = M z + forced` over the first `out.len()` rows (a multiple of
-    /// 8); `rows` is where the `u` part of `z` starts.
-    fn apply(&mut self, one: MatVec, prefix: MatVecPrefix, rows: usize, u_gen: u64, z: &[f64], out: &mut [f64]) {
-        let stride = self.stride;
-        if self.gen != u_gen {
-            one(&self.m[stride * rows..], &z[rows..], &mut self.forced);
-            self.gen = u_gen;
+    /// Appends the outputs of blocks `from..to` (`no` each) from base `z`
+    /// to `dst`: `M z + forced` over the rows up to block `to` only, in
+    /// `scratch` (the stack's stride long), plus `d`.
+    #[allow(clippy::too_many_arguments, reason = "disjoint buffers of the stepper")]
+    fn push(
+        &mut self,
+        prop: &Propagator,
+        z: &[f64],
+        (from, to): (usize, usize),
+        no: usize,
+        scratch: &mut [f64],
+        dst: &mut Vec<f64>,
+    ) {
+        let (stride, rows) = (self.stride, prop.rows);
+        if self.gen != prop.u_gen {
+            (prop.kernel)(&self.m[stride * rows..], &z[rows..], &mut self.forced);
+            self.gen = prop.u_gen;
         }
-        prefix(&self.m[..stride * rows], stride, &z[..rows], out);
-        for (o, f) in out.iter_mut().zip(&self.forced) {
-            *o += f;
+        let out = &mut scratch[..(to * no).next_multiple_of(8)];
+        (prop.kernel_prefix)(&self.m[..stride * rows], stride, &z[..rows], out);
+        for (o, f) in out[from * no..to * no]
+            .chunks_exact(no)
+            .zip(self.forced[from * no..].chunks_exact(no))
+        {
+            dst.extend(o.iter().zip(f).zip(&self.offset).map(|((o, f), d)| o + f + d));
         }
     }
 }
@@ -440,6 +454,7 @@ impl Sampling {
 /// What a propagation needs besides the regime and the buffers.
 struct Propagator {
     kernel: MatVec,
+    kernel_prefix: MatVecPrefix,
     u_gen: u64,
     rows: usize,
     stride: usize,
@@ -537,7 +552,6 @@ impl Propagator {
 struct ExpWork {
     rows: usize,
     stride: usize,
-    na: usize,
     e: Vec<f64>,
     e2: Vec<f64>,
     x: Vec<f64>,
@@ -552,7 +566,6 @@ impl ExpWork {
         ExpWork {
             rows,
             stride,
-            na,
             e: z(),
             e2: z(),
             x: z(),
@@ -605,7 +618,6 @@ impl ExpWork {
             *o += f;
         }
         std::mem::swap(&mut self.e, &mut self.e2);
-        debug_assert_eq!(self.e.len(), stride * self.na);
     }
 }
 
@@ -625,13 +637,7 @@ fn column_major_padded(m: &DMatrix<f64>, rows: usize, stride: usize) -> Vec<f64>
 type MatVec = fn(&[f64], &[f64], &mut [f64]);
 
 fn matvec_generic(m: &[f64], v: &[f64], out: &mut [f64]) {
-    // Without a hardware FMA, `mul_add` would be a slow libm call.
-    out.fill(0.0);
-    for (col, &vj) in m.chunks_exact(out.len()).zip(v) {
-        for (o, &e) in out.iter_mut().zip(col) {
-            *o += e * vj;
-        }
-    }
+    matvec_prefix_generic(m, out.len(), v, out)
 }
 
 /// `out = M v` with `M` column-major, column stride `out.len()` (a
@@ -656,18 +662,8 @@ fn matvec_blocks(m: &[f64], v: &[f64], out: &mut [f64]) {
         48 => return whole::<48>(m, v, out),
         _ => {}
     }
-    let cols = m.len() / stride;
-    let mut r = 0;
-    while r < stride {
-        match stride - r {
-            48.. => r += block::<48>(m, v, out, r, stride, cols),
-            40 => r += block::<40>(m, v, out, r, stride, cols),
-            32 => r += block::<32>(m, v, out, r, stride, cols),
-            24 => r += block::<24>(m, v, out, r, stride, cols),
-            16 => r += block::<16>(m, v, out, r, stride, cols),
-            _ => r += block::<8>(m, v, out, r, stride, cols),
-        }
-    }
+    // Larger: blocks of rows (every row of each column).
+    matvec_prefix_blocks(m, stride, v, out)
 }
 
 #[inline(always)]
@@ -770,6 +766,7 @@ fn prefix_whole<const B: usize>(m: &[f64], stride: usize, v: &[f64], out: &mut [
 }
 
 fn matvec_prefix_generic(m: &[f64], stride: usize, v: &[f64], out: &mut [f64]) {
+    // Without a hardware FMA, `mul_add` would be a slow libm call.
     out.fill(0.0);
     for (col, &vj) in m.chunks_exact(stride).zip(v) {
         for (o, &e) in out.iter_mut().zip(col) {
@@ -925,7 +922,7 @@ impl PiecewiseExact {
             }
             let cap = (self.opts.substep_secs / p).ceil() as usize + 2;
             let states = kind == SampleKind::States;
-            // As `output_propagators` counts them.
+            // J + 1: the sample periods per substep, and j = 0.
             let blocks = (self.opts.substep_secs / p + 1e-6).floor() as usize + 1;
             Sampling {
                 period_secs: p,
@@ -1251,6 +1248,7 @@ impl PiecewiseExact {
     fn propagator(&self) -> Propagator {
         Propagator {
             kernel: self.kernel,
+            kernel_prefix: self.kernel_prefix,
             u_gen: self.u_gen,
             rows: self.rows,
             stride: self.stride,
@@ -1373,37 +1371,18 @@ impl PiecewiseExact {
                 (false, 0)
             };
             let count = (inner - k).min(regime.outputs.blocks - j0);
-            let used = ((j0 + count) * no).next_multiple_of(8);
             let base = if base_is_z { &self.z } else { &sp.z };
-            regime.outputs.apply(
-                self.kernel,
-                self.kernel_prefix,
-                self.rows,
-                self.u_gen,
-                base,
-                &mut sp.o_stack[..used],
-            );
-            for b in j0..j0 + count {
-                let o = &sp.o_stack[b * no..(b + 1) * no];
-                sp.outputs
-                    .extend(o.iter().zip(&regime.outputs.offset).map(|(o, d)| o + d));
-            }
+            let blocks = (j0, j0 + count);
+            regime
+                .outputs
+                .push(&prop, base, blocks, no, &mut sp.o_stack, &mut sp.outputs);
             self.pstats.samples += count as u64;
             k += count;
         }
         if at_end {
-            let used = no.next_multiple_of(8);
-            regime.outputs.apply(
-                self.kernel,
-                self.kernel_prefix,
-                self.rows,
-                self.u_gen,
-                &self.z_end,
-                &mut sp.o_stack[..used],
-            );
-            let o = &sp.o_stack[..no];
-            sp.outputs
-                .extend(o.iter().zip(&regime.outputs.offset).map(|(o, d)| o + d));
+            regime
+                .outputs
+                .push(&prop, &self.z_end, (0, 1), no, &mut sp.o_stack, &mut sp.outputs);
             self.pstats.samples += 1;
         }
     }

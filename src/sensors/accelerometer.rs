@@ -140,37 +140,26 @@ impl Accelerometer {
     /// per planet and sample).
     #[inline]
     pub fn acceleration_in_run(&self, m: usize, ring: &RingAcceleration, o: &[f64], steady_n: f64) -> f64 {
-        let mut rigid = ring.x_m_per_s2 * self.axis.0 + ring.y_m_per_s2 * self.axis.1;
-        if self.tangential {
-            rigid += ring.u_m_per_s2;
-        }
         let (cm, sm) = self.phase_steps[m];
         let half = 0.5 * self.window.width_rad();
         let hann = self.window.is_hann();
-        let mut paths = 0.0;
         let turn = m as f64 * self.step_rad;
-        // Planet j: sun mesh 2j, ring mesh 2j + 1.
-        let forces = o[MESH0..MESH0 + 2 * self.base.len()].chunks_exact(2);
-        for (&(d0, c0, s0), f) in self.base.iter().zip(forces) {
+        self.signal(ring, o, steady_n, |j| {
+            let (d0, c0, s0) = self.base[j];
             let d = d0 + turn;
-            let w = if d > PI || d <= -PI {
+            if d > PI || d <= -PI {
                 // Past the wrap: the exact weight (once a turn).
                 self.window.weight(d)
             } else if hann {
                 if d.abs() >= half {
-                    continue;
+                    return 0.0;
                 }
                 let c = c0 * cm - s0 * sm;
                 c * c
             } else {
                 self.window.weight_wrapped(d)
-            };
-            if w == 0.0 {
-                continue;
             }
-            paths += w * (self.ring_gain * (f[1] - steady_n) + self.sun_gain * (f[0] - steady_n));
-        }
-        self.rigid_body_gain * rigid + paths
+        })
     }
 
     /// The true acceleration along the axis (m/s^2): `ring` the ring's
@@ -178,20 +167,29 @@ impl Accelerometer {
     /// order from `MESH0`; planet j: `2j` sun, `2j + 1` ring), `steady_n`
     /// the load removed from each.
     pub fn acceleration(&self, carrier_angle_rad: f64, ring: &RingAcceleration, o: &[f64], steady_n: f64) -> f64 {
+        let phi = wrap(carrier_angle_rad);
+        self.signal(ring, o, steady_n, |j| {
+            self.window.weight_wrapped(self.planet_angle(phi, j))
+        })
+    }
+
+    /// The rigid-body term plus each planet's paths, planet `j` weighted
+    /// by `weight(j)`.
+    #[inline(always)]
+    fn signal(&self, ring: &RingAcceleration, o: &[f64], steady_n: f64, weight: impl Fn(usize) -> f64) -> f64 {
         let mut rigid = ring.x_m_per_s2 * self.axis.0 + ring.y_m_per_s2 * self.axis.1;
         if self.tangential {
             rigid += ring.u_m_per_s2;
         }
         let mut paths = 0.0;
-        let phi = wrap(carrier_angle_rad);
-        for j in 0..self.offsets_rad.len() {
-            let w = self.window.weight_wrapped(self.planet_angle(phi, j));
+        // Planet j: sun mesh 2j, ring mesh 2j + 1.
+        let forces = o[MESH0..MESH0 + 2 * self.offsets_rad.len()].chunks_exact(2);
+        for (j, f) in forces.enumerate() {
+            let w = weight(j);
             if w == 0.0 {
                 continue;
             }
-            let f_sun = o[MESH0 + 2 * j] - steady_n;
-            let f_ring = o[MESH0 + 2 * j + 1] - steady_n;
-            paths += w * (self.ring_gain * f_ring + self.sun_gain * f_sun);
+            paths += w * (self.ring_gain * (f[1] - steady_n) + self.sun_gain * (f[0] - steady_n));
         }
         self.rigid_body_gain * rigid + paths
     }

@@ -191,6 +191,7 @@ impl Sensors {
                 self.next_index = index0 + times.len() as u64;
                 continue;
             }
+            // Through `raw` and `take_raw` (filter, noise, overflow).
             for (m, (&t, o)) in times.iter().zip(outputs.chunks_exact(k)).enumerate() {
                 let (cm, sm) = self.carrier_steps[m];
                 let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm));
@@ -294,9 +295,8 @@ impl StepHandler for Sensors {
         let k = model.output_count();
         // The exact stepper's times are consecutive multiples of the period;
         // anything else goes sample by sample.
-        let index = |t: f64| (t / self.period_secs + 1e-6).floor() as u64;
-        let first = index(times[0]);
         let p = self.period_secs;
+        let first = (times[0] / p + 1e-6).floor() as u64;
         let consecutive = first >= self.next_index
             && times
                 .iter()
