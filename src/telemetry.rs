@@ -40,6 +40,21 @@ impl Sample {
         }
     }
 
+    /// Copies `other` into `self`, reusing the buffers (no allocation once
+    /// they have the sizes).
+    pub fn copy_from(&mut self, other: &Sample) {
+        self.tick = other.tick;
+        self.t_secs = other.t_secs;
+        self.carrier_angle_rad = other.carrier_angle_rad;
+        self.meshes.clone_from(&other.meshes);
+        self.bearings.clone_from(&other.bearings);
+        self.load_sharing.clone_from(&other.load_sharing);
+        self.x_m.clone_from(&other.x_m);
+        self.v_m_per_s.clone_from(&other.v_m_per_s);
+        self.carrier_torque_n_m = other.carrier_torque_n_m;
+        self.tooth_contacts.clone_from(&other.tooth_contacts);
+    }
+
     /// Fills from the state `y = [x, v]` at time `t`.
     pub fn fill(&mut self, model: &GearboxModel, tick: u64, t: f64, y: &[f64]) {
         let n = model.dofs();

@@ -1,6 +1,7 @@
 //! The subcommands, one module each, over the library modules. Errors go
 //! up as `anyhow` with context; only `main` turns them into an exit code.
 
+mod bag_thread;
 mod config;
 mod export;
 mod info;

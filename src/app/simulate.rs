@@ -1,11 +1,11 @@
 //! `gearbox-sim simulate`: as fast as possible, with a summary, and
 //! optionally every tick as CSV and a recorded bag.
 
+use super::bag_thread::BagThread;
 use super::start_recording;
 use crate::cli::RecordArgs;
 use crate::config::Config;
 use crate::model::GearboxModel;
-use crate::record::SensorTopics;
 use crate::ros::faults::FaultState;
 use crate::ros::wire::SensorMessages;
 use crate::scenario::{Player, Scenario};
@@ -46,11 +46,10 @@ pub(super) fn execute(
     record: Option<(&Path, &RecordArgs)>,
     interactive: bool,
 ) -> Result<SimulateReport> {
-    let mut recorder = match record {
+    let recorder = match record {
         Some((dir, args)) => Some(start_recording(cfg, scenario.as_ref(), dir, args)?),
         None => None,
     };
-    let mut record_error = None;
     let mut writer = match csv {
         Some(p) => {
             let mut w = std::io::BufWriter::new(
@@ -70,52 +69,26 @@ pub(super) fn execute(
             Sensors::batch_secs_for(1.0 / cfg.simulation.tick_rate_hz, every),
         )
     });
-    let mut sensor_msgs = SensorMessages::new(&cfg.sensors, cfg.model.carrier_speed_rad_per_s());
-    let channels = match recorder.as_mut() {
-        Some(r) => Some(SensorTopics::add(r, &sensor_msgs)?),
-        None => None,
-    };
     let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
     // The faults topic as the node has it: latched, the faults at the start
     // (the scenario's among them, pending until their onsets), then each
     // change of the list (scenario growth), stamped with its tick's start.
-    let mut faults_topic = None;
-    if let Some(r) = recorder.as_mut() {
-        let ch = r.add_topic::<FaultState>("faults", crate::record::Qos::LATCHED)?;
-        let first = FaultState::of(0.0, player.as_ref().map_or(&cfg.faults[..], |p| p.faults()));
-        r.write_message(ch, 0, &first)?;
-        faults_topic = Some((ch, first));
-    }
+    let first = FaultState::of(0.0, player.as_ref().map_or(&cfg.faults[..], |p| p.faults()));
+    let sensor_msgs = SensorMessages::new(&cfg.sensors, cfg.model.carrier_speed_rad_per_s());
+    let mut bag = match recorder {
+        Some(r) => Some(BagThread::spawn(r, sensor_msgs, first)?),
+        None => None,
+    };
     let changed_faults: std::cell::Cell<Option<FaultState>> = Default::default();
     let on_tick = |s: &Sample, sensors: &mut Option<Sensors>| -> Result<()> {
         if let Some(w) = writer.as_mut() {
             csv_row(w, s)?;
         }
-        if let (Some(r), Some((ch, last)), Some(m)) = (recorder.as_mut(), faults_topic.as_mut(), changed_faults.take())
-        {
-            if m.faults != last.faults {
-                r.write_message(*ch, m.header.stamp.as_nanos().max(0) as u64, &m)
-                    .map_err(|e| {
-                        record_error = Some(e);
-                        anyhow::anyhow!("recording failed")
-                    })?;
-                *last = m;
-            }
-        }
-        if let (Some(r), Some(v), Some(ch)) = (recorder.as_mut(), sensors.as_mut(), channels.as_ref()) {
-            let recorded = r
-                .record(s)
-                .and_then(|recorded| {
-                    if recorded {
-                        ch.write(r, &mut sensor_msgs, s.t_secs, s.carrier_angle_rad, v.batch())?;
-                    }
-                    Ok(recorded)
-                })
-                .map_err(|e| {
-                    record_error = Some(e);
-                    anyhow::anyhow!("recording failed")
-                })?;
-            if recorded {
+        if let (Some(b), Some(v)) = (bag.as_mut(), sensors.as_mut()) {
+            // Stopped: the thread's error comes with its finish, below.
+            if b.send(s, v.batch(), changed_faults.take())
+                .map_err(|_| anyhow::anyhow!("recording failed"))?
+            {
                 v.clear();
             }
         }
@@ -146,11 +119,21 @@ pub(super) fn execute(
         }
         Ok(())
     };
-    let report = simulate_with_inputs(cfg, duration, inputs, &mut sensors, on_tick, progress);
-    // Finalize the bag whatever happened, then report.
+    let mut report = simulate_with_inputs(cfg, duration, inputs, &mut sensors, on_tick, progress);
+    // Finalize the bag whatever happened, then report. The wall time
+    // includes waiting for the writer to catch up and finish the bag.
     let go_on = record.is_some_and(|(_, a)| matches!(a.on_write_error, crate::cli::OnWriteErrorArg::Continue));
-    if let Some(r) = recorder {
-        match r.finish() {
+    let mut record_error = None;
+    if let Some(b) = bag {
+        let drain = std::time::Instant::now();
+        let (error, finished) = b.finish();
+        if let Ok(r) = report.as_mut() {
+            let wall = r.wall_secs + drain.elapsed().as_secs_f64();
+            r.real_time_factor *= r.wall_secs / wall;
+            r.wall_secs = wall;
+        }
+        record_error = error;
+        match finished {
             Ok(bag) => {
                 if interactive {
                     eprintln!(

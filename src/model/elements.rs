@@ -737,6 +737,13 @@ impl ClearanceBearing {
         }
     }
 
+    /// The force's components `(p, q)` alone (N), without the angles and
+    /// magnitudes of [`evaluate`](Self::evaluate).
+    pub(crate) fn force(&self, law: Law, x: &[f64]) -> (f64, f64) {
+        let (p, q) = self.pq(x);
+        self.force_pq(law, p, q)
+    }
+
     pub(crate) fn evaluate(&self, law: Law, x: &[f64]) -> BearingForce {
         let (p, q) = self.pq(x);
         let (fp, fq) = self.force_pq(law, p, q);

@@ -94,6 +94,10 @@ pub struct GearboxModel {
     /// index in the mesh's level table (`u8::MAX`: not in it).
     drive: Vec<Drive>,
     drive_level: Vec<u8>,
+    /// The frozen interval's start and its next breakpoint: `drive` holds
+    /// on `[frozen_from, frozen_until)`.
+    frozen_from: f64,
+    frozen_until: f64,
     /// The elements as built from the parameters; distributed faults are
     /// applied to a copy of these.
     baseline: Elements,
@@ -239,6 +243,8 @@ impl GearboxModel {
             modes: Modes::default(),
             drive_level: vec![0; drive.len()],
             drive,
+            frozen_from: 0.0,
+            frozen_until: 0.0,
             faults: Vec::new(),
             teeth,
             tooth_faults,
@@ -531,8 +537,6 @@ impl GearboxModel {
         self.mesh_forces_with(x, out, |e| self.mesh_drive_at(e, t, mode));
     }
 
-    /// Mesh forces with the stiffness frozen for the current interval (what
-    /// the integrator used for the step that just ended).
     /// Mesh forces at `x` with the stiffness that holds just after `t`: at
     /// a stiffness switch, the level of the next interval (a force jump at
     /// the switch is then seen on both sides).
@@ -542,6 +546,17 @@ impl GearboxModel {
         self.mesh_forces_with_mode(tm, x, StiffnessMode::TimeVarying, out);
     }
 
+    /// Does the frozen stiffness still hold just after `t` (so that
+    /// [`mesh_forces_after`](Self::mesh_forces_after) equals
+    /// [`mesh_forces_frozen`](Self::mesh_forces_frozen))? False from a hair
+    /// before the interval's breakpoint on: a step that ends on the switch
+    /// up to rounding gets the later level computed.
+    pub fn stiffness_holds_after(&self, t: f64) -> bool {
+        t >= self.frozen_from && t < self.frozen_until - 1e-9 * (self.frozen_until - self.frozen_from).min(1.0)
+    }
+
+    /// Mesh forces with the stiffness frozen for the current interval (what
+    /// the integrator used for the step that just ended).
     pub fn mesh_forces_frozen(&self, x: &[f64], out: &mut [MeshForce]) {
         self.mesh_forces_with(x, out, |e| self.drive[e]);
     }
@@ -551,6 +566,14 @@ impl GearboxModel {
             // Anything above a micronewton-per-stiffness-unit counts as touching.
             let threshold = m.mean_stiffness_n_per_m * 1e-12;
             *o = m.evaluate(self.law, &k(e), x, threshold);
+        }
+    }
+
+    /// The components `(first_n, second_n)` of [`bearing_forces`](Self::bearing_forces)
+    /// alone: what a per-step statistic needs, without an `atan2` and two roots per bearing.
+    pub fn bearing_force_components(&self, x: &[f64], out: &mut [(f64, f64)]) {
+        for (b, o) in self.elements.bearings().zip(out.iter_mut()) {
+            *o = b.force(self.law, x);
         }
     }
 
@@ -644,6 +667,8 @@ impl OdeSystem for GearboxModel {
         // The stepper guarantees no stiffness switch inside (t0, t1), so the
         // midpoint gives the value for the whole interval unambiguously.
         let tm = 0.5 * (t0 + t1);
+        self.frozen_from = t0;
+        self.frozen_until = self.next_breakpoint(t0);
         for e in 0..self.drive.len() {
             let d = self.mesh_drive_at(e, tm, StiffnessMode::TimeVarying);
             let levels = &self.tooth_faults.meshes[e].levels;

@@ -73,6 +73,8 @@ pub enum RecordError {
     Stopped { path: PathBuf },
     #[error("cannot write {path}")]
     WriteMetadata { path: PathBuf, source: std::io::Error },
+    #[error("cannot start the thread that writes {path}")]
+    Thread { path: PathBuf, source: std::io::Error },
     /// A later failure (finishing the bag) after `first`, the cause.
     #[error("{first}; then")]
     AfterFailure { first: String, source: Box<RecordError> },

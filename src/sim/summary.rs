@@ -3,7 +3,7 @@
 //! each contact state; per planet bearing the load extremes and mean.
 
 use super::StepHandler;
-use crate::model::{BearingForce, ContactState, GearboxModel, MeshForce};
+use crate::model::{ContactState, GearboxModel, MeshForce};
 use serde::Serialize;
 
 #[derive(Debug, Clone, Serialize)]
@@ -41,7 +41,7 @@ pub struct SummaryAccumulator {
     bearings: Vec<BearingSummary>,
     scratch_mesh: Vec<MeshForce>,
     scratch_after: Vec<MeshForce>,
-    scratch_bearing: Vec<BearingForce>,
+    scratch_bearing: Vec<(f64, f64)>,
 }
 
 impl SummaryAccumulator {
@@ -86,7 +86,7 @@ impl SummaryAccumulator {
             bearings,
             scratch_mesh: vec![MeshForce::default(); 2 * p],
             scratch_after: vec![MeshForce::default(); 2 * p],
-            scratch_bearing: vec![BearingForce::default(); p + 2],
+            scratch_bearing: vec![(0.0, 0.0); p + 2],
         }
     }
 
@@ -119,8 +119,12 @@ impl StepHandler for SummaryAccumulator {
         // one that holds just after `t`: steps end on stiffness switches, and
         // the force jumps there (issue 9: the peak is the later level).
         model.mesh_forces_frozen(x, &mut self.scratch_mesh);
-        model.mesh_forces_after(t, x, &mut self.scratch_after);
-        model.bearing_forces(x, &mut self.scratch_bearing);
+        if model.stiffness_holds_after(t) {
+            self.scratch_after.copy_from_slice(&self.scratch_mesh);
+        } else {
+            model.mesh_forces_after(t, x, &mut self.scratch_after);
+        }
+        model.bearing_force_components(x, &mut self.scratch_bearing);
         self.duration += dt;
         for (i, (f, a)) in self.scratch_mesh.iter().zip(&self.scratch_after).enumerate() {
             let s = &mut self.meshes[i];
@@ -135,13 +139,15 @@ impl StepHandler for SummaryAccumulator {
             self.last_state[i] = f.state;
         }
         let p = self.meshes.len() / 2;
-        for (i, f) in self.scratch_bearing.iter().enumerate() {
+        for (i, &(first_n, second_n)) in self.scratch_bearing.iter().enumerate() {
             let b = &mut self.bearings[i];
-            b.max_force_n = b.max_force_n.max(f.magnitude_n);
-            b.mean_force_n += f.magnitude_n * dt;
+            // As `BearingForce::magnitude_n`.
+            let magnitude_n = (first_n * first_n + second_n * second_n).sqrt();
+            b.max_force_n = b.max_force_n.max(magnitude_n);
+            b.mean_force_n += magnitude_n * dt;
             if i < p {
-                b.max_radial_n = b.max_radial_n.max(f.first_n.abs());
-                b.max_tangential_n = b.max_tangential_n.max(f.second_n.abs());
+                b.max_radial_n = b.max_radial_n.max(first_n.abs());
+                b.max_tangential_n = b.max_tangential_n.max(second_n.abs());
             }
         }
     }

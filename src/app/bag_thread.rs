@@ -1,0 +1,147 @@
+//! The recording thread of `simulate` (and `sweep`): CDR encoding,
+//! chunking, compression and writes run on a second core while the
+//! simulation steps. Lossless, unlike `run`'s recorder: offline there is
+//! no deadline, so a full channel makes the simulation wait instead of
+//! dropping. Tick buffers go back to the simulation through a pool, so a
+//! tick allocates nothing once the pool is primed.
+
+use crate::record::{BagSummary, ChannelId, Qos, RecordError, SensorTopics, TelemetryRecorder};
+use crate::ros::faults::FaultState;
+use crate::ros::wire::SensorMessages;
+use crate::sensors::SensorBatch;
+use crate::telemetry::Sample;
+use crossbeam_channel::{bounded, Receiver, Sender};
+use std::thread::JoinHandle;
+
+/// Recorded ticks in flight: enough to ride out a chunk's compression
+/// and write (about 30 ticks at 51.2 kHz) without holding up the simulation.
+const IN_FLIGHT_TICKS: usize = 64;
+
+/// One recorded tick: its telemetry, the sensors' batch up to it, and the
+/// fault list if it changed since the last one; or (`recorded` false) only
+/// a fault change at a tick not recorded.
+struct Item {
+    recorded: bool,
+    sample: Sample,
+    sensors: SensorBatch,
+    faults: Option<FaultState>,
+}
+
+/// What the thread leaves: the first write error (which stopped it), and
+/// the bag's own result.
+type Outcome = (Option<RecordError>, Result<BagSummary, RecordError>);
+
+/// The simulation's end of the recording thread.
+pub(super) struct BagThread {
+    items: Option<Sender<Item>>,
+    pool: Receiver<Item>,
+    handle: JoinHandle<Outcome>,
+    every_ticks: u64,
+}
+
+/// The thread has stopped on a write error (see [`BagThread::finish`]).
+#[derive(Debug)]
+pub(super) struct Stopped;
+
+impl BagThread {
+    /// Starts the thread on `rec`, adding the sensor topics `msgs` has
+    /// messages for and the latched faults topic, which starts at `faults`.
+    pub fn spawn(
+        mut rec: TelemetryRecorder,
+        mut msgs: SensorMessages,
+        faults: FaultState,
+    ) -> Result<Self, RecordError> {
+        let topics = SensorTopics::add(&mut rec, &msgs)?;
+        let ch = rec.add_topic::<FaultState>("faults", Qos::LATCHED)?;
+        rec.write_message(ch, 0, &faults)?;
+        let every_ticks = rec.options().every_ticks;
+        let dir = rec.writer().dir().to_path_buf();
+        let (tx, rx) = bounded::<Item>(IN_FLIGHT_TICKS);
+        let (pool_tx, pool) = bounded::<Item>(IN_FLIGHT_TICKS + 1);
+        let handle = std::thread::Builder::new()
+            .name("bag-writer".into())
+            .spawn(move || {
+                let mut faults = (ch, faults);
+                let mut error = None;
+                for item in rx.iter() {
+                    if let Err(e) = write(&mut rec, &mut msgs, &topics, &mut faults, &item) {
+                        error = Some(e);
+                        break;
+                    }
+                    // The simulation may have stopped taking buffers back.
+                    let _ = pool_tx.try_send(item);
+                }
+                // Closing the channel here (not at the join) stops a
+                // simulation that is still sending.
+                drop(rx);
+                (error, rec.finish())
+            })
+            .map_err(|source| RecordError::Thread { path: dir, source })?;
+        Ok(BagThread {
+            items: Some(tx),
+            pool,
+            handle,
+            every_ticks,
+        })
+    }
+
+    /// Is tick `tick` one that gets recorded (the sensors' batch then
+    /// ends there)?
+    pub fn records(&self, tick: u64) -> bool {
+        tick.is_multiple_of(self.every_ticks)
+    }
+
+    /// Hands tick `s` to the thread if it is one to record, with the
+    /// sensors' batch up to it and the fault list if it changed; returns
+    /// whether it did (the caller then empties the batch). Waits while
+    /// the thread is `IN_FLIGHT_TICKS` behind.
+    pub fn send(&mut self, s: &Sample, sensors: &SensorBatch, faults: Option<FaultState>) -> Result<bool, Stopped> {
+        let recorded = self.records(s.tick);
+        if !recorded && faults.is_none() {
+            return Ok(false);
+        }
+        let mut item = self.pool.try_recv().unwrap_or_else(|_| Item {
+            recorded,
+            sample: Sample::default(),
+            sensors: SensorBatch::default(),
+            faults: None,
+        });
+        item.recorded = recorded;
+        if recorded {
+            item.sample.copy_from(s);
+            item.sensors.copy_from(sensors);
+        }
+        item.faults = faults;
+        let tx = self.items.as_ref().ok_or(Stopped)?;
+        tx.send(item).map_err(|_| Stopped)?;
+        Ok(recorded)
+    }
+
+    /// Waits for the thread to write everything sent and finish the bag.
+    pub fn finish(mut self) -> Outcome {
+        drop(self.items.take());
+        match self.handle.join() {
+            Ok(outcome) => outcome,
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
+    }
+}
+
+fn write(
+    rec: &mut TelemetryRecorder,
+    msgs: &mut SensorMessages,
+    topics: &SensorTopics,
+    (ch, last): &mut (Option<ChannelId>, FaultState),
+    item: &Item,
+) -> Result<(), RecordError> {
+    // The fault change first: it took effect at the start of this tick.
+    if let Some(m) = item.faults.as_ref().filter(|m| m.faults != last.faults) {
+        rec.write_message(*ch, m.header.stamp.as_nanos().max(0) as u64, m)?;
+        last.clone_from(m);
+    }
+    let s = &item.sample;
+    if item.recorded && rec.record(s)? {
+        topics.write(rec, msgs, s.t_secs, s.carrier_angle_rad, &item.sensors)?;
+    }
+    Ok(())
+}
