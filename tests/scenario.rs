@@ -608,3 +608,33 @@ fn run_applies_a_scenario_torque_step_in_real_time() {
     );
     let _ = std::fs::remove_dir_all(p.parent().unwrap());
 }
+
+/// Regression (the bag is written on its own thread): a fault change at a
+/// tick that `--record-rate-hz` does not record still reaches the bag, at
+/// its own stamp, exactly as with every tick recorded.
+#[test]
+fn fault_changes_between_recorded_ticks_are_recorded() {
+    let yaml = "seed: 1\nduration_s: 0.1\ngrowth_update_s: 0.0155\ntimeline:\n  - fault: { at_s: 0.003, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.003, fault: c, duration_s: 0.09, to_severity: 0.5 }\n";
+    let p = scenario_file("sparse_faults", yaml, &[]);
+    let d = p.parent().unwrap();
+    let faults = |bag: &Bag| -> Vec<(u64, Vec<u8>)> {
+        bag.0
+            .iter()
+            .filter(|(t, ..)| t.ends_with("/faults"))
+            .map(|(_, at, data)| (*at, data.clone()))
+            .collect()
+    };
+    let every = simulate_bag(&p, &d.join("every"), &[]);
+    let sparse = simulate_bag(&p, &d.join("sparse"), &["--record-rate-hz", "100"]);
+    let (fe, fs) = (faults(&every), faults(&sparse));
+    // The start, the onset and the growth updates.
+    assert!(fe.len() >= 6, "{} faults messages", fe.len());
+    assert!(
+        fe.iter().any(|(t, _)| (t / 1_000_000) % 10 != 0),
+        "a change off the 10 ms recording grid is what this test is about"
+    );
+    assert_eq!(fe, fs, "the faults topic must not depend on the record rate");
+    // 10 recorded ticks of 7 topics (the 6 telemetry ones and vibration), plus the faults messages.
+    assert_eq!(sparse.0.len(), 10 * 7 + fs.len());
+    let _ = std::fs::remove_dir_all(d);
+}

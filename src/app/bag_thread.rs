@@ -10,8 +10,9 @@ use crate::ros::faults::FaultState;
 use crate::ros::wire::SensorMessages;
 use crate::sensors::SensorBatch;
 use crate::telemetry::Sample;
-use crossbeam_channel::{bounded, Receiver, Sender};
+use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
 use std::thread::JoinHandle;
+use std::time::Instant;
 
 /// Recorded ticks in flight: enough to ride out a chunk's compression
 /// and write (about 30 ticks at 51.2 kHz) without holding up the simulation.
@@ -37,6 +38,7 @@ pub(super) struct BagThread {
     pool: Receiver<Item>,
     handle: JoinHandle<Outcome>,
     every_ticks: u64,
+    waited_secs: f64,
 }
 
 /// The thread has stopped on a write error (see [`BagThread::finish`]).
@@ -82,6 +84,7 @@ impl BagThread {
             pool,
             handle,
             every_ticks,
+            waited_secs: 0.0,
         })
     }
 
@@ -113,8 +116,23 @@ impl BagThread {
         }
         item.faults = faults;
         let tx = self.items.as_ref().ok_or(Stopped)?;
-        tx.send(item).map_err(|_| Stopped)?;
+        match tx.try_send(item) {
+            Ok(()) => {}
+            Err(TrySendError::Full(item)) => {
+                // The writer is the bottleneck: wait, and say how long.
+                let start = Instant::now();
+                tx.send(item).map_err(|_| Stopped)?;
+                self.waited_secs += start.elapsed().as_secs_f64();
+            }
+            Err(TrySendError::Disconnected(_)) => return Err(Stopped),
+        }
         Ok(recorded)
+    }
+
+    /// Wall time the simulation has waited for the writer so far (s): the
+    /// share of the run that recording, not simulating, took.
+    pub fn waited_secs(&self) -> f64 {
+        self.waited_secs
     }
 
     /// Waits for the thread to write everything sent and finish the bag.

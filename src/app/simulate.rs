@@ -125,8 +125,10 @@ pub(super) fn execute(
     let go_on = record.is_some_and(|(_, a)| matches!(a.on_write_error, crate::cli::OnWriteErrorArg::Continue));
     let mut record_error = None;
     if let Some(b) = bag {
+        let waited = b.waited_secs();
         let drain = std::time::Instant::now();
         let (error, finished) = b.finish();
+        let waited = waited + drain.elapsed().as_secs_f64();
         if let Ok(r) = report.as_mut() {
             let wall = r.wall_secs + drain.elapsed().as_secs_f64();
             r.real_time_factor *= r.wall_secs / wall;
@@ -137,10 +139,11 @@ pub(super) fn execute(
             Ok(bag) => {
                 if interactive {
                     eprintln!(
-                        "recorded {} messages to {} ({} lost)",
+                        "recorded {} messages to {} ({} lost; the simulation waited {:.3} s for the writer)",
                         bag.message_count,
                         bag.dir.display(),
-                        bag.lost_messages
+                        bag.lost_messages,
+                        waited
                     );
                 }
                 if let Some(f) = &bag.failure {
