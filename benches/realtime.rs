@@ -1,7 +1,10 @@
 //! Real-time behaviour of `gearbox-sim run`, measured from outside:
 //!
-//!     cargo bench --bench realtime [-- --duration SECS] [--load N]     (root: runs in a private network namespace)
+//!     cargo bench --bench realtime [-- --duration SECS] [--load N] [--scenario FILE] [--ros-args ...]     (root: runs in a private network namespace)
 //!
+//! `--scenario FILE` drives the node from a scenario (docs/SCENARIOS.md):
+//! e.g. a tooth fault that appears mid-run, whose regimes are then met
+//! in real time rather than in the start-up prewarm.
 //! `--load N` runs N busy threads (normal priority) in this process for the
 //! whole run: a competing load, like a busy ROS 2 peer. The node's real-time
 //! placement follows its own settings, e.g. `GEARBOX_PHYSICS_CPU=off` or
@@ -26,6 +29,7 @@ fn main() {
     let flag = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1));
     let duration: f64 = flag("--duration").and_then(|v| v.parse().ok()).unwrap_or(60.0);
     let load: usize = flag("--load").and_then(|v| v.parse().ok()).unwrap_or(0);
+    let scenario: Vec<String> = flag("--scenario").map_or(Vec::new(), |f| vec!["--scenario".into(), f.clone()]);
     // Everything after `--ros-args` goes to the node (sensors, faults, ...).
     let node_args: Vec<String> = args.iter().position(|a| a == "--ros-args").map_or(Vec::new(), |i| {
         args[i..].iter().filter(|a| *a != "--bench").cloned().collect()
@@ -35,6 +39,7 @@ fn main() {
         let status = Command::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/netns-run"))
             .arg(std::env::current_exe().unwrap())
             .args(["--duration", &duration.to_string(), "--load", &load.to_string()])
+            .args(&scenario)
             .args(&node_args)
             .env("GEARBOX_IN_NETNS", "1")
             .status()
@@ -69,6 +74,7 @@ fn main() {
             "--report-json",
             report.to_str().unwrap(),
         ])
+        .args(&scenario)
         .args(&node_args)
         .spawn()
         .expect("build first: cargo build --release");
@@ -121,8 +127,9 @@ fn main() {
             .unwrap_or(f64::NAN)
     };
     println!(
-        "gearbox-sim run, {duration} s at 1 kHz, real-time factor 1 ({} ticks), competing load: {load} busy threads{}",
+        "gearbox-sim run, {duration} s at 1 kHz, real-time factor 1 ({} ticks), competing load: {load} busy threads{}{}",
         r["ticks"],
+        scenario.join(" ").replace("--scenario", ", scenario"),
         if node_args.is_empty() {
             String::new()
         } else {
@@ -165,6 +172,10 @@ fn main() {
         r["final_drift_ms"].as_f64().unwrap_or(f64::NAN)
     );
     println!("overruns {}, dropped samples {}", r["overruns"], r["dropped_samples"]);
+    println!(
+        "regimes of mid-run tooth faults built ahead on the warmer thread: {} ({} requests skipped)",
+        r["warmed_regimes"], r["warm_requests_skipped"]
+    );
     println!("publish-to-receive latency over {} samples ({} received): p50 {:.0} us, p99 {:.0} us, max {:.0} us (target p99 < 2000 us)", latencies_us.len(), received, pct(0.5), pct(0.99), latencies_us.last().copied().unwrap_or(f64::NAN));
     let _ = std::fs::remove_file(report);
 }

@@ -776,3 +776,64 @@ fn simulation_set_faults_acts_from_now_and_onsets_passed_apply_at_once() {
         cfg.model.carrier_ring_bearing.clearance_m
     );
 }
+
+/// Issue 12 (`run` with a tooth fault injected mid-run): regimes built by a
+/// regime-less copy that ran ahead on another thread, then adopted, give
+/// the live run exactly the trajectory it would have had building them
+/// itself, sensors' exact samples included, and spare it the building.
+#[test]
+fn issue12_regimes_built_ahead_on_another_thread_change_nothing() {
+    let cfg = common::config_with(&[
+        "sensors.sample_rate_hz:=51200.0",
+        "simulation.vibration_sample_rate_hz:=51200.0",
+        "sensors.accelerometers.top.angle_deg:=90.0",
+    ]);
+    // As `run` has it: the exact samples' period is the warm-up's too.
+    let period = Some(1.0 / (cfg.sensors.sample_rate_hz * cfg.sensors.anti_alias_oversampling as f64));
+    let mut own = Simulation::new(&cfg).unwrap();
+    let mut warmed = Simulation::new(&cfg).unwrap();
+    let mut sample_own = gearbox_sim::sensors::Sensors::new(&cfg.sensors, own.model(), 1e-3);
+    let mut sample_warmed = gearbox_sim::sensors::Sensors::new(&cfg.sensors, warmed.model(), 1e-3);
+    for _ in 0..20 {
+        own.advance_tick(&mut sample_own).unwrap();
+        warmed.advance_tick(&mut sample_warmed).unwrap();
+        sample_own.clear();
+        sample_warmed.clear();
+    }
+    // The crack appears now, in both.
+    let c = crack(GearRef::Sun, 0, 0.3, 0.0);
+    own.set_faults(std::slice::from_ref(&c)).unwrap();
+    warmed.set_faults(std::slice::from_ref(&c)).unwrap();
+    let mut copy = warmed.fresh_copy().expect("the default stepper is exact");
+    let mut copy = std::thread::spawn(move || {
+        copy.prewarm(0.5, period).unwrap();
+        copy
+    })
+    .join()
+    .unwrap();
+    let adopted = warmed.adopt_regimes(&mut copy);
+    assert!(adopted > 20, "only {adopted} regimes adopted");
+    // A second adoption finds nothing new.
+    assert_eq!(warmed.adopt_regimes(&mut copy), 0);
+    let regimes = |s: &Simulation| match s.engine() {
+        gearbox_sim::sim::Engine::Exact(e) => e.piecewise_stats().regimes_built,
+        _ => unreachable!(),
+    };
+    let (built_own, built_warmed) = (regimes(&own), regimes(&warmed));
+    for tick in 0..500 {
+        own.advance_tick(&mut sample_own).unwrap();
+        warmed.advance_tick(&mut sample_warmed).unwrap();
+        assert!(own.state() == warmed.state(), "states differ at tick {tick}");
+        assert!(
+            sample_own.batch() == sample_warmed.batch(),
+            "samples differ at tick {tick}"
+        );
+        sample_own.clear();
+        sample_warmed.clear();
+    }
+    let (new_own, new_warmed) = (regimes(&own) - built_own, regimes(&warmed) - built_warmed);
+    assert!(
+        new_warmed < new_own,
+        "the warmed run built {new_warmed} regimes itself, the other {new_own}"
+    );
+}

@@ -1020,19 +1020,65 @@ impl PiecewiseExact {
     /// at the current state with the same options, keeping the statistics.
     /// Allocates; not for every step.
     pub fn rebuild<S: PiecewiseLinear>(&mut self, sys: &S) {
+        let mut fresh = self.fresh(sys);
+        fresh.stats = std::mem::take(&mut self.stats);
+        fresh.pstats = std::mem::take(&mut self.pstats);
+        *self = fresh;
+    }
+
+    /// A stepper for `sys` at this one's time and state, with its settings
+    /// and sampling but no regimes and no statistics.
+    pub fn fresh<S: PiecewiseLinear>(&self, sys: &S) -> Self {
         let opts = PiecewiseOptions {
             substep_secs: self.base_substep,
             ..self.opts.clone()
         };
         let mut fresh = Self::new(sys, opts, self.fallback.clone(), self.t, &self.y);
         fresh.fallback.invalidate();
-        fresh.stats = std::mem::take(&mut self.stats);
-        fresh.pstats = std::mem::take(&mut self.pstats);
         // Sampling as before (the sample index comes from `t` at each step).
         if let Some(sp) = &self.sampling {
             fresh.set_sampling(Some(sp.period_secs), sp.kind, sp.n_out);
         }
-        *self = fresh;
+        fresh
+    }
+
+    /// Takes from `other` (a stepper of the same system, e.g. one that ran
+    /// ahead on another thread) every regime this one lacks, up to the cache
+    /// limit; returns how many. Nothing is taken unless both have the same
+    /// harmonics, substep and sampling, on which the propagators depend.
+    /// The regimes' cached forced responses are marked stale. What is not
+    /// taken stays in `other`, to be dropped where it costs nothing.
+    pub fn adopt(&mut self, other: &mut PiecewiseExact) -> usize {
+        let sampling = |e: &PiecewiseExact| e.sampling.as_ref().map(|s| (s.period_secs, s.kind, s.n_out, s.blocks));
+        if !self.forcing.same_harmonics(&other.forcing)
+            || self.opts.substep_secs != other.opts.substep_secs
+            || self.opts.levels != other.opts.levels
+            || sampling(self) != sampling(other)
+        {
+            return 0;
+        }
+        let mut keys = vec![0u128; other.regimes.len()];
+        for (&k, &i) in &other.cache {
+            keys[i] = k;
+        }
+        other.cache.clear();
+        let mut taken = 0;
+        for (mut r, k) in std::mem::take(&mut other.regimes).into_iter().zip(keys) {
+            if self.cache.contains_key(&k) || self.regimes.len() >= self.opts.max_cached_regimes {
+                other.cache.insert(k, other.regimes.len());
+                other.regimes.push(r);
+                continue;
+            }
+            // Computed for the other stepper's `u`: never valid here.
+            r.forced_gen.fill(u64::MAX);
+            r.outputs.gen = u64::MAX;
+            r.probe_accel.gen = u64::MAX;
+            r.accel.gen = u64::MAX;
+            self.cache.insert(k, self.regimes.len());
+            self.regimes.push(r);
+            taken += 1;
+        }
+        taken
     }
 
     fn build_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) -> Regime {

@@ -1184,6 +1184,8 @@ fn diagnostics(
         kv("physics_page_faults", n(&counters.physics_minor_faults)),
         kv("physics_major_page_faults", n(&counters.physics_major_faults)),
         kv("physics_preemptions", n(&counters.physics_preemptions)),
+        kv("warmed_regimes", n(&counters.warmed_regimes)),
+        kv("warm_requests_skipped", n(&counters.warm_requests_skipped)),
     ]);
     let ticks = counters.ticks.load(Ordering::Relaxed).max(1);
     values.push(KeyValue {

@@ -15,6 +15,7 @@ mod markers;
 mod physics;
 mod recorder;
 pub mod rt;
+mod warmer;
 
 pub use dds::NodeSettings;
 pub use physics::PhysicsOptions;
@@ -134,6 +135,11 @@ pub struct Counters {
     pub physics_minor_faults: AtomicU64,
     pub physics_major_faults: AtomicU64,
     pub physics_preemptions: AtomicU64,
+    /// Regime propagators of a mid-run tooth fault built ahead on the
+    /// warmer's thread and taken over by the physics thread, and warm-up
+    /// requests it could not queue (`node::warmer`).
+    pub warmed_regimes: AtomicU64,
+    pub warm_requests_skipped: AtomicU64,
     /// Set by the physics thread before it hangs up on a fault.
     pub fault: std::sync::Mutex<Option<String>>,
     /// The model's faults, set by the physics thread at start and on every
@@ -171,6 +177,9 @@ pub struct RunReport {
     pub physics_minor_faults: u64,
     pub physics_major_faults: u64,
     pub physics_preemptions: u64,
+    /// See `Counters::warmed_regimes`.
+    pub warmed_regimes: u64,
+    pub warm_requests_skipped: u64,
     pub fault: Option<String>,
     /// The bag, when recording.
     pub bag_dir: Option<std::path::PathBuf>,
@@ -350,6 +359,8 @@ pub fn run(
         physics_minor_faults: counters.physics_minor_faults.load(Ordering::Relaxed),
         physics_major_faults: counters.physics_major_faults.load(Ordering::Relaxed),
         physics_preemptions: counters.physics_preemptions.load(Ordering::Relaxed),
+        warmed_regimes: counters.warmed_regimes.load(Ordering::Relaxed),
+        warm_requests_skipped: counters.warm_requests_skipped.load(Ordering::Relaxed),
         fault,
         bag_dir: None,
         bag_messages: 0,

@@ -3,6 +3,7 @@
 //! hands samples to the I/O thread through bounded channels. It never
 //! blocks on I/O: a sample that cannot be delivered is dropped and counted.
 
+use super::warmer::Warmer;
 use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
 use crate::model::{FaultKind, Loads};
@@ -72,6 +73,13 @@ fn run_inner(
     counters: &Counters,
     shutdown: Arc<AtomicBool>,
 ) -> Result<(), Fault> {
+    // The exact samples' period (a fraction of the output's with the anti-alias filter).
+    let vib_period = Some(1.0 / (config.sensors.sample_rate_hz * config.sensors.anti_alias_oversampling as f64));
+    // Before the pinning and the priority, which it would inherit.
+    let mut warmer = Warmer::spawn(TOOTH_FAULT_PREWARM_SECS, vib_period);
+    // Bumped at every change of the fault list: the warmer's results for
+    // an older one are stale.
+    let mut fault_gen = 0u64;
     // The CPU `rt::prepare` chose and kept the other threads off.
     let pin = counters.realtime.lock().ok().and_then(|s| s.physics_cpu);
     if let Some(cpu) = pin {
@@ -90,8 +98,6 @@ fn run_inner(
     share_faults(&sim, counters);
     // Ahead and back (see `prewarm_secs`): the first real-time cycles then
     // find every regime propagator built.
-    // The exact samples' period (a fraction of the output's with the anti-alias filter).
-    let vib_period = Some(1.0 / (config.sensors.sample_rate_hz * config.sensors.anti_alias_oversampling as f64));
     sim.prewarm(prewarm_secs(config, &sim), vib_period)
         .map_err(|e| Fault::Start(format!("{e:#}")))?;
     let tick_secs = sim.tick_secs();
@@ -179,6 +185,7 @@ fn run_inner(
                     origin_sim = 0.0;
                     counters.resets.fetch_add(1, Ordering::Relaxed);
                     loads_changed = true;
+                    fault_gen += 1;
                     // Back to the configured faults.
                     share_faults(&sim, counters);
                 }
@@ -187,6 +194,8 @@ fn run_inner(
                         .and_then(|(all, f)| sim.set_faults(&all).map(|_| f).map_err(|e| e.to_string()));
                     if r.is_ok() {
                         share_faults(&sim, counters);
+                        fault_gen += 1;
+                        warm(&mut warmer, fault_gen, &sim, counters);
                     }
                     // A reply slot of one per request: never blocks.
                     let _ = reply.try_send(r);
@@ -196,6 +205,8 @@ fn run_inner(
                         .and_then(|(rest, gone)| sim.set_faults(&rest).map(|_| gone).map_err(|e| e.to_string()));
                     if r.is_ok() {
                         share_faults(&sim, counters);
+                        fault_gen += 1;
+                        warm(&mut warmer, fault_gen, &sim, counters);
                     }
                     let _ = reply.try_send(r);
                 }
@@ -215,7 +226,14 @@ fn run_inner(
         }
         let compute_start = Instant::now();
         if let Some(p) = player.as_mut() {
-            apply_scenario(p, &mut sim, &mut loads, commanded_torque - configured_torque)?;
+            if apply_scenario(p, &mut sim, &mut loads, commanded_torque - configured_torque)? {
+                fault_gen += 1;
+                warm(&mut warmer, fault_gen, &sim, counters);
+            }
+        }
+        let warmed = warmer.adopt_into(fault_gen, &mut sim);
+        if warmed > 0 {
+            counters.warmed_regimes.fetch_add(warmed as u64, Ordering::Relaxed);
         }
         if let Err(e) = sim.advance_tick(&mut vib) {
             return Err(blowup(&e, sim.t_secs()));
@@ -303,12 +321,13 @@ fn run_inner(
 /// command the scenario's torque holds and a command shifts it); the
 /// `aero_load` wrench adds as always; an `aero` entry switches the aero
 /// load as the `aero.enabled` parameter does (the later one holds).
+/// Returns whether the fault list changed.
 fn apply_scenario(
     p: &mut Player,
     sim: &mut Simulation,
     loads: &mut Loads,
     torque_offset_n_m: f64,
-) -> Result<(), Fault> {
+) -> Result<bool, Fault> {
     let inputs = p.next_tick(sim.t_secs());
     loads.carrier_torque_n_m = inputs.carrier_torque_n_m + torque_offset_n_m;
     if let Some(on) = inputs.aero_enabled {
@@ -323,7 +342,7 @@ fn apply_scenario(
             detail: e.to_string(),
         })?;
     }
-    Ok(())
+    Ok(inputs.faults_changed)
 }
 
 /// Publishes the physics thread's page faults and preemptions since the
@@ -398,19 +417,33 @@ fn sleep_until(due: Instant) {
 }
 
 /// How far `prewarm` runs: one carrier cycle, at most 10 s; with a tooth
-/// crack or spall the whole 10 s, because the faulty tooth meets the other
-/// meshes' stiffness phases in new combinations (new regimes) for about
-/// that long (the paper example with a sun-tooth crack: 339 regimes by
-/// 10 s, none more by 60 s; one carrier cycle there is 2 s).
+/// crack or spall [`TOOTH_FAULT_PREWARM_SECS`].
 fn prewarm_secs(config: &Config, sim: &Simulation) -> f64 {
-    let tooth_fault = sim
-        .model()
-        .faults()
-        .iter()
-        .any(|f| matches!(f.kind, FaultKind::Crack { .. } | FaultKind::Spall { .. }));
-    if tooth_fault {
-        10.0
+    if has_tooth_fault(sim) {
+        TOOTH_FAULT_PREWARM_SECS
     } else {
         config.model.carrier_period_secs().min(10.0)
+    }
+}
+
+/// A tooth crack or spall meets the other meshes' stiffness phases in new
+/// combinations (new regimes) for about this long (the paper example with
+/// a sun-tooth crack: 339 regimes by 10 s, none more by 60 s; one carrier
+/// cycle there is 2 s).
+const TOOTH_FAULT_PREWARM_SECS: f64 = 10.0;
+
+fn has_tooth_fault(sim: &Simulation) -> bool {
+    sim.model()
+        .faults()
+        .iter()
+        .any(|f| matches!(f.kind, FaultKind::Crack { .. } | FaultKind::Spall { .. }))
+}
+
+/// After a change of the fault list (generation `gen`): a tooth fault's
+/// regimes are built ahead on the warmer's thread. (Distributed faults
+/// change few regimes; they are met as they come.)
+fn warm(warmer: &mut Warmer, gen: u64, sim: &Simulation, counters: &Counters) {
+    if has_tooth_fault(sim) && !warmer.request(gen, sim) {
+        counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
     }
 }

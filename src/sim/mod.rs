@@ -304,6 +304,35 @@ impl Simulation {
         })
     }
 
+    /// A copy at the current time and state with the exact stepper's
+    /// settings but none of its regimes (cheap to make), to run ahead on
+    /// another thread and hand what it learns to
+    /// [`adopt_regimes`](Self::adopt_regimes); `None` with a generic stepper.
+    pub fn fresh_copy(&self) -> Option<Simulation> {
+        let Engine::Exact(e) = &self.engine else {
+            return None;
+        };
+        Some(Simulation {
+            model: self.model.clone(),
+            engine: Engine::Exact(Box::new(e.fresh(&self.model))),
+            tick_secs: self.tick_secs,
+            tick: self.tick,
+            next_sample: self.next_sample,
+            dy: self.dy.clone(),
+            outputs: self.outputs.clone(),
+        })
+    }
+
+    /// Takes the regime propagators `other` built that this run lacks (see
+    /// `PiecewiseExact::adopt`); `other` must simulate the same model, which
+    /// the caller vouches for. Returns how many.
+    pub fn adopt_regimes(&mut self, other: &mut Simulation) -> usize {
+        match (&mut self.engine, &mut other.engine) {
+            (Engine::Exact(a), Engine::Exact(b)) => a.adopt(b),
+            _ => 0,
+        }
+    }
+
     pub fn model(&self) -> &GearboxModel {
         &self.model
     }

@@ -1,0 +1,109 @@
+//! Builds the regime propagators of a fault that appears mid-run on a
+//! helper thread, so that the physics thread finds them ready instead of
+//! building them between ticks. A sun-tooth crack injected into a running
+//! node meets about 340 new regimes over its first 10 s, about 0.2 ms
+//! each with 51.2 kHz sensors, and overran 97 ticks (max lateness 10.5 ms)
+//! before this helper took them over.
+//!
+//! The helper runs a regime-less copy of the simulation 10 s ahead (as the
+//! start-up prewarm does) and hands back what it built; the physics thread
+//! takes the regimes it still lacks at a tick boundary, and the copy goes
+//! back to the helper to be freed there. Results for an older fault list
+//! are discarded.
+
+use crate::sim::Simulation;
+use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
+use std::thread::JoinHandle;
+
+/// Requests queued while the helper works: only the newest is run.
+const QUEUE: usize = 16;
+
+pub struct Warmer {
+    requests: Option<Sender<(u64, Simulation)>>,
+    results: Receiver<(u64, Simulation)>,
+    leftovers: Option<Sender<Simulation>>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl Warmer {
+    /// Starts the helper. Call it before the physics thread pins itself
+    /// and raises its priority: a thread inherits both from its creator.
+    /// `secs` is how far each request runs ahead, `sample_period_secs` the
+    /// exact samples' period (the propagators depend on it).
+    pub fn spawn(secs: f64, sample_period_secs: Option<f64>) -> Self {
+        let (req_tx, req_rx) = bounded::<(u64, Simulation)>(QUEUE);
+        let (res_tx, res_rx) = bounded::<(u64, Simulation)>(1);
+        let (left_tx, left_rx) = bounded::<Simulation>(QUEUE);
+        let handle = std::thread::Builder::new()
+            .name("regime-warmer".into())
+            .spawn(move || loop {
+                crossbeam_channel::select! {
+                    recv(req_rx) -> req => {
+                        let Ok(mut req) = req else { return };
+                        // Only the newest fault list matters.
+                        while let Ok(newer) = req_rx.try_recv() {
+                            req = newer;
+                        }
+                        let (gen, mut sim) = req;
+                        // A failure ahead (a numerical fault) is the live run's
+                        // to meet and report; here it only means no warm-up.
+                        if sim.prewarm(secs, sample_period_secs).is_ok() && res_tx.send((gen, sim)).is_err() {
+                            return;
+                        }
+                    }
+                    recv(left_rx) -> done => {
+                        let Ok(done) = done else { return };
+                        drop(done);
+                    }
+                }
+            })
+            .ok();
+        Warmer {
+            requests: handle.as_ref().map(|_| req_tx),
+            results: res_rx,
+            leftovers: Some(left_tx),
+            handle,
+        }
+    }
+
+    /// Asks for the regimes of the next stretch from `sim`'s current state
+    /// and faults, tagged `gen`. Cheap: the copy carries no regimes.
+    /// Returns false when it could not be queued (the faults are then met
+    /// unwarmed: count it).
+    pub fn request(&mut self, gen: u64, sim: &Simulation) -> bool {
+        let (Some(tx), Some(copy)) = (self.requests.as_ref(), sim.fresh_copy()) else {
+            // A generic stepper has nothing to warm.
+            return self.requests.is_some();
+        };
+        !matches!(
+            tx.try_send((gen, copy)),
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_))
+        )
+    }
+
+    /// Moves into `sim` the regimes of a finished request if it is of
+    /// generation `gen` (the current fault list); returns how many.
+    pub fn adopt_into(&mut self, gen: u64, sim: &mut Simulation) -> usize {
+        let Ok((g, mut warmed)) = self.results.try_recv() else {
+            return 0;
+        };
+        let n = if g == gen { sim.adopt_regimes(&mut warmed) } else { 0 };
+        // Freed on the helper, not here (tens of MB of propagators).
+        if let Some(tx) = self.leftovers.as_ref() {
+            let _ = tx.try_send(warmed);
+        }
+        n
+    }
+}
+
+impl Drop for Warmer {
+    fn drop(&mut self) {
+        drop(self.requests.take());
+        drop(self.leftovers.take());
+        // Unblock a helper waiting to hand over a result.
+        while self.results.try_recv().is_ok() {}
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
