@@ -19,6 +19,8 @@ use std::thread::JoinHandle;
 const QUEUE: usize = 16;
 
 pub struct Warmer {
+    /// How far a request runs ahead (s of simulated time).
+    secs: f64,
     requests: Option<Sender<(u64, Simulation)>>,
     results: Receiver<(u64, Simulation)>,
     leftovers: Option<Sender<Simulation>>,
@@ -59,6 +61,7 @@ impl Warmer {
             })
             .ok();
         Warmer {
+            secs,
             requests: handle.as_ref().map(|_| req_tx),
             results: res_rx,
             leftovers: Some(left_tx),
@@ -82,12 +85,20 @@ impl Warmer {
     }
 
     /// Moves into `sim` the regimes of a finished request if it is of
-    /// generation `gen` (the current fault list); returns how many.
+    /// generation `gen` (the current fault list) and `sim` is still inside
+    /// the stretch the copy ran (past it, a pending distributed fault may
+    /// have changed the elements since); returns how many.
     pub fn adopt_into(&mut self, gen: u64, sim: &mut Simulation) -> usize {
         let Ok((g, mut warmed)) = self.results.try_recv() else {
             return 0;
         };
-        let n = if g == gen { sim.adopt_regimes(&mut warmed) } else { 0 };
+        // The copy is back at its start after running ahead.
+        let inside = sim.t_secs() < warmed.t_secs() + self.secs;
+        let n = if g == gen && inside {
+            sim.adopt_regimes(&mut warmed)
+        } else {
+            0
+        };
         // Freed on the helper, not here (tens of MB of propagators).
         if let Some(tx) = self.leftovers.as_ref() {
             let _ = tx.try_send(warmed);
