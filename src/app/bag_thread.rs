@@ -88,18 +88,13 @@ impl BagThread {
         })
     }
 
-    /// Is tick `tick` one that gets recorded (the sensors' batch then
-    /// ends there)?
-    pub fn records(&self, tick: u64) -> bool {
-        tick.is_multiple_of(self.every_ticks)
-    }
-
     /// Hands tick `s` to the thread if it is one to record, with the
     /// sensors' batch up to it and the fault list if it changed; returns
     /// whether it did (the caller then empties the batch). Waits while
     /// the thread is `IN_FLIGHT_TICKS` behind.
     pub fn send(&mut self, s: &Sample, sensors: &SensorBatch, faults: Option<FaultState>) -> Result<bool, Stopped> {
-        let recorded = self.records(s.tick);
+        // As `TelemetryRecorder::record` decides; the sensors' batch ends there.
+        let recorded = s.tick.is_multiple_of(self.every_ticks);
         if !recorded && faults.is_none() {
             return Ok(false);
         }

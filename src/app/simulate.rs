@@ -128,9 +128,10 @@ pub(super) fn execute(
         let waited = b.waited_secs();
         let drain = std::time::Instant::now();
         let (error, finished) = b.finish();
-        let waited = waited + drain.elapsed().as_secs_f64();
+        let drain_secs = drain.elapsed().as_secs_f64();
+        let waited = waited + drain_secs;
         if let Ok(r) = report.as_mut() {
-            let wall = r.wall_secs + drain.elapsed().as_secs_f64();
+            let wall = r.wall_secs + drain_secs;
             r.real_time_factor *= r.wall_secs / wall;
             r.wall_secs = wall;
         }

@@ -95,9 +95,11 @@ pub struct GearboxModel {
     drive: Vec<Drive>,
     drive_level: Vec<u8>,
     /// The frozen interval's start and its next breakpoint: `drive` holds
-    /// on `[frozen_from, frozen_until)`.
+    /// on `[frozen_from, frozen_until)`. The breakpoint is found on the
+    /// first [`stiffness_holds_after`](Self::stiffness_holds_after) (NaN
+    /// until then), so steppers that never ask do not pay for it.
     frozen_from: f64,
-    frozen_until: f64,
+    frozen_until: std::cell::Cell<f64>,
     /// The elements as built from the parameters; distributed faults are
     /// applied to a copy of these.
     baseline: Elements,
@@ -244,7 +246,7 @@ impl GearboxModel {
             drive_level: vec![0; drive.len()],
             drive,
             frozen_from: 0.0,
-            frozen_until: 0.0,
+            frozen_until: std::cell::Cell::new(f64::NAN),
             faults: Vec::new(),
             teeth,
             tooth_faults,
@@ -552,7 +554,12 @@ impl GearboxModel {
     /// before the interval's breakpoint on: a step that ends on the switch
     /// up to rounding gets the later level computed.
     pub fn stiffness_holds_after(&self, t: f64) -> bool {
-        t >= self.frozen_from && t < self.frozen_until - 1e-9 * (self.frozen_until - self.frozen_from).min(1.0)
+        let (from, mut until) = (self.frozen_from, self.frozen_until.get());
+        if until.is_nan() {
+            until = self.next_breakpoint(from);
+            self.frozen_until.set(until);
+        }
+        t >= from && t < until - 1e-9 * (until - from).min(1.0)
     }
 
     /// Mesh forces with the stiffness frozen for the current interval (what
@@ -668,7 +675,7 @@ impl OdeSystem for GearboxModel {
         // midpoint gives the value for the whole interval unambiguously.
         let tm = 0.5 * (t0 + t1);
         self.frozen_from = t0;
-        self.frozen_until = self.next_breakpoint(t0);
+        self.frozen_until.set(f64::NAN);
         for e in 0..self.drive.len() {
             let d = self.mesh_drive_at(e, tm, StiffnessMode::TimeVarying);
             let levels = &self.tooth_faults.meshes[e].levels;

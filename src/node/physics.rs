@@ -6,7 +6,7 @@
 use super::warmer::Warmer;
 use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
-use crate::model::{FaultKind, Loads};
+use crate::model::Loads;
 use crate::ros::faults;
 use crate::scenario::{Player, Scenario};
 use crate::sensors::Sensors;
@@ -433,10 +433,7 @@ fn prewarm_secs(config: &Config, sim: &Simulation) -> f64 {
 const TOOTH_FAULT_PREWARM_SECS: f64 = 10.0;
 
 fn has_tooth_fault(sim: &Simulation) -> bool {
-    sim.model()
-        .faults()
-        .iter()
-        .any(|f| matches!(f.kind, FaultKind::Crack { .. } | FaultKind::Spall { .. }))
+    sim.model().faults().iter().any(|f| f.kind.is_tooth_fault())
 }
 
 /// After a change of the fault list (generation `gen`): a tooth fault's

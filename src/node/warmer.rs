@@ -12,7 +12,7 @@
 //! are discarded.
 
 use crate::sim::Simulation;
-use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
+use crossbeam_channel::{bounded, Receiver, Sender};
 use std::thread::JoinHandle;
 
 /// Requests queued while the helper works: only the newest is run.
@@ -74,14 +74,11 @@ impl Warmer {
     /// Returns false when it could not be queued (the faults are then met
     /// unwarmed: count it).
     pub fn request(&mut self, gen: u64, sim: &Simulation) -> bool {
-        let (Some(tx), Some(copy)) = (self.requests.as_ref(), sim.fresh_copy()) else {
-            // A generic stepper has nothing to warm.
-            return self.requests.is_some();
+        let Some(tx) = self.requests.as_ref() else {
+            return false;
         };
-        !matches!(
-            tx.try_send((gen, copy)),
-            Err(TrySendError::Full(_) | TrySendError::Disconnected(_))
-        )
+        // A generic stepper has nothing to warm.
+        sim.fresh_copy().is_none_or(|copy| tx.try_send((gen, copy)).is_ok())
     }
 
     /// Moves into `sim` the regimes of a finished request if it is of
