@@ -351,6 +351,76 @@ fn simulate_and_kill(args: &[&str], dir: &Path, file: &Path, bytes: u64) {
     }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
+    wait_for_writers(dir);
+}
+
+/// Waits until no process writes the bag's files: the write helper of a killed recorder finishes the
+/// commit it was given, holding the file's exclusive lock until it exits.
+fn wait_for_writers(dir: &Path) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "mcap") {
+            std::fs::File::open(&p).unwrap().lock_shared().unwrap();
+        }
+    }
+}
+
+/// Regression (`issue10_killed_recording_opens_in_rosbags_and_mcap_without_repair` failed once at
+/// 8838da8): a SIGKILL that lands while a commit is being written cuts the write short at a page
+/// boundary, and the file had no footer until `repair`. Kills as soon as the file starts to grow,
+/// that is inside a write, ten times (with the writes made in-process, a run of this test tore the
+/// file by its second kill, three runs out of three); every killed file ends with the MCAP magic
+/// and opens through its summary.
+#[test]
+fn issue10_sigkill_inside_a_write_leaves_a_file_that_opens() {
+    for round in 0..10 {
+        let dir = tmp(&format!("kill-in-write-{round}"));
+        let file = dir.join(format!("{}_0.mcap", dir.file_name().unwrap().to_str().unwrap()));
+        let mut child = common::bin()
+            .args(["simulate", "--output", dir.to_str().unwrap(), "--no-sync"])
+            .args(["--duration", "60", "--flush-interval-ms", "50"])
+            // A 51.2 kHz channel: commits of about 100 KiB, so a kill often finds one in flight.
+            .args(["--ros-args", "-p", "simulation.vibration_sample_rate_hz:=51200.0"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        let mut last = None;
+        loop {
+            let len = std::fs::metadata(&file).map(|m| m.len()).ok();
+            if let (Some(a), Some(b)) = (last, len) {
+                if b != a && b > 300_000 {
+                    break;
+                }
+            }
+            last = len;
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "{} not written",
+                file.display()
+            );
+        }
+        if round == 0 {
+            // A file still being written is not rewritten under its writer.
+            let err = record::repair(&dir).unwrap_err();
+            assert!(matches!(err, RecordError::BeingWritten { .. }), "{err}");
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        wait_for_writers(&dir);
+        let bytes = std::fs::read(&file).unwrap();
+        assert!(
+            bytes.ends_with(mcap::MAGIC),
+            "round {round}: {} ({} bytes) has no end magic",
+            file.display(),
+            bytes.len()
+        );
+        let read = python(&["read", file.to_str().unwrap()]);
+        assert!(read["messages"].as_u64().unwrap() > 0, "round {round}: {read}");
+        assert_eq!(read["summary_messages"], read["messages"], "round {round}: {read}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
 
 #[test]

@@ -157,7 +157,10 @@ fn start_recording(
     dir: &Path,
     args: &RecordArgs,
 ) -> Result<TelemetryRecorder> {
-    let (sink, rec) = args.options(cfg.simulation.tick_rate_hz).map_err(anyhow::Error::msg)?;
+    let (sink, mut rec) = args.options(cfg.simulation.tick_rate_hz).map_err(anyhow::Error::msg)?;
+    // The files are written by a helper process running this program (a SIGKILL cannot cut its writes
+    // short); /proc/self/exe still runs it when the file on disk was replaced by a rebuild.
+    rec.write_helper = Some("/proc/self/exe".into());
     let model = GearboxModel::new(cfg.model.clone());
     let mut run = RunInfo::for_config(cfg, run_seed(args, scenario));
     run.scenario = scenario.map(|s| RecordedScenario {

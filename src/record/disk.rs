@@ -9,14 +9,14 @@
 //!
 //! A provisional summary has no metadata index, so it never carries the
 //! `rosbag2` record: that is how `info` and `repair` tell it from a
-//! finished file.
+//! finished file. The writes themselves, and why a SIGKILL does not cut
+//! them short, are in [`super::disk_io`].
 
+use super::disk_io::FileIo;
 use binrw::BinWrite;
 use mcap::records::{op, ChunkIndex, Footer, Record, SchemaHeader, Statistics};
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::{self, Cursor, Seek, SeekFrom, Write};
-use std::os::unix::fs::FileExt;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -76,7 +76,7 @@ impl ChannelRecords {
 
 /// The output file: buffered between flushes, a valid MCAP file after each.
 pub(crate) struct DiskFile {
-    file: File,
+    io: FileIo,
     /// Written by the mcap writer since the last flush.
     pending: Vec<u8>,
     /// Bytes of the data section on disk (the provisional tail follows).
@@ -92,9 +92,9 @@ pub(crate) struct DiskFile {
 }
 
 impl DiskFile {
-    pub fn new(file: File, size: Arc<AtomicU64>, sync: bool, records: ChannelRecords) -> Self {
+    pub fn new(io: FileIo, size: Arc<AtomicU64>, sync: bool, records: ChannelRecords) -> Self {
         DiskFile {
-            file,
+            io,
             pending: Vec::with_capacity(1 << 16),
             committed: 0,
             tail: Vec::new(),
@@ -203,27 +203,13 @@ impl DiskFile {
         out.extend_from_slice(mcap::MAGIC);
     }
 
-    /// Writes `pending` followed by `tail` at `committed`; on failure puts the previous tail back, so
-    /// the file stays what it was (a full disk fails half way through a write).
+    /// Writes `pending[..data_len]` followed by `tail` at `committed` (a failed write leaves the file
+    /// as it was: see [`FileIo::commit`]).
     fn write_at_committed(&mut self, data_len: usize, tail: &[u8]) -> io::Result<()> {
-        let old_end = self.committed + self.tail.len() as u64;
         self.pending.truncate(data_len);
         self.pending.extend_from_slice(tail);
-        let r = self.file.write_all_at(&self.pending, self.committed).and_then(|()| {
-            let end = self.committed + self.pending.len() as u64;
-            if end < old_end {
-                self.file.set_len(end)?;
-            }
-            if self.sync {
-                self.file.sync_data()?;
-            }
-            Ok(())
-        });
+        let r = self.io.commit(&self.pending, data_len, self.sync);
         self.pending.truncate(data_len);
-        if r.is_err() {
-            let _ = self.file.write_all_at(&self.tail, self.committed);
-            let _ = self.file.set_len(old_end);
-        }
         r
     }
 
@@ -232,9 +218,7 @@ impl DiskFile {
         let n = self.pending.len();
         self.sync = true; // the footer makes the file complete: always worth a sync
         self.write_at_committed(n, &[])?;
-        let end = self.committed + n as u64;
-        self.file.set_len(end)?;
-        self.size.store(end, Ordering::Relaxed);
+        self.size.store(self.committed + n as u64, Ordering::Relaxed);
         Ok(())
     }
 }

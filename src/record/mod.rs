@@ -26,7 +26,11 @@
 //! `flush_interval` of *wall* time (1 s by default) and written whole
 //! (buffered chunk mode), so a killed process leaves a file that is
 //! readable up to its last complete chunk; [`repair`] rewrites it into a
-//! complete file and regenerates `metadata.yaml`. [`BagWriter::finish`]
+//! complete file and regenerates `metadata.yaml`. With
+//! [`RecordOptions::write_helper`] (the program's own recordings) a helper
+//! process makes the writes, so a SIGKILL cannot cut one short; a reader
+//! that wants the last chunk of a killed recorder waits for a shared `flock`
+//! on the file (`src/record/disk_io.rs`). [`BagWriter::finish`]
 //! finalizes every file and `metadata.yaml`; `Drop` only tries it best-effort.
 //!
 //! **Write failures** (disk full, unwritable directory): see
@@ -35,12 +39,14 @@
 //! `metadata.yaml` `custom_data` (`gearbox_sim.lost_messages`) at finish.
 
 mod disk;
+mod disk_io;
 mod metadata;
 pub(crate) mod read;
 mod sensors;
 mod sink;
 mod writer;
 
+pub use disk_io::{helper_main as bag_io_main, HELPER_ARG as BAG_IO_ARG};
 pub use metadata::{Durability, History, Qos, Reliability};
 pub use read::{
     bag_files, decode_cdr, info, repair, BagInfo, FileInfo, RepairReport, RepairedFile, TopicInfo, WedgingEvents,
@@ -78,6 +84,8 @@ pub enum RecordError {
     /// A later failure (finishing the bag) after `first`, the cause.
     #[error("{first}; then")]
     AfterFailure { first: String, source: Box<RecordError> },
+    #[error("{path} is still being written (a recorder holds its lock); refusing to rewrite it")]
+    BeingWritten { path: PathBuf },
     #[error("{path} is not an MCAP file (it does not start with the MCAP magic); refusing to rewrite it")]
     NotMcap { path: PathBuf },
     #[error("topic {topic}: CDR encoding failed")]

@@ -262,6 +262,23 @@ fn check_mcap_magic(path: &Path) -> Result<(), RecordError> {
     }
 }
 
+/// A live recorder (or the write helper of a killed one) holds its file's exclusive lock; rewriting the
+/// file under it would lose what it writes next.
+fn check_not_being_written(path: &Path) -> Result<(), RecordError> {
+    let f = std::fs::File::open(path).map_err(|source| RecordError::Read {
+        path: path.into(),
+        source,
+    })?;
+    match f.try_lock_shared() {
+        Ok(()) => Ok(()),
+        Err(std::fs::TryLockError::WouldBlock) => Err(RecordError::BeingWritten { path: path.into() }),
+        Err(std::fs::TryLockError::Error(source)) => Err(RecordError::Read {
+            path: path.into(),
+            source,
+        }),
+    }
+}
+
 /// The file's bytes, memory-mapped: long recordings are gigabytes, and only
 /// the pages being decoded need to be resident.
 pub(crate) fn read(path: &Path) -> Result<memmap2::Mmap, RecordError> {
@@ -517,6 +534,7 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
     let files = bag_files(dir)?;
     for path in &files {
         check_mcap_magic(path)?;
+        check_not_being_written(path)?;
     }
     let mut meta = BagMetadata::default();
     let mut report = RepairReport {

@@ -2,6 +2,7 @@
 //! write-failure policy and `metadata.yaml`.
 
 use super::disk::{ChannelRecords, DiskFile};
+use super::disk_io::FileIo;
 use super::metadata::{write_atomically, BagMetadata, FileEntry, Qos, TopicEntry};
 use super::{error_chain, RecordError};
 use mcap::records::MessageHeader;
@@ -58,6 +59,10 @@ pub struct RecordOptions {
     /// a chunk flush at least this long (wall time) after the last write, so
     /// a killed run leaves a bag that rosbag2 tools open without `repair`.
     pub metadata_interval: Duration,
+    /// A program that runs `gearbox_sim::record::bag_io_main` as `PROGRAM __bag-io FILE`: it
+    /// writes the files, so that a SIGKILL of this process cannot cut a write short (see
+    /// `src/record/disk_io.rs`). `None`: written in this process. The binary sets itself.
+    pub write_helper: Option<PathBuf>,
 }
 
 impl Default for RecordOptions {
@@ -71,6 +76,7 @@ impl Default for RecordOptions {
             on_write_error: OnWriteError::Stop,
             zstd_level: 1,
             metadata_interval: Duration::from_secs(5),
+            write_helper: None,
         }
     }
 }
@@ -594,9 +600,14 @@ impl BagWriter {
                 path: path.clone(),
                 source,
             })?;
+        let io =
+            FileIo::open(file, &path, self.opts.write_helper.as_deref()).map_err(|source| RecordError::CreateFile {
+                path: path.clone(),
+                source,
+            })?;
         let size = Arc::new(AtomicU64::new(0));
         let records = ChannelRecords::default();
-        let disk = DiskFile::new(file, size.clone(), self.opts.sync_on_flush, records.clone());
+        let disk = DiskFile::new(io, size.clone(), self.opts.sync_on_flush, records.clone());
         let opts = mcap::WriteOptions::new()
             .profile("ros2")
             .library(format!("{} (mcap-rust {})", self.run.program_version, mcap::VERSION))
