@@ -423,6 +423,44 @@ fn issue10_sigkill_inside_a_write_leaves_a_file_that_opens() {
     }
 }
 
+/// `--compression lz4|none`: the same messages, byte for byte, as the default zstd chunks, and
+/// every reader opens them.
+#[test]
+fn chunk_compression_choices_hold_the_same_messages() {
+    let mut bags = Vec::new();
+    for (arg, name) in [("zstd", "zstd"), ("lz4", "lz4"), ("none", "")] {
+        let dir = tmp(&format!("compression-{arg}"));
+        let out = common::bin()
+            .args(["simulate", "--duration", "0.3", "--no-sync", "--compression", arg])
+            .args(["--output", dir.to_str().unwrap()])
+            .args(["--ros-args", "-p", "simulation.vibration_sample_rate_hz:=51200.0"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let file = dir.join(format!("{}_0.mcap", dir.file_name().unwrap().to_str().unwrap()));
+        let buf = std::fs::read(&file).unwrap();
+        let s = mcap::Summary::read(&buf).unwrap().expect("summary");
+        assert!(!s.chunk_indexes.is_empty() && s.chunk_indexes.iter().all(|c| c.compression == name));
+        let count = s.stats.as_ref().unwrap().message_count;
+        let read = python(&["read", file.to_str().unwrap()]);
+        assert_eq!(read["messages"].as_u64(), Some(count), "{arg}: {read}");
+        let rb = python(&["rosbags", dir.to_str().unwrap()]);
+        assert_eq!(rb["messages"].as_u64(), Some(count), "{arg}: {rb}");
+        let messages: Vec<(String, u64, Vec<u8>)> = mcap::MessageStream::new(&buf)
+            .unwrap()
+            .map(|m| {
+                let m = m.unwrap();
+                (m.channel.topic.clone(), m.log_time, m.data.into_owned())
+            })
+            .collect();
+        bags.push((arg, messages));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    for (arg, m) in &bags[1..] {
+        assert!(*m == bags[0].1, "{arg} holds other messages than zstd");
+    }
+}
+
 #[test]
 fn sigkill_mid_run_leaves_a_readable_file_that_repair_completes() {
     let dir = tmp("kill");

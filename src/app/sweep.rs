@@ -203,6 +203,7 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
         exclude: vec![],
         seed: Some(c.seed),
         no_sync: false,
+        compression: crate::cli::CompressionArg::Zstd,
     };
     // The case's seed drives the scenario's randomness (its turbulence).
     let scenario = match &plan.scenario {

@@ -54,7 +54,8 @@ pub use read::{
 pub use sensors::SensorTopics;
 pub use sink::{dof_names, SinkOptions, TelemetryRecorder, TELEMETRY_TOPICS};
 pub use writer::{
-    BagSummary, BagWriter, ChannelId, LossCounter, OnWriteError, RecordOptions, RecordedScenario, RunInfo,
+    BagSummary, BagWriter, ChannelId, ChunkCompression, LossCounter, OnWriteError, RecordOptions, RecordedScenario,
+    RunInfo,
 };
 
 use std::path::PathBuf;

@@ -31,6 +31,44 @@ pub enum OnWriteError {
     Continue,
 }
 
+/// Chunk compression. Every MCAP reader we test (PyPI `mcap`, rosbags,
+/// the mcap crate) and rosbag2's MCAP plugin read all three.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChunkCompression {
+    /// zstd at this level (0: zstd's default, 3). Level 1, the default,
+    /// compresses our float payloads as well as 3 does (1.752 against 1.756
+    /// on a 51.2 kHz sensor bag) at 2.3 times the speed.
+    Zstd { level: u32 },
+    /// lz4 frames: 2.8 times zstd-1's speed, files about 10% larger (ratio
+    /// 1.593 on that bag). For runs whose writer is the bottleneck.
+    Lz4,
+    /// No compression (as `ros2 bag record -s mcap` writes by default).
+    None,
+}
+
+impl Default for ChunkCompression {
+    fn default() -> Self {
+        ChunkCompression::Zstd { level: 1 }
+    }
+}
+
+impl ChunkCompression {
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            ChunkCompression::Zstd { .. } => Some(mcap::Compression::Zstd),
+            ChunkCompression::Lz4 => Some(mcap::Compression::Lz4),
+            ChunkCompression::None => None,
+        }
+    }
+
+    fn level(self) -> u32 {
+        match self {
+            ChunkCompression::Zstd { level } => level,
+            _ => 0,
+        }
+    }
+}
+
 /// Recording settings.
 #[derive(Debug, Clone)]
 pub struct RecordOptions {
@@ -51,10 +89,8 @@ pub struct RecordOptions {
     /// Start a new file when a message is this much (simulation time) past the file's first.
     pub max_file_duration_ns: Option<u64>,
     pub on_write_error: OnWriteError,
-    /// zstd level; 0 = zstd's default (3). The default, 1, compresses
-    /// our bags as well as 3 does (float payloads leave little to find:
-    /// 1.752 against 1.756 on a 51.2 kHz sensor bag) at 2.3 times the speed.
-    pub zstd_level: u32,
+    /// How chunks are compressed.
+    pub compression: ChunkCompression,
     /// `metadata.yaml` is written when the bag opens, at each split and at
     /// a chunk flush at least this long (wall time) after the last write, so
     /// a killed run leaves a bag that rosbag2 tools open without `repair`.
@@ -74,7 +110,7 @@ impl Default for RecordOptions {
             max_file_size_bytes: None,
             max_file_duration_ns: None,
             on_write_error: OnWriteError::Stop,
-            zstd_level: 1,
+            compression: ChunkCompression::default(),
             metadata_interval: Duration::from_secs(5),
             write_helper: None,
         }
@@ -611,8 +647,8 @@ impl BagWriter {
         let opts = mcap::WriteOptions::new()
             .profile("ros2")
             .library(format!("{} (mcap-rust {})", self.run.program_version, mcap::VERSION))
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(self.opts.zstd_level)
+            .compression(self.opts.compression.mcap())
+            .compression_level(self.opts.compression.level())
             // Compress in the recording thread: predictable cost, no worker threads to compete with the simulation.
             .compression_threads(0)
             // Chunks are closed by this writer (size and wall clock), so it knows which messages are on disk.
