@@ -202,7 +202,10 @@ struct Regime {
     /// `levels[k]`, `k = 0..=L`; with sampling on, `levels[L + 1]` is
     /// `exp(A p)` for the sample period `p`.
     levels: Vec<Vec<f64>>,
-    a: Vec<f64>,
+    /// The rows of `A` below the positions' (`x' = v` needs no product),
+    /// column-major with stride `lower_stride`, over the augmented state:
+    /// `A z = [z_v, A_lower z]`, for remainders.
+    a_lower: Vec<f64>,
     c: Vec<f64>,
     /// Per level, the response to the constant force `u` (the `u` columns
     /// times `u`), valid while `forced_gen[k]` equals the stepper's `u_gen`.
@@ -456,8 +459,11 @@ struct Propagator {
     kernel: MatVec,
     kernel_prefix: MatVecPrefix,
     u_gen: u64,
+    /// Degrees of freedom (the position rows, whose rates are the velocities).
+    n: usize,
     rows: usize,
     stride: usize,
+    lower_stride: usize,
     substep_secs: f64,
     levels: usize,
 }
@@ -489,6 +495,15 @@ impl Propagator {
         self.apply_level_in_place(regime, k, dst, tmp);
     }
 
+    /// `out = A z` over the first `z.len()` columns (all of them, or the
+    /// `rows` before `u`): the velocities, then one product for the rest.
+    /// Row for row the same sums as the product with all of `A`.
+    fn a_times(&self, regime: &Regime, z: &[f64], out: &mut [f64]) {
+        let (n, ls) = (self.n, self.lower_stride);
+        (self.kernel)(&regime.a_lower[..ls * z.len()], z, &mut out[n..n + ls]);
+        out[..n].copy_from_slice(&z[n..2 * n]);
+    }
+
     /// `dst = exp(A s) src` for `0 < s <= substep`: the binary digits of
     /// `s / substep` pick the stored powers; what is left below the finest
     /// one is a Taylor step.
@@ -503,7 +518,7 @@ impl Propagator {
         tay: &mut [f64],
         count: &mut u64,
     ) {
-        let (rows, stride, kernel) = (self.rows, self.stride, self.kernel);
+        let rows = self.rows;
         dst.copy_from_slice(src);
         let mut q = s / self.substep_secs;
         // A full substep up to rounding of `(t + h) - t`.
@@ -527,7 +542,7 @@ impl Propagator {
         let r = q * self.substep_secs;
         if r > 0.0 {
             let (mut term, mut next) = (tmp, tay);
-            kernel(&regime.a, &dst[..], &mut term[..stride]);
+            self.a_times(regime, &dst[..], term);
             let mut coef = r;
             for k in 2..=5 {
                 for i in 0..rows {
@@ -537,7 +552,7 @@ impl Propagator {
                     break;
                 }
                 // The u part of A^k z is zero for k >= 1 (u is constant).
-                kernel(&regime.a[..stride * rows], &term[..rows], &mut next[..stride]);
+                self.a_times(regime, &term[..rows], next);
                 std::mem::swap(&mut term, &mut next);
                 coef *= r / k as f64;
             }
@@ -850,8 +865,9 @@ impl PiecewiseExact {
             t: t0,
             y: y0.to_vec(),
             z: vec![0.0; na],
-            z_tmp: vec![0.0; na.max(stride)],
-            z_tay: vec![0.0; stride],
+            z_tmp: vec![0.0; na.max(stride).max(n + (rows - n).next_multiple_of(8))],
+            // Room for `Propagator::a_times`' padded product too.
+            z_tay: vec![0.0; stride.max(n + (rows - n).next_multiple_of(8))],
             z_lo: vec![0.0; na],
             z_end: vec![0.0; na],
             regimes: Vec::new(),
@@ -1158,6 +1174,13 @@ impl PiecewiseExact {
             Vec::new()
         };
         let accel_stride = if accel.is_empty() { 0 } else { n.next_multiple_of(8) };
+        let ls = self.lower_stride();
+        let mut a_lower = vec![0.0; ls * na];
+        for (j, col) in a_lower.chunks_exact_mut(ls).enumerate() {
+            for i in n..rows {
+                col[i - n] = a[(i, j)];
+            }
+        }
         let outputs = match &self.sampling {
             Some(sp) if sp.kind == SampleKind::Outputs => self.output_propagators(sys, key, &a, levels.last()),
             _ => OutputStack::empty(),
@@ -1166,7 +1189,7 @@ impl PiecewiseExact {
             outputs,
             accel: Affine::new(accel, accel_stride),
             levels,
-            a: a_cm,
+            a_lower,
             c: self.c_scratch.clone(),
             forced,
             forced_gen: vec![0; count],
@@ -1291,13 +1314,20 @@ impl PiecewiseExact {
     /// `z_end = exp(A s) src` for `0 < s <= substep` in regime `key`, with
     /// `src` = `z` or `z_lo`: the binary digits of `s / substep` pick the
     /// precomputed powers; what is left below the finest one is an Euler step.
+    /// Column stride of `Regime::a_lower`: the rows below the positions, rounded up to 8.
+    fn lower_stride(&self) -> usize {
+        (self.rows - self.n).next_multiple_of(8)
+    }
+
     fn propagator(&self) -> Propagator {
         Propagator {
             kernel: self.kernel,
             kernel_prefix: self.kernel_prefix,
             u_gen: self.u_gen,
+            n: self.n,
             rows: self.rows,
             stride: self.stride,
+            lower_stride: self.lower_stride(),
             substep_secs: self.opts.substep_secs,
             levels: self.opts.levels,
         }
