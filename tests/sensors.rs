@@ -634,3 +634,39 @@ fn issue12_batched_sampling_equals_sample_by_sample() {
         );
     }
 }
+
+#[test]
+fn issue12_planet_path_outputs_give_the_signal_of_every_mesh_force() {
+    use gearbox_sim::model::outputs::OutputSet;
+    // Accelerometers that weigh the paths alike read one path force per
+    // planet (fewer rows for the exact stepper); a second sensor with other
+    // gains makes the model give every mesh force. Sensor `a` must read the
+    // same either way, to rounding, radial and tangential.
+    for direction in ["radial", "tangential"] {
+        let own = [
+            "accelerometers.a.angle_deg:=90.0".to_string(),
+            format!("accelerometers.a.direction:={direction}"),
+        ];
+        let other = [
+            "accelerometers.b.angle_deg:=200.0",
+            "accelerometers.b.sun_path_gain_m_per_s2_per_n:=3.0e-5",
+        ];
+        let alone: Vec<&str> = own.iter().map(String::as_str).collect();
+        let both: Vec<&str> = alone.iter().copied().chain(other).collect();
+        let (paths_cfg, meshes_cfg) = (config(51_200.0, &alone, &[]), config(51_200.0, &both, &[]));
+        assert!(
+            matches!(paths_cfg.sensors.output_set(), OutputSet::PlanetPaths { gains: Some(_), ring_u } if ring_u == (direction == "tangential"))
+        );
+        assert_eq!(meshes_cfg.sensors.output_set(), OutputSet::Meshes);
+        let (p, _) = run_channels(&paths_cfg, 100);
+        let (m, _) = run_channels(&meshes_cfg, 100);
+        assert_eq!((p.len(), m.len()), (1, 2));
+        let scale = m[0].iter().fold(0.0f64, |x, v| x.max(v.abs()));
+        let worst = m[0].iter().zip(&p[0]).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        eprintln!("{direction}: planet paths off by {:.1e} of the largest", worst / scale);
+        assert!(
+            scale > 0.0 && m[0].len() == p[0].len() && worst <= 1e-11 * scale,
+            "{direction}: {worst:e} off (largest {scale:e})"
+        );
+    }
+}

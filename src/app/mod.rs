@@ -159,8 +159,14 @@ fn start_recording(
 ) -> Result<TelemetryRecorder> {
     let (sink, mut rec) = args.options(cfg.simulation.tick_rate_hz).map_err(anyhow::Error::msg)?;
     // The files are written by a helper process running this program (a SIGKILL cannot cut its writes
-    // short); /proc/self/exe still runs it when the file on disk was replaced by a rebuild.
-    rec.write_helper = Some("/proc/self/exe".into());
+    // short). /proc/self/exe only where the program's file is gone (replaced by a rebuild): under a
+    // wrapper such as valgrind it names the wrapper.
+    rec.write_helper = Some(
+        std::env::current_exe()
+            .ok()
+            .filter(|p| p.exists())
+            .unwrap_or_else(|| "/proc/self/exe".into()),
+    );
     let model = GearboxModel::new(cfg.model.clone());
     let mut run = RunInfo::for_config(cfg, run_seed(args, scenario));
     run.scenario = scenario.map(|s| RecordedScenario {

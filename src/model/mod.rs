@@ -100,6 +100,8 @@ pub struct GearboxModel {
     /// until then), so steppers that never ask do not pay for it.
     frozen_from: f64,
     frozen_until: std::cell::Cell<f64>,
+    /// The outputs the sensors read (`outputs`).
+    output_set: outputs::OutputSet,
     /// The elements as built from the parameters; distributed faults are
     /// applied to a copy of these.
     baseline: Elements,
@@ -247,6 +249,7 @@ impl GearboxModel {
             drive,
             frozen_from: 0.0,
             frozen_until: std::cell::Cell::new(f64::NAN),
+            output_set: outputs::OutputSet::default(),
             faults: Vec::new(),
             teeth,
             tooth_faults,

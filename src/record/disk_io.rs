@@ -190,10 +190,15 @@ impl Helper {
             Ok(s) => s.to_string(),
             Err(w) => w.to_string(),
         };
+        let what = if e.kind() == io::ErrorKind::UnexpectedEof {
+            "exited without answering".to_string()
+        } else {
+            e.to_string()
+        };
         io::Error::new(
             e.kind(),
             format!(
-                "the write helper ({} {HELPER_ARG}) stopped: {e} ({how})",
+                "the write helper ({} {HELPER_ARG}) stopped: {what} ({how})",
                 self.program.display()
             ),
         )

@@ -5,7 +5,7 @@
 
 use super::settings::{AccelerometerSettings, Direction};
 use super::window::{wrap, Window};
-use crate::model::outputs::{MESH0, RING_U, RING_X, RING_Y};
+use crate::model::outputs::{OutputSet, RING_X, RING_Y};
 use crate::model::{GearboxModel, GearboxParams};
 use std::f64::consts::{PI, TAU};
 
@@ -19,16 +19,17 @@ pub struct RingAcceleration {
 }
 
 /// The ring's fixed-frame acceleration from the model's outputs `o` (see
-/// `model::outputs`) at a carrier angle with sine and cosine `(s, c)`.
+/// `model::outputs`; `u` the index of the ring's u among them, if there)
+/// at a carrier angle with sine and cosine `(s, c)`.
 #[inline]
-pub fn ring_acceleration(o: &[f64], (s, c): (f64, f64)) -> RingAcceleration {
+pub fn ring_acceleration(o: &[f64], (s, c): (f64, f64), u: Option<usize>) -> RingAcceleration {
     // The absolute acceleration on the carrier axes, rotated to the fixed frame.
     let (cx, cy) = (o[RING_X], o[RING_Y]);
     RingAcceleration {
         x_m_per_s2: c * cx - s * cy,
         y_m_per_s2: s * cx + c * cy,
         // A rotation about the axis is the same in both frames.
-        u_m_per_s2: o[RING_U],
+        u_m_per_s2: u.map_or(0.0, |u| o[u]),
     }
 }
 
@@ -57,6 +58,10 @@ pub struct Accelerometer {
     rigid_body_gain: f64,
     ring_gain: f64,
     sun_gain: f64,
+    /// Where the path forces are among the outputs: every mesh's, or one
+    /// per planet already weighted by this sensor's gains.
+    paths_start: usize,
+    planet_paths: bool,
     /// `psi_j - angle`, wrapped: planet j's angle from the sensor is the
     /// carrier angle plus this (one wrap per sample, not one per planet).
     offsets_rad: Vec<f64>,
@@ -83,8 +88,23 @@ pub fn turn_table(a: f64) -> Vec<(f64, f64)> {
 }
 
 impl Accelerometer {
-    /// `period_secs`: that of the exact samples (for runs of them).
-    pub fn new(s: &AccelerometerSettings, params: &GearboxParams, period_secs: f64) -> Self {
+    /// `period_secs`: that of the exact samples (for runs of them);
+    /// `outputs` the model's (the sensor settings' [`output_set`]).
+    ///
+    /// [`output_set`]: super::SensorSettings::output_set
+    pub fn new(s: &AccelerometerSettings, params: &GearboxParams, period_secs: f64, outputs: OutputSet) -> Self {
+        let planet_paths = match outputs {
+            OutputSet::Meshes => false,
+            OutputSet::PlanetPaths { gains, ring_u } => {
+                assert!(
+                    gains == Some((s.sun_path_gain_m_per_s2_per_n, s.ring_path_gain_m_per_s2_per_n))
+                        && (ring_u || s.direction == Direction::Radial),
+                    "outputs {outputs:?} do not hold what accelerometer {} reads",
+                    s.name
+                );
+                true
+            }
+        };
         let (sa, ca) = s.angle_rad.sin_cos();
         let step_rad = params.carrier_speed_rad_per_s() * period_secs;
         Accelerometer {
@@ -97,6 +117,8 @@ impl Accelerometer {
             rigid_body_gain: s.rigid_body_gain,
             ring_gain: s.ring_path_gain_m_per_s2_per_n,
             sun_gain: s.sun_path_gain_m_per_s2_per_n,
+            paths_start: outputs.paths_start(),
+            planet_paths,
             offsets_rad: params.planet_angles_rad.iter().map(|p| wrap(p - s.angle_rad)).collect(),
             step_rad,
             phase_steps: turn_table(PI * step_rad / s.window_width_rad),
@@ -164,8 +186,8 @@ impl Accelerometer {
 
     /// The true acceleration along the axis (m/s^2): `ring` the ring's
     /// acceleration, `o` the model's outputs (the net mesh forces in model
-    /// order from `MESH0`; planet j: `2j` sun, `2j + 1` ring), `steady_n`
-    /// the load removed from each.
+    /// order, planet j: `2j` sun, `2j + 1` ring; or a path force per
+    /// planet), `steady_n` the load removed from each mesh force.
     pub fn acceleration(&self, carrier_angle_rad: f64, ring: &RingAcceleration, o: &[f64], steady_n: f64) -> f64 {
         let phi = wrap(carrier_angle_rad);
         self.signal(ring, o, steady_n, |j| {
@@ -182,14 +204,23 @@ impl Accelerometer {
             rigid += ring.u_m_per_s2;
         }
         let mut paths = 0.0;
-        // Planet j: sun mesh 2j, ring mesh 2j + 1.
-        let forces = o[MESH0..MESH0 + 2 * self.offsets_rad.len()].chunks_exact(2);
-        for (j, f) in forces.enumerate() {
-            let w = weight(j);
-            if w == 0.0 {
-                continue;
+        let (p0, planets) = (self.paths_start, self.offsets_rad.len());
+        if self.planet_paths {
+            let steady = (self.ring_gain + self.sun_gain) * steady_n;
+            for (j, f) in o[p0..p0 + planets].iter().enumerate() {
+                let w = weight(j);
+                if w != 0.0 {
+                    paths += w * (f - steady);
+                }
             }
-            paths += w * (self.ring_gain * (f[1] - steady_n) + self.sun_gain * (f[0] - steady_n));
+        } else {
+            // Planet j: sun mesh 2j, ring mesh 2j + 1.
+            for (j, f) in o[p0..p0 + 2 * planets].chunks_exact(2).enumerate() {
+                let w = weight(j);
+                if w != 0.0 {
+                    paths += w * (self.ring_gain * (f[1] - steady_n) + self.sun_gain * (f[0] - steady_n));
+                }
+            }
         }
         self.rigid_body_gain * rigid + paths
     }

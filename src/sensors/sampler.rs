@@ -17,6 +17,7 @@ use super::conditioning::{NoiseStream, SignalChain};
 use super::settings::SensorSettings;
 use super::tacho::Tacho;
 use super::window::wrap;
+use crate::model::outputs::OutputSet;
 use crate::model::GearboxModel;
 use crate::sim::StepHandler;
 
@@ -44,6 +45,9 @@ pub struct Sensors {
     /// of them (`on_output_batch`).
     carrier_steps: Vec<(f64, f64)>,
     anti_alias: Option<AntiAlias>,
+    /// The model outputs read (the simulation's model must give these).
+    outputs: OutputSet,
+    ring_u: Option<usize>,
 }
 
 impl Sensors {
@@ -55,10 +59,11 @@ impl Sensors {
         let period_secs = 1.0 / (rate * oversampling as f64);
         let sample_capacity = (batch_secs * rate).ceil() as usize + 4;
         let params = model.params();
+        let outputs = settings.output_set();
         let accelerometers: Vec<Accelerometer> = settings
             .accelerometers
             .iter()
-            .map(|a| Accelerometer::new(a, params, period_secs))
+            .map(|a| Accelerometer::new(a, params, period_secs, outputs))
             .collect();
         let pulse_capacity = Self::pulse_capacity_for(params, batch_secs);
         Sensors {
@@ -78,6 +83,8 @@ impl Sensors {
             accelerometers,
             sample_capacity,
             overflow: 0,
+            outputs,
+            ring_u: outputs.ring_u(),
         }
     }
 
@@ -133,6 +140,18 @@ impl Sensors {
         self.clear();
     }
 
+    /// The simulation's model must give the outputs these sensors read
+    /// (`Simulation::new` sets them from the same settings).
+    #[inline]
+    fn check_outputs(&self, model: &GearboxModel) {
+        assert!(
+            model.output_set() == self.outputs,
+            "the model gives outputs {:?}, the sensors read {:?}",
+            model.output_set(),
+            self.outputs
+        );
+    }
+
     /// Time of the next exact sample due (s).
     pub fn next_due_secs(&self) -> f64 {
         self.next_index as f64 * self.period_secs
@@ -147,7 +166,7 @@ impl Sensors {
     pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, o: &[f64]) {
         // The true values at `t`: the ring's x and y, then each channel.
         let phi = model.carrier_angle_rad(t);
-        let ring = ring_acceleration(o, phi.sin_cos());
+        let ring = ring_acceleration(o, phi.sin_cos(), self.ring_u);
         self.raw[0] = ring.x_m_per_s2;
         self.raw[1] = ring.y_m_per_s2;
         for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
@@ -180,7 +199,7 @@ impl Sensors {
                     b.start_secs = times[0];
                 }
                 for (m, (o, &(cm, sm))) in outputs.chunks_exact(k).zip(&self.carrier_steps).enumerate() {
-                    let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm));
+                    let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm), self.ring_u);
                     b.ring_x_m_per_s2.push(ring.x_m_per_s2);
                     b.ring_y_m_per_s2.push(ring.y_m_per_s2);
                     for (a, chain) in self.accelerometers.iter().zip(&self.chains) {
@@ -194,7 +213,7 @@ impl Sensors {
             // Through `raw` and `take_raw` (filter, noise, overflow).
             for (m, (&t, o)) in times.iter().zip(outputs.chunks_exact(k)).enumerate() {
                 let (cm, sm) = self.carrier_steps[m];
-                let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm));
+                let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm), self.ring_u);
                 self.raw[0] = ring.x_m_per_s2;
                 self.raw[1] = ring.y_m_per_s2;
                 for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
@@ -283,6 +302,7 @@ impl StepHandler for Sensors {
     }
 
     fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
+        self.check_outputs(model);
         // The latest sample due at or before `t`: the one at `t`, with the exact stepper.
         let index = (t / self.period_secs + 1e-6).floor() as u64;
         if index < self.next_index {
@@ -292,6 +312,7 @@ impl StepHandler for Sensors {
     }
 
     fn on_output_batch(&mut self, model: &GearboxModel, times: &[f64], outputs: &[f64]) {
+        self.check_outputs(model);
         let k = model.output_count();
         // The exact stepper's times are consecutive multiples of the period;
         // anything else goes sample by sample.

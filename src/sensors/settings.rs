@@ -155,4 +155,26 @@ impl SensorSettings {
     pub fn channel_names(&self) -> Vec<String> {
         self.accelerometers.iter().map(|a| a.channel_name()).collect()
     }
+
+    /// The model outputs these sensors read: the ring's x and y (the
+    /// `vibration` topic), its u for a tangential accelerometer, and one
+    /// path force per planet when every accelerometer weighs the sun and
+    /// ring paths alike (else every mesh force).
+    pub fn output_set(&self) -> crate::model::outputs::OutputSet {
+        use crate::model::outputs::OutputSet;
+        let gains = |a: &AccelerometerSettings| (a.sun_path_gain_m_per_s2_per_n, a.ring_path_gain_m_per_s2_per_n);
+        let Some(first) = self.accelerometers.first() else {
+            return OutputSet::PlanetPaths {
+                ring_u: false,
+                gains: None,
+            };
+        };
+        if self.accelerometers.iter().any(|a| gains(a) != gains(first)) {
+            return OutputSet::Meshes;
+        }
+        OutputSet::PlanetPaths {
+            ring_u: self.accelerometers.iter().any(|a| a.direction == Direction::Tangential),
+            gains: Some(gains(first)),
+        }
+    }
 }

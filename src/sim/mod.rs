@@ -287,6 +287,8 @@ impl Simulation {
     /// configuration does not expose).
     pub fn with_engine(config: &Config, build: impl FnOnce(&GearboxModel, &[f64]) -> Engine) -> Result<Self, SimError> {
         let mut model = GearboxModel::new(config.model.clone());
+        // Only the outputs the configured sensors read (`model::outputs`).
+        model.set_output_set(config.sensors.output_set());
         // Faults with onset 0 are part of the initial equilibrium.
         model.set_faults(&config.faults).map_err(SimError::Faults)?;
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
