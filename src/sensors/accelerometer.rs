@@ -204,23 +204,20 @@ impl Accelerometer {
             rigid += ring.u_m_per_s2;
         }
         let mut paths = 0.0;
-        let (p0, planets) = (self.paths_start, self.offsets_rad.len());
-        if self.planet_paths {
-            let steady = (self.ring_gain + self.sun_gain) * steady_n;
-            for (j, f) in o[p0..p0 + planets].iter().enumerate() {
-                let w = weight(j);
-                if w != 0.0 {
-                    paths += w * (f - steady);
-                }
+        let p0 = self.paths_start;
+        let steady = (self.ring_gain + self.sun_gain) * steady_n;
+        // One loop, one call of `weight` (inlined).
+        for j in 0..self.offsets_rad.len() {
+            let w = weight(j);
+            if w == 0.0 {
+                continue;
             }
-        } else {
-            // Planet j: sun mesh 2j, ring mesh 2j + 1.
-            for (j, f) in o[p0..p0 + 2 * planets].chunks_exact(2).enumerate() {
-                let w = weight(j);
-                if w != 0.0 {
-                    paths += w * (self.ring_gain * (f[1] - steady_n) + self.sun_gain * (f[0] - steady_n));
-                }
-            }
+            paths += w * if self.planet_paths {
+                o[p0 + j] - steady
+            } else {
+                // Planet j: sun mesh 2j, ring mesh 2j + 1.
+                self.ring_gain * (o[p0 + 2 * j + 1] - steady_n) + self.sun_gain * (o[p0 + 2 * j] - steady_n)
+            };
         }
         self.rigid_body_gain * rigid + paths
     }
