@@ -248,8 +248,8 @@ pub struct RecordArgs {
     /// Do not fsync after each chunk flush.
     #[arg(long)]
     pub no_sync: bool,
-    /// Chunk compression: zstd (level 1), lz4 (2.8 times faster to write,
-    /// files about 10% larger) or none.
+    /// Chunk compression: zstd (level 1), lz4 (22% less work for the
+    /// writing thread, files 9% larger) or none.
     #[arg(long, value_enum, default_value = "zstd")]
     pub compression: CompressionArg,
 }

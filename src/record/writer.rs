@@ -39,8 +39,9 @@ pub enum ChunkCompression {
     /// compresses our float payloads as well as 3 does (1.752 against 1.756
     /// on a 51.2 kHz sensor bag) at 2.3 times the speed.
     Zstd { level: u32 },
-    /// lz4 frames: 2.8 times zstd-1's speed, files about 10% larger (ratio
-    /// 1.593 on that bag). For runs whose writer is the bottleneck.
+    /// lz4 frames: the writing thread spends 22% fewer instructions than
+    /// with zstd-1 (mcap's lz4 frames: a content checksum and per-write
+    /// calls), files 9% larger.
     Lz4,
     /// No compression (as `ros2 bag record -s mcap` writes by default).
     None,
