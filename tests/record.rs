@@ -423,6 +423,57 @@ fn issue10_sigkill_inside_a_write_leaves_a_file_that_opens() {
     }
 }
 
+/// The write helper's contract, deterministically (the kill tests above are statistical): it
+/// answers the open, applies a whole commit (data, then a tail that the next commit overwrites),
+/// and drops a commit whose sender stops part way, as a killed recorder does; meanwhile it holds
+/// the file's exclusive lock. The frame is `len u64, data_len u64, sync u8`, then `len` bytes.
+#[test]
+fn issue10_write_helper_applies_whole_commits_only() {
+    use std::io::Read;
+    let dir = tmp("helper");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("f.mcap");
+    std::fs::write(&path, b"").unwrap();
+    let mut helper = Command::new(env!("CARGO_BIN_EXE_gearbox-sim"))
+        .arg(record::BAG_IO_ARG)
+        .arg(&path)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (mut to, mut from) = (helper.stdin.take().unwrap(), helper.stdout.take().unwrap());
+    let mut status = || {
+        let mut b = [9u8; 1];
+        from.read_exact(&mut b).unwrap();
+        b[0]
+    };
+    assert_eq!(status(), 0, "the open");
+    let frame = |bytes: &[u8], data_len: usize| {
+        let mut f = Vec::new();
+        f.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+        f.extend_from_slice(&(data_len as u64).to_le_bytes());
+        f.push(0);
+        f.extend_from_slice(bytes);
+        f
+    };
+    to.write_all(&frame(b"DATA1tail-one", 5)).unwrap();
+    assert_eq!(status(), 0);
+    to.write_all(&frame(b"DATA2T2", 5)).unwrap();
+    assert_eq!(status(), 0);
+    // The second tail replaced the first one (the file shrank to fit it).
+    assert_eq!(std::fs::read(&path).unwrap(), b"DATA1DATA2T2");
+    let f = std::fs::File::open(&path).unwrap();
+    assert!(matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock)));
+    // A commit cut off while being sent: nothing of it reaches the file.
+    let cut = frame(b"DATA3-and-a-longer-tail", 5);
+    to.write_all(&cut[..cut.len() - 4]).unwrap();
+    drop(to);
+    assert!(helper.wait().unwrap().success());
+    assert_eq!(std::fs::read(&path).unwrap(), b"DATA1DATA2T2");
+    f.try_lock_shared().unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `--compression lz4|none`: the same messages, byte for byte, as the default zstd chunks, and
 /// every reader opens them.
 #[test]
