@@ -402,13 +402,17 @@ fn issue10_sigkill_inside_a_write_leaves_a_file_that_opens() {
             );
         }
         if round == 0 {
-            // A file still being written is not rewritten under its writer.
+            // A file still being written is said to be, and not rewritten under its writer.
+            let live = record::info(&dir).unwrap();
+            assert!(live.files[0].being_written, "{live}");
+            assert!(live.to_string().contains("Being written:"), "{live}");
             let err = record::repair(&dir).unwrap_err();
             assert!(matches!(err, RecordError::BeingWritten { .. }), "{err}");
         }
         child.kill().unwrap();
         child.wait().unwrap();
         wait_for_writers(&dir);
+        assert!(!record::info(&dir).unwrap().files[0].being_written);
         let bytes = std::fs::read(&file).unwrap();
         assert!(
             bytes.ends_with(mcap::MAGIC),

@@ -48,6 +48,8 @@ pub struct FileInfo {
     pub complete: bool,
     /// Why reading stopped early (cut files).
     pub cut: Option<String>,
+    /// A recorder (or the write helper of a killed one) holds the file's lock: it is still growing.
+    pub being_written: bool,
 }
 
 /// What [`info`] reports.
@@ -137,7 +139,15 @@ impl fmt::Display for BagInfo {
                 )?;
             }
         }
-        for x in self.files.iter().filter(|x| !x.complete) {
+        for x in self.files.iter().filter(|x| x.being_written) {
+            writeln!(
+                f,
+                "Being written:     {} (a recorder holds its lock; {} messages on disk so far)",
+                x.path.display(),
+                x.message_count
+            )?;
+        }
+        for x in self.files.iter().filter(|x| !x.complete && !x.being_written) {
             writeln!(
                 f,
                 "Incomplete:        {} (read up to its last complete chunk: {} messages; {}); run `gearbox-sim repair`",
@@ -389,12 +399,14 @@ pub fn info(dir: impl AsRef<Path>) -> Result<BagInfo, RecordError> {
             Ok(())
         })?;
         out.message_count += count;
+        let being_written = matches!(check_not_being_written(&path), Err(RecordError::BeingWritten { .. }));
         out.files.push(FileInfo {
             path,
             size_bytes: buf.len() as u64,
             message_count: count,
             complete: end.complete,
             cut: end.cut,
+            being_written,
         });
     }
     for t in &mut out.topics {
