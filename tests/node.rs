@@ -663,6 +663,7 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     watchdog(300);
     let dir = std::env::temp_dir().join(format!("gearbox-run-bag-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
+    let report_path = std::env::temp_dir().join(format!("gearbox-run-report-{}.json", std::process::id()));
     let mut c = Client::new();
     let tooth = c.sub::<ToothForces>("/gearbox", "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
     let torque = c.publisher::<Float64>("/gearbox", "carrier_torque", "std_msgs", "Float64");
@@ -674,6 +675,8 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
         dir.to_str().unwrap(),
         "--flush-interval-ms",
         "200",
+        "--report-json",
+        report_path.to_str().unwrap(),
     ]);
     let start = Instant::now();
     while drain(&tooth).is_empty() {
@@ -731,11 +734,21 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     // Every received command, the rejected NaN included.
     assert_eq!(count("/gearbox/carrier_torque"), 3, "{info}");
     assert!(count("/diagnostics") >= 1);
-    // /tf and the markers at 30 Hz of the recorded simulation time, one each.
+    // /tf and the markers at 30 Hz of the simulated time, one each. Telemetry samples the I/O side
+    // had no room for are dropped and counted (a loaded machine: 89 in one CI run), while the 30 Hz
+    // stream goes on: the simulated ticks set its count, not the recorded ones.
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_path).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&report_path);
+    let (simulated, dropped) = (
+        report["ticks"].as_u64().unwrap(),
+        report["dropped_samples"].as_u64().unwrap(),
+    );
+    assert!(ticks <= simulated, "{ticks} recorded, {simulated} simulated");
     let tf = count("/tf");
+    eprintln!("{ticks} ticks recorded, {dropped} dropped, {simulated} simulated, {tf} /tf");
     assert!(
-        tf > 0 && (tf as f64 - ticks as f64 * 30e-3).abs() <= 2.0,
-        "{tf} /tf for {ticks} ticks"
+        tf > 0 && (tf as f64 - simulated as f64 * 30e-3).abs() <= 2.0,
+        "{tf} /tf for {simulated} ticks ({ticks} recorded)"
     );
     assert_eq!(count("/gearbox/gear_markers"), tf, "{info}");
     // An independent reader decodes them from the schema text in the file.
