@@ -663,7 +663,6 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     watchdog(300);
     let dir = std::env::temp_dir().join(format!("gearbox-run-bag-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let report_path = std::env::temp_dir().join(format!("gearbox-run-report-{}.json", std::process::id()));
     let mut c = Client::new();
     let tooth = c.sub::<ToothForces>("/gearbox", "tooth_forces", "gearbox_msgs", "ToothForces", &qos());
     let torque = c.publisher::<Float64>("/gearbox", "carrier_torque", "std_msgs", "Float64");
@@ -675,8 +674,6 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
         dir.to_str().unwrap(),
         "--flush-interval-ms",
         "200",
-        "--report-json",
-        report_path.to_str().unwrap(),
     ]);
     let start = Instant::now();
     while drain(&tooth).is_empty() {
@@ -734,21 +731,29 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
     // Every received command, the rejected NaN included.
     assert_eq!(count("/gearbox/carrier_torque"), 3, "{info}");
     assert!(count("/diagnostics") >= 1);
-    // /tf and the markers at 30 Hz of the simulated time, one each. Telemetry samples the I/O side
-    // had no room for are dropped and counted (a loaded machine: 89 in one CI run), while the 30 Hz
-    // stream goes on: the simulated ticks set its count, not the recorded ones.
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_path).unwrap()).unwrap();
-    let _ = std::fs::remove_file(&report_path);
-    let (simulated, dropped) = (
-        report["ticks"].as_u64().unwrap(),
-        report["dropped_samples"].as_u64().unwrap(),
-    );
-    assert!(ticks <= simulated, "{ticks} recorded, {simulated} simulated");
+    // /tf and the markers at 30 Hz of simulation time, one each: at the first published tick of
+    // every 1/30 s period (`node::markers`). Telemetry samples the I/O side had no room for are
+    // dropped and counted (a loaded machine: 89 in one CI run), so the count is that of the
+    // periods holding a recorded tick, not the recorded ticks times 30 Hz.
+    let every_ns = (1e9_f64 / 30.0) as u64;
+    let mut periods = std::collections::BTreeSet::new();
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "mcap") {
+            let buf = std::fs::read(&p).unwrap();
+            for m in mcap::MessageStream::new(&buf).unwrap() {
+                let m = m.unwrap();
+                if m.channel.topic == "/gearbox/tooth_forces" {
+                    periods.insert(m.log_time / every_ns);
+                }
+            }
+        }
+    }
     let tf = count("/tf");
-    eprintln!("{ticks} ticks recorded, {dropped} dropped, {simulated} simulated, {tf} /tf");
     assert!(
-        tf > 0 && (tf as f64 - simulated as f64 * 30e-3).abs() <= 2.0,
-        "{tf} /tf for {simulated} ticks ({ticks} recorded)"
+        tf > 0 && (tf as i64 - periods.len() as i64).abs() <= 1,
+        "{tf} /tf for {} periods holding one of the {ticks} recorded ticks",
+        periods.len()
     );
     assert_eq!(count("/gearbox/gear_markers"), tf, "{info}");
     // An independent reader decodes them from the schema text in the file.
