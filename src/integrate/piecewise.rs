@@ -834,6 +834,11 @@ fn matvec2_generic(m: &[f64], v1: &[f64], v2: &[f64], o1: &mut [f64], o2: &mut [
 /// `(o1, o2) = (M v1, M v2)`, `M` column-major with column stride `o1.len()`.
 type MatVec2 = fn(&[f64], &[f64], &[f64], &mut [f64], &mut [f64]);
 
+/// Column stride of `Regime::a_lower`: the `rows - n` rows below the positions, rounded up to 8.
+fn lower_stride(n: usize, rows: usize) -> usize {
+    (rows - n).next_multiple_of(8)
+}
+
 fn select_kernel() -> (MatVec, MatVec2, MatVecPrefix) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
@@ -865,9 +870,9 @@ impl PiecewiseExact {
             t: t0,
             y: y0.to_vec(),
             z: vec![0.0; na],
-            z_tmp: vec![0.0; na.max(stride).max(n + (rows - n).next_multiple_of(8))],
             // Room for `Propagator::a_times`' padded product too.
-            z_tay: vec![0.0; stride.max(n + (rows - n).next_multiple_of(8))],
+            z_tmp: vec![0.0; na.max(stride).max(n + lower_stride(n, rows))],
+            z_tay: vec![0.0; stride.max(n + lower_stride(n, rows))],
             z_lo: vec![0.0; na],
             z_end: vec![0.0; na],
             regimes: Vec::new(),
@@ -1174,7 +1179,7 @@ impl PiecewiseExact {
             Vec::new()
         };
         let accel_stride = if accel.is_empty() { 0 } else { n.next_multiple_of(8) };
-        let ls = self.lower_stride();
+        let ls = lower_stride(n, rows);
         let mut a_lower = vec![0.0; ls * na];
         for (j, col) in a_lower.chunks_exact_mut(ls).enumerate() {
             for i in n..rows {
@@ -1314,11 +1319,6 @@ impl PiecewiseExact {
     /// `z_end = exp(A s) src` for `0 < s <= substep` in regime `key`, with
     /// `src` = `z` or `z_lo`: the binary digits of `s / substep` pick the
     /// precomputed powers; what is left below the finest one is an Euler step.
-    /// Column stride of `Regime::a_lower`: the rows below the positions, rounded up to 8.
-    fn lower_stride(&self) -> usize {
-        (self.rows - self.n).next_multiple_of(8)
-    }
-
     fn propagator(&self) -> Propagator {
         Propagator {
             kernel: self.kernel,
@@ -1327,7 +1327,7 @@ impl PiecewiseExact {
             n: self.n,
             rows: self.rows,
             stride: self.stride,
-            lower_stride: self.lower_stride(),
+            lower_stride: lower_stride(self.n, self.rows),
             substep_secs: self.opts.substep_secs,
             levels: self.opts.levels,
         }

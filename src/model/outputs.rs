@@ -54,11 +54,6 @@ impl OutputSet {
     }
 }
 
-/// Outputs of a model with `meshes` meshes and every output ([`OutputSet::Meshes`]).
-pub const fn count(meshes: usize) -> usize {
-    MESH0 + meshes
-}
-
 impl GearboxModel {
     /// See [`OutputSet::count`].
     pub fn output_count(&self) -> usize {

@@ -81,8 +81,9 @@ pub(crate) struct DiskFile {
     pending: Vec<u8>,
     /// Bytes of the data section on disk (the provisional tail follows).
     committed: u64,
-    /// The provisional tail on disk after `committed`.
-    tail: Vec<u8>,
+    /// Length of the provisional tail on disk after `committed` (the tail
+    /// itself is kept where it is written, to undo a failed commit).
+    tail_len: usize,
     /// Bytes on disk, for size splitting (shared with the bag writer).
     size: Arc<AtomicU64>,
     sync: bool,
@@ -97,7 +98,7 @@ impl DiskFile {
             io,
             pending: Vec::with_capacity(1 << 16),
             committed: 0,
-            tail: Vec::new(),
+            tail_len: 0,
             size,
             sync,
             records,
@@ -173,13 +174,13 @@ impl DiskFile {
         }
     }
 
-    /// The provisional tail for a data section ending at `data_end`.
+    /// Appends to `out` the provisional tail for a data section ending at `data_end`.
     fn build_tail(&self, data_end: u64, out: &mut Vec<u8>) {
-        out.clear();
+        let base = out.len();
         record(out, op::DATA_END, |c| {
             let _ = c.write_all(&0u32.to_le_bytes());
         });
-        let summary_start = data_end + out.len() as u64;
+        let summary_start = data_end + (out.len() - base) as u64;
         let (schemas, channels) = {
             let r = self.records.0.lock().expect("channel records");
             out.extend_from_slice(&r.bytes);
@@ -203,21 +204,11 @@ impl DiskFile {
         out.extend_from_slice(mcap::MAGIC);
     }
 
-    /// Writes `pending[..data_len]` followed by `tail` at `committed` (a failed write leaves the file
-    /// as it was: see [`FileIo::commit`]).
-    fn write_at_committed(&mut self, data_len: usize, tail: &[u8]) -> io::Result<()> {
-        self.pending.truncate(data_len);
-        self.pending.extend_from_slice(tail);
-        let r = self.io.commit(&self.pending, data_len, self.sync);
-        self.pending.truncate(data_len);
-        r
-    }
-
     /// Completes the file with what the mcap writer wrote at `finish` (data end, summary, footer).
     pub fn finish(mut self) -> io::Result<()> {
         let n = self.pending.len();
-        self.sync = true; // the footer makes the file complete: always worth a sync
-        self.write_at_committed(n, &[])?;
+        // The footer makes the file complete: always worth a sync.
+        self.io.commit(&self.pending, n, true)?;
         self.size.store(self.committed + n as u64, Ordering::Relaxed);
         Ok(())
     }
@@ -233,14 +224,20 @@ impl Write for DiskFile {
     fn flush(&mut self) -> io::Result<()> {
         let data_len = self.pending.len();
         self.index_pending();
-        let mut tail = Vec::with_capacity(self.tail.len() + 256);
-        self.build_tail(self.committed + data_len as u64, &mut tail);
-        self.write_at_committed(data_len, &tail)?;
+        // The tail goes right after the data, and both go in one commit (a failed one leaves the
+        // file as it was: see `FileIo::commit`).
+        let mut pending = std::mem::take(&mut self.pending);
+        self.build_tail(self.committed + data_len as u64, &mut pending);
+        let r = self.io.commit(&pending, data_len, self.sync);
+        let tail_len = pending.len() - data_len;
+        pending.truncate(data_len);
+        self.pending = pending;
+        r?;
         self.committed += data_len as u64;
         self.pending.clear();
-        self.tail = tail;
+        self.tail_len = tail_len;
         self.size
-            .store(self.committed + self.tail.len() as u64, Ordering::Relaxed);
+            .store(self.committed + self.tail_len as u64, Ordering::Relaxed);
         Ok(())
     }
 }

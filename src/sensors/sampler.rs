@@ -47,7 +47,6 @@ pub struct Sensors {
     anti_alias: Option<AntiAlias>,
     /// The model outputs read (the simulation's model must give these).
     outputs: OutputSet,
-    ring_u: Option<usize>,
 }
 
 impl Sensors {
@@ -84,7 +83,6 @@ impl Sensors {
             sample_capacity,
             overflow: 0,
             outputs,
-            ring_u: outputs.ring_u(),
         }
     }
 
@@ -166,7 +164,7 @@ impl Sensors {
     pub fn sample(&mut self, model: &GearboxModel, index: u64, t: f64, o: &[f64]) {
         // The true values at `t`: the ring's x and y, then each channel.
         let phi = model.carrier_angle_rad(t);
-        let ring = ring_acceleration(o, phi.sin_cos(), self.ring_u);
+        let ring = ring_acceleration(o, phi.sin_cos(), self.outputs.ring_u());
         self.raw[0] = ring.x_m_per_s2;
         self.raw[1] = ring.y_m_per_s2;
         for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
@@ -180,6 +178,7 @@ impl Sensors {
     /// the run's first sample turned by tables, not from a sine and a
     /// cosine per sample and planet; otherwise as [`sample`](Self::sample).
     fn sample_run(&mut self, model: &GearboxModel, first: u64, times: &[f64], outputs: &[f64], k: usize) {
+        let ring_u = self.outputs.ring_u();
         for (r, (times, outputs)) in times.chunks(RUN_TABLE).zip(outputs.chunks(RUN_TABLE * k)).enumerate() {
             let phi = wrap(model.carrier_angle_rad(times[0]));
             let (s0, c0) = phi.sin_cos();
@@ -199,7 +198,7 @@ impl Sensors {
                     b.start_secs = times[0];
                 }
                 for (m, (o, &(cm, sm))) in outputs.chunks_exact(k).zip(&self.carrier_steps).enumerate() {
-                    let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm), self.ring_u);
+                    let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm), ring_u);
                     b.ring_x_m_per_s2.push(ring.x_m_per_s2);
                     b.ring_y_m_per_s2.push(ring.y_m_per_s2);
                     for (a, chain) in self.accelerometers.iter().zip(&self.chains) {
@@ -213,7 +212,7 @@ impl Sensors {
             // Through `raw` and `take_raw` (filter, noise, overflow).
             for (m, (&t, o)) in times.iter().zip(outputs.chunks_exact(k)).enumerate() {
                 let (cm, sm) = self.carrier_steps[m];
-                let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm), self.ring_u);
+                let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm), ring_u);
                 self.raw[0] = ring.x_m_per_s2;
                 self.raw[1] = ring.y_m_per_s2;
                 for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
