@@ -154,12 +154,13 @@ fn main() {
     );
     let rt = &r["realtime"];
     println!(
-        "placement: {}; memory: {}; physics thread: {} minor + {} major page faults, {} preemptions",
+        "placement: {}; memory: {}; physics thread: {} minor + {} major page faults, {} preemptions, SCHED_FIFO given up {} times",
         rt["placement"].as_str().unwrap_or("?"),
         rt["memory"].as_str().unwrap_or("?"),
         r["physics_minor_faults"],
         r["physics_major_faults"],
-        r["physics_preemptions"]
+        r["physics_preemptions"],
+        r["realtime_priority_yields"]
     );
     println!(
         "tick lateness: p50 {} us, p99 {} us, max {:.0} us (target p99 < 200 us)",

@@ -178,6 +178,10 @@ fn mean_sun_drive(msgs: &[ToothForces]) -> f64 {
     all.iter().sum::<f64>() / all.len().max(1) as f64
 }
 
+/// Held by the tests that run a node flat out: one such CPU hog at a time
+/// beside the other tests' nodes on a 2-CPU machine.
+static FLAT_OUT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// How long any wait for the node may take. Generous: the machine may be
 /// loaded; the waits end as soon as their condition holds.
 const PATIENCE: Duration = Duration::from_secs(60);
@@ -839,10 +843,33 @@ fn gear_markers_and_tf_follow_the_telemetry_and_the_parameters() {
             tfs.len()
         );
         let state_at = |t: i64| states.iter().find(|s| s.header.stamp.as_nanos() == t);
+        // One /tf per 1/30 s period, at the first tick of the period the
+        // I/O thread publishes. A sample dropped under load (counted)
+        // takes its /tf along, so the exact spacing is checked where every
+        // tick between two /tf reached this subscriber.
+        let ms = |ns: i64| (ns + 500_000).div_euclid(1_000_000);
+        let ticks: std::collections::HashSet<i64> = states.iter().map(|s| ms(s.header.stamp.as_nanos())).collect();
+        const PERIOD_NS: i64 = 1_000_000_000 / 30;
+        let mut whole = 0;
         for w in tfs.windows(2) {
-            let dt = w[1].transforms[0].header.stamp.as_nanos() - w[0].transforms[0].header.stamp.as_nanos();
-            assert!((33_000_000..=34_000_000).contains(&dt), "/tf every 1/30 s: {dt} ns");
+            let (a, b) = (
+                w[0].transforms[0].header.stamp.as_nanos(),
+                w[1].transforms[0].header.stamp.as_nanos(),
+            );
+            assert!(
+                b / PERIOD_NS > a / PERIOD_NS,
+                "two /tf in one 1/30 s period: {a} and {b} ns"
+            );
+            if (ms(a)..=ms(b)).all(|t| ticks.contains(&t)) {
+                let due = (a / PERIOD_NS + 1) * PERIOD_NS;
+                assert!(
+                    (due..due + 1_000_000).contains(&b),
+                    "/tf at {a} ns, then {b} ns, not at the first tick from {due} ns"
+                );
+                whole += 1;
+            }
         }
+        assert!(whole >= 10, "only {whole} /tf intervals with every tick received");
         for m in tfs.iter() {
             let ts = &m.transforms[0];
             assert_eq!(
@@ -958,6 +985,7 @@ fn gear_markers_and_tf_follow_the_telemetry_and_the_parameters() {
 /// while the cumulative counts stay.
 #[test]
 fn diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window() {
+    let _one = FLAT_OUT.lock();
     if reexec_in_netns("diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window") {
         return;
     }
@@ -1053,4 +1081,100 @@ fn diagnostics_level_warns_while_ticks_overrun_and_clears_after_the_window() {
         libc_kill(node.id() as i32, 15);
     }
     assert!(node.wait().unwrap().success());
+}
+
+/// A node that cannot keep up (a real-time factor above what the machine
+/// manages) never sleeps. With SCHED_FIFO kept, it used up the kernel's
+/// real-time budget, and the throttling that followed stalled a second
+/// node's DDS thread for 0.9 s (`/tf` of that node skipped 27 periods;
+/// CI of the stop before, and 6 of 6 runs of the two tests together; this
+/// test, with SCHED_FIFO kept, did not end in 10 minutes). It now gives
+/// SCHED_FIFO up while it hardly sleeps, and retakes it after.
+#[test]
+fn a_node_that_cannot_keep_up_does_not_stall_another() {
+    let _one = FLAT_OUT.lock();
+    if reexec_in_netns("a_node_that_cannot_keep_up_does_not_stall_another") {
+        return;
+    }
+    watchdog(300);
+    let mut c = Client::new();
+    let diag = c.sub::<DiagnosticArray>("/", "diagnostics", "diagnostic_msgs", "DiagnosticArray", &qos());
+    // The paced node's (the other's is remapped away).
+    let tf = c.sub::<TFMessage>("/", "tf", "tf2_msgs", "TFMessage", &qos());
+    let status_of = |node: &str| {
+        let name = format!("{node}: simulation");
+        move |d: &DiagnosticArray| d.status.iter().find(|s| s.name == name).cloned()
+    };
+    let get = |s: &DiagnosticStatus, key: &str| -> String {
+        let kv = s.values.iter().find(|kv| kv.key == key);
+        kv.map_or_else(|| panic!("no {key} in {s:?}"), |kv| kv.value.clone())
+    };
+    let mut flat_out = start_node(&[
+        "--ros-args",
+        "-r",
+        "__ns:=/flat_out",
+        "-r",
+        "__node:=flat_out",
+        "-p",
+        "simulation.real_time_factor:=1000.0",
+        "-p",
+        "simulation.publish_rate_hz:=10.0",
+        "-r",
+        "/tf:=/flat_out/tf",
+    ]);
+    // Flat out for a while (every tick overran in its window) before the other starts.
+    let behind = status_of("flat_out");
+    let start = Instant::now();
+    let warn = loop {
+        if let Some(s) = drain(&diag)
+            .iter()
+            .filter_map(&behind)
+            .find(|s| s.level == DiagnosticStatus::WARN)
+        {
+            break s;
+        }
+        assert!(start.elapsed() < PATIENCE, "the flat-out node never warned");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut paced = start_node(&[]);
+    let (mut tfs, mut last_paced, mut last_behind) = (Vec::new(), None, warn);
+    let paced_status = status_of("gearbox_sim");
+    let start = Instant::now();
+    // About 3 s of the paced node's time, while the other goes on flat out.
+    while tfs.len() < 90 {
+        tfs.extend(drain(&tf));
+        for d in drain(&diag) {
+            last_paced = paced_status(&d).or(last_paced);
+            last_behind = behind(&d).unwrap_or(last_behind);
+        }
+        assert!(start.elapsed() < PATIENCE, "{} /tf in {PATIENCE:?}", tfs.len());
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let still_behind = last_behind;
+    let stamps: Vec<i64> = tfs.iter().map(|m| m.transforms[0].header.stamp.as_nanos()).collect();
+    // A sample or two dropped under load (counted) may skip a period; the
+    // stall was 27 of them.
+    let gaps: Vec<i64> = stamps
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|dt| !(33_000_000..=34_000_000).contains(dt))
+        .collect();
+    assert!(
+        gaps.iter().all(|dt| *dt < 200_000_000),
+        "the paced node's /tf stalled: gaps {gaps:?} ns"
+    );
+    // Where SCHED_FIFO is granted (root), the flat-out node gave it up.
+    if last_paced
+        .as_ref()
+        .is_some_and(|s| get(s, "realtime_priority") == "true")
+    {
+        assert_eq!(get(&still_behind, "realtime_priority"), "false", "{still_behind:?}");
+        assert!(get(&still_behind, "realtime_priority_yields").parse::<u64>().unwrap() >= 1);
+    }
+    for n in [&mut paced, &mut flat_out] {
+        unsafe {
+            libc_kill(n.id() as i32, 15);
+        }
+        assert!(n.wait().unwrap().success());
+    }
 }

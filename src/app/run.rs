@@ -59,10 +59,7 @@ pub(super) fn run_node(
                 }
             }
             "__node" | "__name" => settings.node_name = to.clone(),
-            _ => settings.remaps.push((
-                from.trim_start_matches('~').trim_start_matches('/').to_string(),
-                to.clone(),
-            )),
+            _ => settings.remaps.push((from.clone(), to.clone())),
         }
     }
     let s = &cfg.simulation;

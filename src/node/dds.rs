@@ -37,7 +37,8 @@ pub struct NodeSettings {
     pub namespace: String,
     /// Node name (`-r __node:=`), default `gearbox_sim`.
     pub node_name: String,
-    /// Topic remaps `from:=to` on base names.
+    /// Topic remaps `from:=to`, resolved as rcl does (relative names under
+    /// the namespace, `~/` under the node).
     pub remaps: Vec<(String, String)>,
     /// `header.frame_id` of the telemetry.
     pub frame_id: String,
@@ -385,27 +386,29 @@ pub(super) fn run(
         .map_err(|e| NodeError::Dds(e.to_string()))?;
 
     let ns = settings.namespace.clone();
-    let remap = |base: &str| {
-        settings
-            .remaps
-            .iter()
-            .find(|(f, _)| f == base)
-            .map(|(_, t)| t.clone())
-            .unwrap_or_else(|| base.to_string())
+    // ROS 2 name resolution: a relative name is under the namespace, `~/`
+    // under the node; a remap `from:=to` applies where `from` resolves to
+    // the topic's resolved name (so `-r /tf:=tf` works, as with rcl).
+    let node_fqn = node.fully_qualified_name();
+    let resolve = |n: &str| -> String {
+        if n.starts_with('/') {
+            n.to_string()
+        } else if let Some(private) = n.strip_prefix("~/") {
+            format!("{}/{private}", node_fqn.trim_end_matches('/'))
+        } else {
+            format!("{}/{n}", ns.trim_end_matches('/'))
+        }
     };
     let name = |base: &str| -> Result<Name, NodeError> {
-        let target = remap(base);
-        match target.strip_prefix('/') {
-            Some(abs) => {
-                let (n, b) = abs
-                    .rsplit_once('/')
-                    .map(|(n, b)| (format!("/{n}"), b.to_string()))
-                    .unwrap_or(("/".into(), abs.to_string()));
-                Name::new(&n, &b)
-            }
-            None => Name::new(&ns, &target),
-        }
-        .map_err(|e| NodeError::Environment(format!("topic name {target}: {e:?}")))
+        let full = resolve(base);
+        let target = settings
+            .remaps
+            .iter()
+            .find(|(f, _)| resolve(f) == full)
+            .map_or(full, |(_, t)| resolve(t));
+        let (n, b) = target.rsplit_once('/').unwrap_or(("", &target));
+        Name::new(if n.is_empty() { "/" } else { n }, b)
+            .map_err(|e| NodeError::Environment(format!("topic name {target}: {e:?}")))
     };
     let mut types = TypeRegistry::default();
     macro_rules! publisher {
@@ -742,6 +745,7 @@ pub(super) fn run(
                 paused,
                 disconnected,
                 fault,
+                &settings.node_name,
             );
             if recorder.is_some() {
                 offer(
@@ -1101,6 +1105,7 @@ fn diagnostics(
     paused: bool,
     stopped: bool,
     fault: bool,
+    node_name: &str,
 ) -> DiagnosticArray {
     let c = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed).to_string();
     let t = counters.sim_time_ns.load(Ordering::Relaxed) as f64 * 1e-9;
@@ -1156,6 +1161,10 @@ fn diagnostics(
         KeyValue {
             key: "realtime_priority".into(),
             value: counters.realtime_priority.load(Ordering::Relaxed).to_string(),
+        },
+        KeyValue {
+            key: "realtime_priority_yields".into(),
+            value: c(&counters.realtime_priority_yields),
         },
     ];
     // What the level is judged on (see `health`): the last few seconds.
@@ -1241,7 +1250,9 @@ fn diagnostics(
         header: Header::at(t, ""),
         status: vec![DiagnosticStatus {
             level,
-            name: "gearbox_sim: simulation".into(),
+            // diagnostic_updater's "node: task", so that the nodes of a
+            // multi-turbine set-up stay apart in the aggregator.
+            name: format!("{node_name}: simulation"),
             message,
             hardware_id: "gearbox_sim".into(),
             values,

@@ -126,8 +126,11 @@ pub struct Counters {
     /// Items the live Rerun stream could not keep up with: ticks (each with
     /// its vibration batch) and commands.
     pub viz_dropped: AtomicU64,
-    /// The physics thread runs with SCHED_FIFO priority.
+    /// The physics thread runs with SCHED_FIFO priority now.
     pub realtime_priority: AtomicBool,
+    /// How often the physics thread gave SCHED_FIFO up, running behind
+    /// with too little idle time (`rt::FifoWhileIdle`).
+    pub realtime_priority_yields: AtomicU64,
     /// Memory lock and CPU placement applied.
     pub realtime: std::sync::Mutex<rt::RealtimeSetup>,
     /// Page faults and preemptions of the physics thread since its first
@@ -177,6 +180,8 @@ pub struct RunReport {
     pub physics_minor_faults: u64,
     pub physics_major_faults: u64,
     pub physics_preemptions: u64,
+    /// See `Counters::realtime_priority_yields`.
+    pub realtime_priority_yields: u64,
     /// See `Counters::warmed_regimes`.
     pub warmed_regimes: u64,
     pub warm_requests_skipped: u64,
@@ -359,6 +364,7 @@ pub fn run(
         physics_minor_faults: counters.physics_minor_faults.load(Ordering::Relaxed),
         physics_major_faults: counters.physics_major_faults.load(Ordering::Relaxed),
         physics_preemptions: counters.physics_preemptions.load(Ordering::Relaxed),
+        realtime_priority_yields: counters.realtime_priority_yields.load(Ordering::Relaxed),
         warmed_regimes: counters.warmed_regimes.load(Ordering::Relaxed),
         warm_requests_skipped: counters.warm_requests_skipped.load(Ordering::Relaxed),
         fault,

@@ -90,9 +90,8 @@ fn run_inner(
             }
         }
     }
-    counters
-        .realtime_priority
-        .store(rt::raise_priority(20), Ordering::Relaxed);
+    let mut fifo = rt::FifoWhileIdle::start(20, Instant::now());
+    counters.realtime_priority.store(fifo.is_fifo(), Ordering::Relaxed);
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // The configured faults are the first ground truth the faults topic carries.
     share_faults(&sim, counters);
@@ -217,7 +216,10 @@ fn run_inner(
         }
         if paused && steps_pending == 0 {
             // Idle without spinning; controls wake us within 5 ms.
+            let asleep = Instant::now();
             std::thread::sleep(Duration::from_millis(5));
+            fifo.slept(asleep.elapsed());
+            check_fifo(&mut fifo, counters);
             continue;
         }
         let stepping = paused && steps_pending > 0;
@@ -272,7 +274,7 @@ fn run_inner(
         if rtf > 0.0 && !stepping {
             let due = origin_wall + Duration::from_secs_f64((t - origin_sim) / rtf);
             if Instant::now() < due {
-                sleep_until(due);
+                fifo.slept(sleep_until(due));
             }
             lateness_ns = Instant::now().saturating_duration_since(due).as_nanos() as u64;
             if lateness_ns > (tick_secs / rtf * 1e9) as u64 {
@@ -303,6 +305,7 @@ fn run_inner(
                 }
             }
         }
+        check_fifo(&mut fifo, counters);
         if rtf > 0.0 {
             let drift = (t - origin_sim) - origin_wall.elapsed().as_secs_f64() * rtf;
             counters.drift_ns.store((drift * 1e9) as i64, Ordering::Relaxed);
@@ -405,15 +408,29 @@ fn blowup(e: &SimError, t: f64) -> Fault {
 /// at p99; what exceeds 150 us (0.04-0.7% of sleeps) is mostly beyond 300 us
 /// (the platform holding the CPU for milliseconds), which no margin short
 /// of spinning the whole tick would cover.
-fn sleep_until(due: Instant) {
+/// Returns how long it slept (without the spin at the end).
+fn sleep_until(due: Instant) -> Duration {
     const SPIN: Duration = Duration::from_micros(150);
     let now = Instant::now();
+    let mut slept = Duration::ZERO;
     if due > now + SPIN {
         std::thread::sleep(due - now - SPIN);
+        slept = now.elapsed();
     }
     while Instant::now() < due {
         std::hint::spin_loop();
     }
+    slept
+}
+
+/// Gives up or retakes SCHED_FIFO by the last window's idle time (see
+/// [`rt::FifoWhileIdle`]) and reports it.
+fn check_fifo(fifo: &mut rt::FifoWhileIdle, counters: &Counters) {
+    fifo.check(Instant::now());
+    counters.realtime_priority.store(fifo.is_fifo(), Ordering::Relaxed);
+    counters
+        .realtime_priority_yields
+        .store(fifo.yields(), Ordering::Relaxed);
 }
 
 /// How far `prewarm` runs: one carrier cycle, at most 10 s; with a tooth

@@ -385,6 +385,120 @@ pub fn raise_priority(priority: i32) -> bool {
     }
 }
 
+/// Gives up the calling thread's SCHED_FIFO while it leaves its CPU too
+/// little idle time, and takes it back once it sleeps again. Linux lets
+/// real-time threads run `sched_rt_runtime_us` of every `sched_rt_period_us`
+/// (95% by default) and past that throttles them, the DDS threads of this
+/// and other nodes included, for up to most of a second: a physics thread
+/// that cannot keep up (a real-time factor above what the machine manages)
+/// never sleeps and would cause exactly that.
+#[derive(Debug)]
+pub struct FifoWhileIdle {
+    priority: i32,
+    /// Whether SCHED_FIFO was granted at the start (only then is it retaken).
+    granted: bool,
+    fifo: bool,
+    /// Most busy share of a window that keeps SCHED_FIFO; `None`: the
+    /// kernel does not throttle, so it is never given up.
+    max_busy: Option<f64>,
+    window_start: std::time::Instant,
+    idle: std::time::Duration,
+    yields: u64,
+}
+
+/// Windows over which the busy share is judged: short against the
+/// kernel's 1 s period, long against a tick.
+const FIFO_WINDOW: std::time::Duration = std::time::Duration::from_millis(100);
+
+impl FifoWhileIdle {
+    /// Asks for SCHED_FIFO at `priority` for the calling thread.
+    pub fn start(priority: i32, now: std::time::Instant) -> Self {
+        let granted = raise_priority(priority);
+        FifoWhileIdle {
+            priority,
+            granted,
+            fifo: granted,
+            max_busy: rt_runtime_share().map(|share| share - 0.05),
+            window_start: now,
+            idle: std::time::Duration::ZERO,
+            yields: 0,
+        }
+    }
+
+    /// Time the thread spent asleep (a spin-wait is not idle: the kernel
+    /// counts it against the budget).
+    pub fn slept(&mut self, d: std::time::Duration) {
+        self.idle += d;
+    }
+
+    /// At the end of each tick; at most one syscall per window.
+    pub fn check(&mut self, now: std::time::Instant) {
+        let span = now.saturating_duration_since(self.window_start);
+        if span < FIFO_WINDOW {
+            return;
+        }
+        let busy = 1.0 - self.idle.as_secs_f64() / span.as_secs_f64();
+        match fifo_decision(self.granted, self.fifo, busy, self.max_busy) {
+            Some(false) if lower_priority() => {
+                self.fifo = false;
+                self.yields += 1;
+            }
+            Some(true) => self.fifo = raise_priority(self.priority),
+            _ => {}
+        }
+        self.window_start = now;
+        self.idle = std::time::Duration::ZERO;
+    }
+
+    /// Whether the thread holds SCHED_FIFO now.
+    pub fn is_fifo(&self) -> bool {
+        self.fifo
+    }
+
+    /// How often it gave SCHED_FIFO up.
+    pub fn yields(&self) -> u64 {
+        self.yields
+    }
+}
+
+/// `Some(new state)` when a window with this busy share should change it.
+fn fifo_decision(granted: bool, fifo: bool, busy: f64, max_busy: Option<f64>) -> Option<bool> {
+    let max = max_busy?;
+    match (fifo, busy > max) {
+        (true, true) => Some(false),
+        (false, false) if granted => Some(true),
+        _ => None,
+    }
+}
+
+/// `sched_rt_runtime_us / sched_rt_period_us`; `None` when unlimited (-1).
+/// Unreadable: the kernel's default, 0.95.
+fn rt_runtime_share() -> Option<f64> {
+    let read = |f: &str| -> Option<f64> { std::fs::read_to_string(f).ok()?.trim().parse().ok() };
+    match (
+        read("/proc/sys/kernel/sched_rt_runtime_us"),
+        read("/proc/sys/kernel/sched_rt_period_us"),
+    ) {
+        (Some(r), _) if r < 0.0 => None,
+        (Some(r), Some(p)) if p > 0.0 => Some(r / p).filter(|s| *s < 1.0),
+        _ => Some(0.95),
+    }
+}
+
+/// Back to normal (SCHED_OTHER) scheduling of the calling thread.
+fn lower_priority() -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: plain syscall on the calling thread with a valid param.
+        unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) == 0 }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        false
+    }
+}
+
 /// Page faults and context switches of the calling thread so far.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct ThreadCounts {
@@ -418,6 +532,19 @@ mod tests {
 
     fn free(_: usize) -> bool {
         true
+    }
+
+    #[test]
+    fn fifo_is_given_up_while_the_thread_hardly_sleeps_and_retaken_after() {
+        let max = Some(0.9);
+        assert_eq!(fifo_decision(true, true, 0.95, max), Some(false));
+        assert_eq!(fifo_decision(true, true, 0.5, max), None);
+        assert_eq!(fifo_decision(true, false, 0.95, max), None);
+        assert_eq!(fifo_decision(true, false, 0.5, max), Some(true));
+        // Never granted: never asked for again.
+        assert_eq!(fifo_decision(false, false, 0.5, max), None);
+        // The kernel does not throttle: kept however busy.
+        assert_eq!(fifo_decision(true, true, 1.0, None), None);
     }
 
     #[test]
