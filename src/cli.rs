@@ -235,6 +235,9 @@ pub struct RecordArgs {
     /// Topic namespace of the telemetry topics.
     #[arg(long, value_name = "NS", default_value = "/gearbox")]
     pub namespace: String,
+    /// `run`'s topic remaps, resolved (see `SinkOptions::remaps`).
+    #[arg(skip)]
+    pub remaps: Vec<(String, String)>,
     /// Record only topics matching these patterns (`*` wildcard; repeatable).
     #[arg(long = "include", value_name = "TOPIC")]
     pub include: Vec<String>,
@@ -254,8 +257,11 @@ pub struct RecordArgs {
     pub compression: CompressionArg,
 }
 
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+/// `--compression`, and a sweep file's `compression`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum CompressionArg {
+    #[default]
     Zstd,
     Lz4,
     None,
@@ -305,6 +311,7 @@ impl RecordArgs {
         }
         let sink = SinkOptions {
             namespace: self.namespace.clone(),
+            remaps: self.remaps.clone(),
             every_ticks,
             include: self.include.clone(),
             exclude: self.exclude.clone(),

@@ -678,6 +678,10 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
         dir.to_str().unwrap(),
         "--flush-interval-ms",
         "200",
+        // Recorded under the name published (rcl's resolution: /gearbox/tf).
+        "--ros-args",
+        "-r",
+        "/tf:=tf",
     ]);
     let start = Instant::now();
     while drain(&tooth).is_empty() {
@@ -753,7 +757,8 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
             }
         }
     }
-    let tf = count("/tf");
+    let tf = count("/gearbox/tf");
+    assert_eq!(count("/tf"), 0, "remapped: {info}");
     assert!(
         tf > 0 && (tf as i64 - periods.len() as i64).abs() <= 1,
         "{tf} /tf for {} periods holding one of the {ticks} recorded ticks",
@@ -777,7 +782,7 @@ fn run_records_everything_published_and_received_and_finalizes_on_sigint() {
         "{scan} {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert_eq!(scan["per_topic"]["/tf"].as_u64(), Some(tf), "{scan}");
+    assert_eq!(scan["per_topic"]["/gearbox/tf"].as_u64(), Some(tf), "{scan}");
     assert_eq!(scan["per_topic"]["/gearbox/gear_markers"].as_u64(), Some(tf), "{scan}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -379,6 +379,10 @@ fn bad_sweep_files_are_refused_naming_the_field() {
             "grid:\n  operating.carrier_torque_n_m: [1.0]\n",
             "`duration_s` is missing",
         ),
+        (
+            "duration_s: 1\ncompression: gzip\ngrid:\n  operating.carrier_torque_n_m: [1.0]\n",
+            "compression: unknown variant `gzip`, expected one of `zstd`, `lz4`, `none`",
+        ),
     ];
     for (i, (text, want)) in cases.iter().enumerate() {
         let f = write(&d.join(format!("bad{i}.yaml")), text);
@@ -465,6 +469,27 @@ grid:
     let labels: serde_json::Value = serde_json::from_str(&m[2][col("faults")]).unwrap();
     assert_eq!(labels[0]["name"], "crack1", "{labels}");
     assert_eq!(labels[0]["severity"], 0.3, "{labels}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A sweep file's `compression` reaches every case's bag.
+#[test]
+fn a_sweep_file_chooses_the_compression_of_its_bags() {
+    let d = tempdir("compression");
+    for (key, want) in [("", "zstd"), ("compression: lz4\n", "lz4"), ("compression: none\n", "")] {
+        let file = write(
+            &d.join("s.yaml"),
+            &format!("duration_s: 0.1\n{key}grid:\n  operating.carrier_torque_n_m: [1.8e5]\n"),
+        );
+        let out = d.join(format!("out-{want}"));
+        ok(&["sweep", file.to_str().unwrap(), "--output", out.to_str().unwrap()]);
+        let buf = std::fs::read(out.join("bags/case_00000/case_00000_0.mcap")).unwrap();
+        let s = mcap::Summary::read(&buf).unwrap().expect("summary");
+        assert!(
+            !s.chunk_indexes.is_empty() && s.chunk_indexes.iter().all(|c| c.compression == want),
+            "{key:?}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -199,11 +199,12 @@ fn record_case(plan: &Plan, case: usize, out: &Path) -> Result<Row> {
         max_file_duration_secs: None,
         on_write_error: OnWriteErrorArg::Stop,
         namespace: "/gearbox".into(),
+        remaps: vec![],
         include: vec![],
         exclude: vec![],
         seed: Some(c.seed),
         no_sync: false,
-        compression: crate::cli::CompressionArg::Zstd,
+        compression: plan.compression,
     };
     // The case's seed drives the scenario's randomness (its turbulence).
     let scenario = match &plan.scenario {

@@ -386,26 +386,11 @@ pub(super) fn run(
         .map_err(|e| NodeError::Dds(e.to_string()))?;
 
     let ns = settings.namespace.clone();
-    // ROS 2 name resolution: a relative name is under the namespace, `~/`
-    // under the node; a remap `from:=to` applies where `from` resolves to
-    // the topic's resolved name (so `-r /tf:=tf` works, as with rcl).
     let node_fqn = node.fully_qualified_name();
-    let resolve = |n: &str| -> String {
-        if n.starts_with('/') {
-            n.to_string()
-        } else if let Some(private) = n.strip_prefix("~/") {
-            format!("{}/{private}", node_fqn.trim_end_matches('/'))
-        } else {
-            format!("{}/{n}", ns.trim_end_matches('/'))
-        }
-    };
+    // As rcl resolves them: `-r /tf:=tf` moves /tf into the namespace.
+    let remaps = crate::ros::names::resolve_remaps(&settings.remaps, &ns, &node_fqn);
     let name = |base: &str| -> Result<Name, NodeError> {
-        let full = resolve(base);
-        let target = settings
-            .remaps
-            .iter()
-            .find(|(f, _)| resolve(f) == full)
-            .map_or(full, |(_, t)| resolve(t));
+        let target = crate::ros::names::remapped(crate::ros::names::resolve(base, &ns, &node_fqn), &remaps);
         let (n, b) = target.rsplit_once('/').unwrap_or(("", &target));
         Name::new(if n.is_empty() { "/" } else { n }, b)
             .map_err(|e| NodeError::Environment(format!("topic name {target}: {e:?}")))

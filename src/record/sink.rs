@@ -33,6 +33,9 @@ pub struct SinkOptions {
     pub include: Vec<String>,
     /// Patterns of topics not to record (applied after `include`).
     pub exclude: Vec<String>,
+    /// The node's topic remaps, both sides resolved (`ros::names`): the
+    /// bag holds the names the node publishes.
+    pub remaps: Vec<(String, String)>,
 }
 
 impl Default for SinkOptions {
@@ -43,6 +46,7 @@ impl Default for SinkOptions {
             every_ticks: 1,
             include: vec![],
             exclude: vec![],
+            remaps: vec![],
         }
     }
 }
@@ -54,13 +58,10 @@ impl SinkOptions {
         (record_rate_hz > 0.0 && k >= 1.0 && (k - k.round()).abs() < 1e-9).then(|| k.round() as u64)
     }
 
-    /// Full topic name of a relative one.
+    /// Full topic name of a relative one, after the remaps.
     pub fn topic(&self, relative: &str) -> String {
-        if relative.starts_with('/') {
-            relative.to_string()
-        } else {
-            format!("{}/{relative}", self.namespace.trim_end_matches('/'))
-        }
+        let full = crate::ros::names::resolve(relative, &self.namespace, "");
+        crate::ros::names::remapped(full, &self.remaps)
     }
 
     pub fn wants(&self, topic: &str) -> bool {

@@ -4,6 +4,7 @@
 
 pub mod faults;
 pub mod markers;
+pub mod names;
 pub mod schema_check;
 pub mod type_description;
 pub mod wire;

@@ -25,6 +25,9 @@ struct SweepFile {
     #[serde(default)]
     seed: u64,
     record_rate_hz: Option<f64>,
+    /// Chunk compression of the bags: zstd (default), lz4 or none.
+    #[serde(default)]
+    compression: crate::cli::CompressionArg,
     /// Overrides of every case.
     #[serde(default)]
     set: Mapping,
@@ -89,6 +92,7 @@ pub struct Plan {
     pub duration_carrier_cycles: Option<f64>,
     pub seed: u64,
     pub record_rate_hz: Option<f64>,
+    pub compression: crate::cli::CompressionArg,
     /// `set:` overrides, applied before the case's own.
     pub fixed: Vec<(String, Value)>,
     pub parameters: Vec<Parameter>,
@@ -200,6 +204,7 @@ impl Plan {
             duration_carrier_cycles: file.duration_carrier_cycles,
             seed: file.seed,
             record_rate_hz: file.record_rate_hz,
+            compression: file.compression,
             fixed,
             parameters,
             cases,
