@@ -90,8 +90,6 @@ fn run_inner(
             }
         }
     }
-    let mut fifo = rt::FifoWhileIdle::start(20, Instant::now());
-    counters.realtime_priority.store(fifo.is_fifo(), Ordering::Relaxed);
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     // The configured faults are the first ground truth the faults topic carries.
     share_faults(&sim, counters);
@@ -121,6 +119,10 @@ fn run_inner(
         .clone()
         .map(|s| Player::new(s, config.faults.clone(), tick_secs));
     let thread_counts = ThreadCountsSince::start(counters);
+    // After the prewarm, which is no real-time work (seconds of it at
+    // SCHED_FIFO would spend the kernel's budget).
+    let mut fifo = rt::FifoWhileIdle::start(20, Instant::now());
+    counters.realtime_priority.store(fifo.is_fifo(), Ordering::Relaxed);
     loop {
         if shutdown.load(Ordering::Relaxed) {
             return Ok(());
