@@ -82,7 +82,7 @@ pub(super) fn run_node(
             let mut rec_args = record_args.clone();
             // The bag's topic names are the ones the node publishes.
             rec_args.namespace = settings.namespace.clone();
-            let node_fqn = format!("{}/{}", settings.namespace.trim_end_matches('/'), settings.node_name);
+            let node_fqn = crate::ros::names::node_fqn(&settings.namespace, &settings.node_name);
             rec_args.remaps = crate::ros::names::resolve_remaps(&settings.remaps, &settings.namespace, &node_fqn);
             let stop_on_error = matches!(rec_args.on_write_error, crate::cli::OnWriteErrorArg::Stop);
             let recorder = start_recording(&cfg, scenario.as_ref(), dir, &rec_args)

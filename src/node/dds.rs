@@ -386,7 +386,8 @@ pub(super) fn run(
         .map_err(|e| NodeError::Dds(e.to_string()))?;
 
     let ns = settings.namespace.clone();
-    let node_fqn = node.fully_qualified_name();
+    // As the recording resolves them (`app::run`).
+    let node_fqn = crate::ros::names::node_fqn(&ns, &settings.node_name);
     // As rcl resolves them: `-r /tf:=tf` moves /tf into the namespace.
     let remaps = crate::ros::names::resolve_remaps(&settings.remaps, &ns, &node_fqn);
     let name = |base: &str| -> Result<Name, NodeError> {

@@ -426,9 +426,11 @@ fn sleep_until(due: Instant) -> Duration {
 }
 
 /// Gives up or retakes SCHED_FIFO by the last window's idle time (see
-/// [`rt::FifoWhileIdle`]) and reports it.
+/// [`rt::FifoWhileIdle`]) and reports it once per window.
 fn check_fifo(fifo: &mut rt::FifoWhileIdle, counters: &Counters) {
-    fifo.check(Instant::now());
+    if !fifo.check(Instant::now()) {
+        return;
+    }
     counters.realtime_priority.store(fifo.is_fifo(), Ordering::Relaxed);
     counters
         .realtime_priority_yields

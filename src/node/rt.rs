@@ -431,11 +431,12 @@ impl FifoWhileIdle {
         self.idle += d;
     }
 
-    /// At the end of each tick; at most one syscall per window.
-    pub fn check(&mut self, now: std::time::Instant) {
+    /// At the end of each tick; at most one syscall per window. Returns
+    /// whether a window ended (the state may then have changed).
+    pub fn check(&mut self, now: std::time::Instant) -> bool {
         let span = now.saturating_duration_since(self.window_start);
         if span < FIFO_WINDOW {
-            return;
+            return false;
         }
         let busy = 1.0 - self.idle.as_secs_f64() / span.as_secs_f64();
         match fifo_decision(self.granted, self.fifo, busy, self.max_busy) {
@@ -448,6 +449,7 @@ impl FifoWhileIdle {
         }
         self.window_start = now;
         self.idle = std::time::Duration::ZERO;
+        true
     }
 
     /// Whether the thread holds SCHED_FIFO now.

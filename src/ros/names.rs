@@ -13,6 +13,11 @@ pub fn resolve(name: &str, namespace: &str, node_fqn: &str) -> String {
     }
 }
 
+/// The fully qualified name of node `node` in `namespace`.
+pub fn node_fqn(namespace: &str, node: &str) -> String {
+    format!("{}/{node}", namespace.trim_end_matches('/'))
+}
+
 /// `from:=to` remaps with both sides resolved.
 pub fn resolve_remaps(remaps: &[(String, String)], namespace: &str, node_fqn: &str) -> Vec<(String, String)> {
     remaps
@@ -36,6 +41,8 @@ mod tests {
     #[test]
     fn names_resolve_and_remap_as_in_rcl() {
         let (ns, node) = ("/farm/t7", "/farm/t7/gearbox_sim");
+        assert_eq!(node_fqn(ns, "gearbox_sim"), node);
+        assert_eq!(node_fqn("/", "gearbox_sim"), "/gearbox_sim");
         assert_eq!(resolve("state", ns, node), "/farm/t7/state");
         assert_eq!(resolve("/tf", ns, node), "/tf");
         assert_eq!(
