@@ -638,3 +638,87 @@ fn fault_changes_between_recorded_ticks_are_recorded() {
     assert_eq!(sparse.0.len(), 10 * 7 + fs.len());
     let _ = std::fs::remove_dir_all(d);
 }
+
+/// The faults messages of a bag, decoded, in log order.
+fn fault_states(bag: &Bag) -> Vec<gearbox_sim::ros::faults::FaultState> {
+    bag.0
+        .iter()
+        .filter(|(t, ..)| t.ends_with("/faults"))
+        .map(|(_, _, d)| {
+            cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&d[4..])
+                .unwrap()
+                .0
+        })
+        .collect()
+}
+
+/// Regression: `run --scenario` published the configured faults only, at
+/// the start, and never the scenario's (its list, onsets, growth): the
+/// faults topic, ground truth, said "no fault" while a crack grew. It now
+/// carries what `simulate` records for the same scenario, message for
+/// message (the stamps are simulation time in both).
+#[test]
+fn run_publishes_the_scenario_faults_as_simulate_records_them() {
+    if common::reexec_in_netns("run_publishes_the_scenario_faults_as_simulate_records_them") {
+        return;
+    }
+    let yaml = "seed: 1\nduration_s: 1.0\ngrowth_update_s: 0.25\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.2, fault: c, duration_s: 0.6, to_severity: 0.4 }\n";
+    let p = scenario_file("run-faults", yaml, &[]);
+    let dir = p.parent().unwrap().join("bag");
+    let out = common::bin()
+        .args(["run", "--quiet", "--scenario", p.to_str().unwrap()])
+        .args(["--record", dir.to_str().unwrap(), "--no-sync"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let run = fault_states(&read_bag(&dir));
+    let simulated = fault_states(&simulate_bag(&p, &p.parent().unwrap().join("sim-bag"), &[]));
+    // The start (the crack pending), then each growth update.
+    assert!(run.len() >= 4, "{} faults messages: {run:?}", run.len());
+    let first = &run[0];
+    assert_eq!((first.header.stamp.sec, first.header.stamp.nanosec), (0, 0));
+    assert_eq!(first.faults.len(), 1, "{first:?}");
+    assert_eq!((first.faults[0].name.as_str(), first.faults[0].onset_s), ("c", 0.2));
+    let last = run.last().unwrap();
+    assert!(last.faults[0].severity > 0.3, "{last:?}");
+    assert_eq!(run, simulated, "run and simulate disagree on the ground truth");
+    let _ = std::fs::remove_dir_all(p.parent().unwrap());
+}
+
+/// A scenario's tooth fault is warmed before its onset: the start-up
+/// prewarm runs with the scenario's fault list (set after it, the list
+/// threw the prewarm away at the first tick), and the regimes of an onset
+/// past the prewarm's 10 s are built ahead on the warmer's thread. Before,
+/// a crack at 11 s had all its 243 regimes built between ticks, after the
+/// onset, in real time.
+#[test]
+fn run_builds_a_scenario_crack_s_regimes_before_its_onset() {
+    if common::reexec_in_netns("run_builds_a_scenario_crack_s_regimes_before_its_onset") {
+        return;
+    }
+    let yaml = "seed: 1\nduration_s: 12.0\ntimeline:\n  - fault: { at_s: 11.0, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.3 }\n";
+    let p = scenario_file("run-warm", yaml, &[]);
+    let report = p.with_extension("json");
+    let out = common::bin()
+        .args(["run", "--quiet", "--no-record", "--scenario", p.to_str().unwrap()])
+        .args(["--report-json", report.to_str().unwrap()])
+        // 6 s of wall time; the warm-up needs well under one.
+        .args(["--ros-args", "-p", "simulation.real_time_factor:=2.0"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let (warmed, built) = (
+        r["warmed_regimes"].as_u64().unwrap(),
+        r["regimes_built"].as_u64().unwrap(),
+    );
+    assert!(
+        warmed >= 200,
+        "{warmed} regimes warmed ahead, {built} built between ticks"
+    );
+    assert!(
+        built <= 20,
+        "{built} regimes built between ticks, {warmed} warmed ahead"
+    );
+    let _ = std::fs::remove_dir_all(p.parent().unwrap());
+}

@@ -1181,6 +1181,7 @@ fn diagnostics(
         kv("physics_preemptions", n(&counters.physics_preemptions)),
         kv("warmed_regimes", n(&counters.warmed_regimes)),
         kv("warm_requests_skipped", n(&counters.warm_requests_skipped)),
+        kv("regimes_built", n(&counters.regimes_built)),
     ]);
     let ticks = counters.ticks.load(Ordering::Relaxed).max(1);
     values.push(KeyValue {

@@ -143,6 +143,9 @@ pub struct Counters {
     /// requests it could not queue (`node::warmer`).
     pub warmed_regimes: AtomicU64,
     pub warm_requests_skipped: AtomicU64,
+    /// Regime propagators the physics thread built itself, between ticks,
+    /// since the start (or the last reset), prewarm excluded.
+    pub regimes_built: AtomicU64,
     /// Set by the physics thread before it hangs up on a fault.
     pub fault: std::sync::Mutex<Option<String>>,
     /// The model's faults, set by the physics thread at start and on every
@@ -185,6 +188,8 @@ pub struct RunReport {
     /// See `Counters::warmed_regimes`.
     pub warmed_regimes: u64,
     pub warm_requests_skipped: u64,
+    /// See `Counters::regimes_built`.
+    pub regimes_built: u64,
     pub fault: Option<String>,
     /// The bag, when recording.
     pub bag_dir: Option<std::path::PathBuf>,
@@ -367,6 +372,7 @@ pub fn run(
         realtime_priority_yields: counters.realtime_priority_yields.load(Ordering::Relaxed),
         warmed_regimes: counters.warmed_regimes.load(Ordering::Relaxed),
         warm_requests_skipped: counters.warm_requests_skipped.load(Ordering::Relaxed),
+        regimes_built: counters.regimes_built.load(Ordering::Relaxed),
         fault,
         bag_dir: None,
         bag_messages: 0,

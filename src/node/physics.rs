@@ -76,7 +76,7 @@ fn run_inner(
     // The exact samples' period (a fraction of the output's with the anti-alias filter).
     let vib_period = Some(1.0 / (config.sensors.sample_rate_hz * config.sensors.anti_alias_oversampling as f64));
     // Before the pinning and the priority, which it would inherit.
-    let mut warmer = Warmer::spawn(TOOTH_FAULT_PREWARM_SECS, vib_period);
+    let mut warmer = Warmer::spawn(vib_period);
     // Bumped at every change of the fault list: the warmer's results for
     // an older one are stale.
     let mut fault_gen = 0u64;
@@ -90,14 +90,21 @@ fn run_inner(
             }
         }
     }
-    let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
-    // The configured faults are the first ground truth the faults topic carries.
+    let tick_secs = 1.0 / config.simulation.tick_rate_hz;
+    let mut player = opts
+        .scenario
+        .clone()
+        .map(|s| Player::new(s, config.faults.clone(), tick_secs));
+    let mut sim = start(config, player.as_ref(), vib_period)?;
+    // What the prewarm built is not built between ticks.
+    let mut built_before = sim.regimes_built();
+    // Faults `inject_fault` added (and `clear_faults` has not removed): a
+    // scenario's updates of its own faults keep them.
+    let mut injected: Vec<crate::model::Fault> = Vec::new();
+    // The faults at the start (a scenario's among them, pending until their
+    // onsets) are the first ground truth the faults topic carries.
     share_faults(&sim, counters);
-    // Ahead and back (see `prewarm_secs`): the first real-time cycles then
-    // find every regime propagator built.
-    sim.prewarm(prewarm_secs(config, &sim), vib_period)
-        .map_err(|e| Fault::Start(format!("{e:#}")))?;
-    let tick_secs = sim.tick_secs();
+    warm_later_onsets(&mut warmer, fault_gen, &sim, counters);
     let mut vib = Sensors::new(
         &config.sensors,
         sim.model(),
@@ -114,10 +121,6 @@ fn run_inner(
     // The last `carrier_torque` command (the configured torque until one comes).
     let configured_torque = loads.carrier_torque_n_m;
     let mut commanded_torque = configured_torque;
-    let mut player = opts
-        .scenario
-        .clone()
-        .map(|s| Player::new(s, config.faults.clone(), tick_secs));
     let thread_counts = ThreadCountsSince::start(counters);
     // After the prewarm, which is no real-time work (seconds of it at
     // SCHED_FIFO would spend the kernel's budget).
@@ -173,27 +176,29 @@ fn run_inner(
                 }
                 Control::Step => steps_pending += 1,
                 Control::Reset => {
-                    sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
-                    sim.prewarm(prewarm_secs(config, &sim), vib_period)
-                        .map_err(|e| Fault::Start(format!("{e:#}")))?;
-                    loads = sim.model().loads().clone();
-                    commanded_torque = configured_torque;
                     if let Some(p) = player.as_mut() {
                         p.reset();
                     }
+                    sim = start(config, player.as_ref(), vib_period)?;
+                    built_before = sim.regimes_built();
+                    injected.clear();
+                    loads = sim.model().loads().clone();
+                    commanded_torque = configured_torque;
                     vib.restart(0.0);
                     origin_wall = Instant::now();
                     origin_sim = 0.0;
                     counters.resets.fetch_add(1, Ordering::Relaxed);
                     loads_changed = true;
                     fault_gen += 1;
-                    // Back to the configured faults.
+                    // Back to the faults at the start.
                     share_faults(&sim, counters);
+                    warm_later_onsets(&mut warmer, fault_gen, &sim, counters);
                 }
                 Control::InjectFault { fault, reply } => {
                     let r = faults::with_injected(sim.model().faults(), fault, sim.t_secs())
                         .and_then(|(all, f)| sim.set_faults(&all).map(|_| f).map_err(|e| e.to_string()));
-                    if r.is_ok() {
+                    if let Ok(f) = &r {
+                        injected.push(f.clone());
                         share_faults(&sim, counters);
                         fault_gen += 1;
                         warm(&mut warmer, fault_gen, &sim, counters);
@@ -204,7 +209,8 @@ fn run_inner(
                 Control::ClearFaults { names, reply } => {
                     let r = faults::without(sim.model().faults(), &names)
                         .and_then(|(rest, gone)| sim.set_faults(&rest).map(|_| gone).map_err(|e| e.to_string()));
-                    if r.is_ok() {
+                    if let Ok(gone) = &r {
+                        injected.retain(|f| !gone.contains(&f.name));
                         share_faults(&sim, counters);
                         fault_gen += 1;
                         warm(&mut warmer, fault_gen, &sim, counters);
@@ -230,7 +236,9 @@ fn run_inner(
         }
         let compute_start = Instant::now();
         if let Some(p) = player.as_mut() {
-            if apply_scenario(p, &mut sim, &mut loads, commanded_torque - configured_torque)? {
+            if apply_scenario(p, &injected, &mut sim, &mut loads, commanded_torque - configured_torque)? {
+                // Ground truth: the faults topic follows the scenario (onsets, growth).
+                share_faults(&sim, counters);
                 fault_gen += 1;
                 warm(&mut warmer, fault_gen, &sim, counters);
             }
@@ -242,6 +250,9 @@ fn run_inner(
         if let Err(e) = sim.advance_tick(&mut vib) {
             return Err(blowup(&e, sim.t_secs()));
         }
+        counters
+            .regimes_built
+            .store(sim.regimes_built() - built_before, Ordering::Relaxed);
         counters
             .compute_ns
             .fetch_add(compute_start.elapsed().as_nanos() as u64, Ordering::Relaxed);
@@ -326,9 +337,11 @@ fn run_inner(
 /// command the scenario's torque holds and a command shifts it); the
 /// `aero_load` wrench adds as always; an `aero` entry switches the aero
 /// load as the `aero.enabled` parameter does (the later one holds).
-/// Returns whether the fault list changed.
+/// Returns whether the fault list changed; it is the scenario's, then
+/// `injected` (what `inject_fault` added during the run).
 fn apply_scenario(
     p: &mut Player,
+    injected: &[crate::model::Fault],
     sim: &mut Simulation,
     loads: &mut Loads,
     torque_offset_n_m: f64,
@@ -341,13 +354,15 @@ fn apply_scenario(
     if *loads != *sim.model().loads() {
         sim.set_loads(loads.clone());
     }
-    if inputs.faults_changed {
-        sim.set_faults(p.faults()).map_err(|e| Fault::Scenario {
-            t_secs: sim.t_secs(),
-            detail: e.to_string(),
-        })?;
+    if !inputs.faults_changed {
+        return Ok(false);
     }
-    Ok(inputs.faults_changed)
+    // The first tick hands over the list `start` set: no change there.
+    let all: Vec<_> = p.faults().iter().chain(injected).cloned().collect();
+    sim.set_faults(&all).map_err(|e| Fault::Scenario {
+        t_secs: sim.t_secs(),
+        detail: e.to_string(),
+    })
 }
 
 /// Publishes the physics thread's page faults and preemptions since the
@@ -439,6 +454,24 @@ fn check_fifo(fifo: &mut rt::FifoWhileIdle, counters: &Counters) {
 
 /// How far `prewarm` runs: one carrier cycle, at most 10 s; with a tooth
 /// crack or spall [`TOOTH_FAULT_PREWARM_SECS`].
+/// A simulation at `t = 0` with the faults of the start (the scenario's,
+/// if any, with theirs), prewarmed for them: set after the prewarm, the
+/// list would throw the regimes it built away.
+fn start(config: &Config, player: Option<&Player>, vib_period: Option<f64>) -> Result<Simulation, Fault> {
+    let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
+    if let Some(p) = player {
+        sim.set_faults(p.faults()).map_err(|e| Fault::Scenario {
+            t_secs: 0.0,
+            detail: e.to_string(),
+        })?;
+    }
+    // Ahead and back (see `prewarm_secs`): the first real-time cycles then
+    // find every regime propagator built.
+    sim.prewarm(prewarm_secs(config, &sim), vib_period)
+        .map_err(|e| Fault::Start(format!("{e:#}")))?;
+    Ok(sim)
+}
+
 fn prewarm_secs(config: &Config, sim: &Simulation) -> f64 {
     if has_tooth_fault(sim) {
         TOOTH_FAULT_PREWARM_SECS
@@ -458,10 +491,87 @@ fn has_tooth_fault(sim: &Simulation) -> bool {
 }
 
 /// After a change of the fault list (generation `gen`): a tooth fault's
-/// regimes are built ahead on the warmer's thread. (Distributed faults
-/// change few regimes; they are met as they come.)
+/// regimes are built ahead on the warmer's thread, up to 10 s past the
+/// latest onset still to come. (Distributed faults change few regimes;
+/// they are met as they come.)
 fn warm(warmer: &mut Warmer, gen: u64, sim: &Simulation, counters: &Counters) {
-    if has_tooth_fault(sim) && !warmer.request(gen, sim) {
+    if has_tooth_fault(sim) && !warmer.request(gen, warm_secs(sim), sim) {
         counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// At the start: a tooth fault whose onset is to come (a scenario's, or a
+/// configured one with `onset_s`) has regimes the prewarm's 10 s from the
+/// start may not reach; the warmer runs to 10 s past it in the background.
+fn warm_later_onsets(warmer: &mut Warmer, gen: u64, sim: &Simulation, counters: &Counters) {
+    if warm_secs(sim) > TOOTH_FAULT_PREWARM_SECS {
+        warm(warmer, gen, sim, counters);
+    }
+}
+
+/// How far ahead a warm-up runs: 10 s past the latest tooth-fault onset
+/// to come, at most `MAX_WARM_AHEAD_SECS` (the copy runs at simulation
+/// speed on a thread of normal priority, so about a second of CPU per
+/// 25 s ahead with 51.2 kHz sensors).
+fn warm_secs(sim: &Simulation) -> f64 {
+    let t = sim.t_secs();
+    let latest = sim
+        .model()
+        .faults()
+        .iter()
+        .filter(|f| f.kind.is_tooth_fault() && f.onset_secs > t)
+        .map(|f| f.onset_secs - t)
+        .fold(0.0, f64::max);
+    (latest + TOOTH_FAULT_PREWARM_SECS).min(MAX_WARM_AHEAD_SECS)
+}
+
+/// The farthest a warm-up runs ahead (s of simulated time).
+const MAX_WARM_AHEAD_SECS: f64 = 600.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ConfigSource;
+    use crate::model::{FaultKind, GearRef};
+
+    /// A fault `inject_fault` added stays through a scenario's growth
+    /// updates (which set the whole list); the first tick's hand-over of
+    /// the list `start` set changes nothing and keeps the prewarm.
+    #[test]
+    fn scenario_updates_keep_the_injected_faults_and_the_prewarm() {
+        let config = ConfigSource::default().load().unwrap();
+        let yaml = "seed: 1\ngrowth_update_s: 0.005\ntimeline:\n  - fault: { at_s: 0.0, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.0, fault: c, duration_s: 0.02, to_severity: 0.3 }\n";
+        let s = Scenario::from_text(std::path::Path::new("s.yaml"), yaml.into(), &config).unwrap();
+        let mut p = Player::new(Arc::new(s), config.faults.clone(), 1e-3);
+        let mut sim = start(&config, Some(&p), None).unwrap();
+        let prewarmed = sim.regimes_built();
+        assert!(prewarmed > 0);
+        let mut loads = sim.model().loads().clone();
+        assert!(!apply_scenario(&mut p, &[], &mut sim, &mut loads, 0.0).unwrap());
+        sim.advance_tick(&mut crate::sim::NoHandler).unwrap();
+        assert_eq!(sim.regimes_built(), prewarmed, "the hand-over threw the prewarm away");
+        let planet = crate::model::Fault {
+            name: "p".into(),
+            kind: FaultKind::Crack {
+                gear: GearRef::Planet(1),
+                tooth: 2,
+            },
+            severity: 0.2,
+            onset_secs: 0.0,
+        };
+        let (all, f) = faults::with_injected(sim.model().faults(), planet, sim.t_secs()).unwrap();
+        sim.set_faults(&all).unwrap();
+        let injected = vec![f];
+        let mut updates = 0;
+        for _ in 0..10 {
+            if apply_scenario(&mut p, &injected, &mut sim, &mut loads, 0.0).unwrap() {
+                updates += 1;
+            }
+            sim.advance_tick(&mut crate::sim::NoHandler).unwrap();
+        }
+        assert!(updates >= 1);
+        let names: Vec<&str> = sim.model().faults().iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["c", "p"]);
+        assert!(sim.model().faults()[0].severity > 0.1);
     }
 }

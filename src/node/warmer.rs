@@ -5,8 +5,9 @@
 //! each with 51.2 kHz sensors, and overran 97 ticks (max lateness 10.5 ms)
 //! before this helper took them over.
 //!
-//! The helper runs a regime-less copy of the simulation 10 s ahead (as the
-//! start-up prewarm does) and hands back what it built; the physics thread
+//! The helper runs a regime-less copy of the simulation ahead (10 s past
+//! the latest tooth-fault onset still to come, as far as the start-up
+//! prewarm goes past the start) and hands back what it built; the physics thread
 //! takes the regimes it still lacks at a tick boundary, and the copy goes
 //! back to the helper to be freed there. Results for an older fault list
 //! are discarded.
@@ -18,11 +19,13 @@ use std::thread::JoinHandle;
 /// Requests queued while the helper works: only the newest is run.
 const QUEUE: usize = 16;
 
+/// A fault-list generation, how far ahead to run (s of simulated time) and
+/// the copy that runs (or ran) there.
+type Request = (u64, f64, Simulation);
+
 pub struct Warmer {
-    /// How far a request runs ahead (s of simulated time).
-    secs: f64,
-    requests: Option<Sender<(u64, Simulation)>>,
-    results: Receiver<(u64, Simulation)>,
+    requests: Option<Sender<Request>>,
+    results: Receiver<Request>,
     leftovers: Option<Sender<Simulation>>,
     handle: Option<JoinHandle<()>>,
 }
@@ -30,11 +33,11 @@ pub struct Warmer {
 impl Warmer {
     /// Starts the helper. Call it before the physics thread pins itself
     /// and raises its priority: a thread inherits both from its creator.
-    /// `secs` is how far each request runs ahead, `sample_period_secs` the
-    /// exact samples' period (the propagators depend on it).
-    pub fn spawn(secs: f64, sample_period_secs: Option<f64>) -> Self {
-        let (req_tx, req_rx) = bounded::<(u64, Simulation)>(QUEUE);
-        let (res_tx, res_rx) = bounded::<(u64, Simulation)>(1);
+    /// `sample_period_secs` is the exact samples' period (the propagators
+    /// depend on it).
+    pub fn spawn(sample_period_secs: Option<f64>) -> Self {
+        let (req_tx, req_rx) = bounded::<Request>(QUEUE);
+        let (res_tx, res_rx) = bounded::<Request>(1);
         let (left_tx, left_rx) = bounded::<Simulation>(QUEUE);
         let handle = std::thread::Builder::new()
             .name("regime-warmer".into())
@@ -46,10 +49,10 @@ impl Warmer {
                         while let Ok(newer) = req_rx.try_recv() {
                             req = newer;
                         }
-                        let (gen, mut sim) = req;
+                        let (gen, secs, mut sim) = req;
                         // A failure ahead (a numerical fault) is the live run's
                         // to meet and report; here it only means no warm-up.
-                        if sim.prewarm(secs, sample_period_secs).is_ok() && res_tx.send((gen, sim)).is_err() {
+                        if sim.prewarm(secs, sample_period_secs).is_ok() && res_tx.send((gen, secs, sim)).is_err() {
                             return;
                         }
                     }
@@ -61,7 +64,6 @@ impl Warmer {
             })
             .ok();
         Warmer {
-            secs,
             requests: handle.as_ref().map(|_| req_tx),
             results: res_rx,
             leftovers: Some(left_tx),
@@ -69,16 +71,17 @@ impl Warmer {
         }
     }
 
-    /// Asks for the regimes of the next stretch from `sim`'s current state
+    /// Asks for the regimes of the next `secs` from `sim`'s current state
     /// and faults, tagged `gen`. Cheap: the copy carries no regimes.
     /// Returns false when it could not be queued (the faults are then met
     /// unwarmed: count it).
-    pub fn request(&mut self, gen: u64, sim: &Simulation) -> bool {
+    pub fn request(&mut self, gen: u64, secs: f64, sim: &Simulation) -> bool {
         let Some(tx) = self.requests.as_ref() else {
             return false;
         };
         // A generic stepper has nothing to warm.
-        sim.fresh_copy().is_none_or(|copy| tx.try_send((gen, copy)).is_ok())
+        sim.fresh_copy()
+            .is_none_or(|copy| tx.try_send((gen, secs, copy)).is_ok())
     }
 
     /// Moves into `sim` the regimes of a finished request if it is of
@@ -86,11 +89,11 @@ impl Warmer {
     /// the stretch the copy ran (past it, a pending distributed fault may
     /// have changed the elements since); returns how many.
     pub fn adopt_into(&mut self, gen: u64, sim: &mut Simulation) -> usize {
-        let Ok((g, mut warmed)) = self.results.try_recv() else {
+        let Ok((g, secs, mut warmed)) = self.results.try_recv() else {
             return 0;
         };
         // The copy is back at its start after running ahead.
-        let inside = sim.t_secs() < warmed.t_secs() + self.secs;
+        let inside = sim.t_secs() < warmed.t_secs() + secs;
         let n = if g == gen && inside {
             sim.adopt_regimes(&mut warmed)
         } else {

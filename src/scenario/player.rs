@@ -162,9 +162,10 @@ impl Player {
         changed
     }
 
-    /// `simulate`'s use: the next tick's inputs straight onto `sim`.
+    /// `simulate`'s use: the next tick's inputs straight onto `sim`
+    /// (`faults_changed` only where the list differs from the model's).
     pub fn apply(&mut self, sim: &mut Simulation) -> Result<TickInputs, FaultError> {
-        let inputs = self.next_tick(sim.t_secs());
+        let mut inputs = self.next_tick(sim.t_secs());
         let mut loads = sim.model().loads().clone();
         loads.carrier_torque_n_m = inputs.carrier_torque_n_m;
         if let Some(on) = inputs.aero_enabled {
@@ -174,7 +175,7 @@ impl Player {
             sim.set_loads(loads);
         }
         if inputs.faults_changed {
-            sim.set_faults(&self.faults)?;
+            inputs.faults_changed = sim.set_faults(&self.faults)?;
         }
         Ok(inputs)
     }

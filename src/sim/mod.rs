@@ -338,6 +338,15 @@ impl Simulation {
     pub fn model(&self) -> &GearboxModel {
         &self.model
     }
+
+    /// Regime propagators the exact stepper built (a prewarm's included;
+    /// not those adopted); 0 with a generic stepper.
+    pub fn regimes_built(&self) -> u64 {
+        match &self.engine {
+            Engine::Exact(e) => e.piecewise_stats().regimes_built,
+            Engine::Generic(_) => 0,
+        }
+    }
     pub fn tick(&self) -> u64 {
         self.tick
     }
@@ -365,12 +374,17 @@ impl Simulation {
 
     /// Replaces every fault from the current time on, all or nothing.
     /// Faults whose onset has passed act at once; later ones at their onset,
-    /// exactly (the state is continuous across).
-    pub fn set_faults(&mut self, faults: &[Fault]) -> Result<(), FaultError> {
+    /// exactly (the state is continuous across). Returns whether the list
+    /// changed: the same list again keeps the exact stepper's regimes (a
+    /// scenario hands its list over at its first tick, after the prewarm).
+    pub fn set_faults(&mut self, faults: &[Fault]) -> Result<bool, FaultError> {
+        if self.model.faults() == faults {
+            return Ok(false);
+        }
         self.model.set_faults(faults)?;
         self.model.set_structure_time(self.engine.t());
         self.engine.rebuild(&self.model);
-        Ok(())
+        Ok(true)
     }
 
     /// Stops exactly at the next distributed-fault onset and applies it.
