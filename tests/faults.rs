@@ -837,3 +837,32 @@ fn issue12_regimes_built_ahead_on_another_thread_change_nothing() {
         "the warmed run built {new_warmed} regimes itself, the other {new_own}"
     );
 }
+
+/// Regression: a prewarm that crossed a distributed fault's onset kept no
+/// regime (the stepper is rebuilt at the onset, and again when the prewarm
+/// goes back before it), so `run` met every regime of its first seconds
+/// between ticks. It now stops short of the onset and keeps what it built.
+#[test]
+fn a_prewarm_stops_short_of_a_distributed_onset_and_keeps_its_regimes() {
+    let cfg = common::config_with(&[]);
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let pin = FaultKind::PinError {
+        planet: 0,
+        tangential_m: 20e-6,
+        radial_m: 0.0,
+    };
+    sim.set_faults(&[fault("pin", pin, 0.5, 0.3)]).unwrap();
+    sim.prewarm(2.0, None).unwrap();
+    let built = sim.regimes_built();
+    assert!(built > 10, "{built} regimes built ahead");
+    // The same path up to just before the onset: every regime known.
+    for _ in 0..290 {
+        sim.advance_tick(&mut NoHandler).unwrap();
+    }
+    assert_eq!(sim.regimes_built(), built, "regimes built again before the onset");
+    // Past it, the pin error is in (the structure changed).
+    for _ in 0..20 {
+        sim.advance_tick(&mut NoHandler).unwrap();
+    }
+    assert!(sim.regimes_built() > built);
+}

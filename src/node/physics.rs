@@ -510,9 +510,10 @@ fn warm_later_onsets(warmer: &mut Warmer, gen: u64, sim: &Simulation, counters: 
 }
 
 /// How far ahead a warm-up runs: 10 s past the latest tooth-fault onset
-/// to come, at most `MAX_WARM_AHEAD_SECS` (the copy runs at simulation
-/// speed on a thread of normal priority, so about a second of CPU per
-/// 25 s ahead with 51.2 kHz sensors).
+/// to come, at most `MAX_WARM_AHEAD_SECS`; the copy runs at simulation
+/// speed on a thread of normal priority (about a second of CPU per 25 s
+/// ahead with 51.2 kHz sensors) and stops short of a distributed fault's
+/// onset (`Simulation::prewarm`).
 fn warm_secs(sim: &Simulation) -> f64 {
     let t = sim.t_secs();
     let latest = sim

@@ -92,8 +92,10 @@ impl Warmer {
         let Ok((g, secs, mut warmed)) = self.results.try_recv() else {
             return 0;
         };
-        // The copy is back at its start after running ahead.
-        let inside = sim.t_secs() < warmed.t_secs() + secs;
+        // The copy is back at its start after running ahead, which stopped
+        // short of a distributed-fault onset: past that, the elements differ.
+        let end = (warmed.t_secs() + secs).min(warmed.model().next_structure_change_secs());
+        let inside = sim.t_secs() < end;
         let n = if g == gen && inside {
             sim.adopt_regimes(&mut warmed)
         } else {

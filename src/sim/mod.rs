@@ -467,6 +467,8 @@ impl Simulation {
     /// Runs `secs` ahead and comes back to the current state, keeping only
     /// what the engine learnt (the exact stepper's regime propagators), so a
     /// real-time run does not pay for building them on its first cycle.
+    /// Stops short of the next distributed-fault onset (its regimes are met
+    /// as they come).
     /// A no-op for the generic steppers.
     /// `sample_period_secs`: that of the handler the run will use (the
     /// exact stepper's propagators depend on it).
@@ -475,7 +477,11 @@ impl Simulation {
             return Ok(());
         }
         let (t, y, tick) = (self.t_secs(), self.state().to_vec(), self.tick);
-        let ticks = (secs / self.tick_secs).round() as u64;
+        // Not past a distributed-fault onset: the stepper is rebuilt there,
+        // and again on the way back, which would leave it nothing.
+        // (A tick ending at the onset applies it.)
+        let before_onset = ((self.model.next_structure_change_secs() - t) / self.tick_secs).ceil() - 1.0;
+        let ticks = (secs / self.tick_secs).round().min(before_onset).max(0.0) as u64;
         for _ in 0..ticks {
             self.advance_tick(&mut PeriodOnly(sample_period_secs))?;
         }
