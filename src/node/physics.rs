@@ -452,8 +452,6 @@ fn check_fifo(fifo: &mut rt::FifoWhileIdle, counters: &Counters) {
         .store(fifo.yields(), Ordering::Relaxed);
 }
 
-/// How far `prewarm` runs: one carrier cycle, at most 10 s; with a tooth
-/// crack or spall [`TOOTH_FAULT_PREWARM_SECS`].
 /// A simulation at `t = 0` with the faults of the start (the scenario's,
 /// if any, with theirs), prewarmed for them: set after the prewarm, the
 /// list would throw the regimes it built away.
@@ -472,6 +470,8 @@ fn start(config: &Config, player: Option<&Player>, vib_period: Option<f64>) -> R
     Ok(sim)
 }
 
+/// How far `prewarm` runs: one carrier cycle, at most 10 s; with a tooth
+/// crack or spall [`TOOTH_FAULT_PREWARM_SECS`].
 fn prewarm_secs(config: &Config, sim: &Simulation) -> f64 {
     if has_tooth_fault(sim) {
         TOOTH_FAULT_PREWARM_SECS
