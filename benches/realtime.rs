@@ -174,7 +174,7 @@ fn main() {
     );
     println!("overruns {}, dropped samples {}", r["overruns"], r["dropped_samples"]);
     println!(
-        "regimes of mid-run tooth faults built ahead on the warmer thread: {} ({} requests skipped); built between ticks: {}",
+        "regimes built ahead on the warmer thread: {} ({} requests skipped); built between ticks: {}",
         r["warmed_regimes"], r["warm_requests_skipped"], r["regimes_built"]
     );
     println!("publish-to-receive latency over {} samples ({} received): p50 {:.0} us, p99 {:.0} us, max {:.0} us (target p99 < 2000 us)", latencies_us.len(), received, pct(0.5), pct(0.99), latencies_us.last().copied().unwrap_or(f64::NAN));

@@ -722,3 +722,36 @@ fn run_builds_a_scenario_crack_s_regimes_before_its_onset() {
     );
     let _ = std::fs::remove_dir_all(p.parent().unwrap());
 }
+
+/// A distributed fault's onset rebuilds the stepper (the elements change):
+/// the warmer then builds the regimes of the new elements ahead, as after
+/// any change of the fault list. Before, all 98 were built between ticks
+/// after a pin error's onset (13 overruns, max lateness 3.9 ms, in one
+/// real-time run with 51.2 kHz sensors).
+#[test]
+fn run_warms_the_regimes_after_a_distributed_fault_s_onset() {
+    if common::reexec_in_netns("run_warms_the_regimes_after_a_distributed_fault_s_onset") {
+        return;
+    }
+    let report = tmp("run-pin").join("report.json");
+    let out = common::bin()
+        .args(["run", "--quiet", "--no-record", "--duration", "4"])
+        .args(["--report-json", report.to_str().unwrap(), "--ros-args"])
+        .args(["-p", "faults.p.kind:=pin_error", "-p", "faults.p.planet:=0"])
+        .args(["-p", "faults.p.tangential_mm:=0.02", "-p", "faults.p.radial_mm:=0.0"])
+        .args(["-p", "faults.p.severity:=0.5", "-p", "faults.p.onset_s:=1.0"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let (warmed, built) = (
+        r["warmed_regimes"].as_u64().unwrap(),
+        r["regimes_built"].as_u64().unwrap(),
+    );
+    // The first few after the onset are met before the copy is back.
+    assert!(
+        warmed >= 30,
+        "{warmed} regimes warmed ahead, {built} built between ticks"
+    );
+    let _ = std::fs::remove_dir_all(report.parent().unwrap());
+}

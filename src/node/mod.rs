@@ -138,9 +138,10 @@ pub struct Counters {
     pub physics_minor_faults: AtomicU64,
     pub physics_major_faults: AtomicU64,
     pub physics_preemptions: AtomicU64,
-    /// Regime propagators of a mid-run tooth fault built ahead on the
-    /// warmer's thread and taken over by the physics thread, and warm-up
-    /// requests it could not queue (`node::warmer`).
+    /// Regime propagators built ahead on the warmer's thread (for faults
+    /// to come, a change of the fault list or a distributed fault's onset)
+    /// and taken over by the physics thread, and warm-up requests it could
+    /// not queue (`node::warmer`).
     pub warmed_regimes: AtomicU64,
     pub warm_requests_skipped: AtomicU64,
     /// Regime propagators the physics thread built itself, between ticks,

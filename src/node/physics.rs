@@ -104,7 +104,7 @@ fn run_inner(
     // The faults at the start (a scenario's among them, pending until their
     // onsets) are the first ground truth the faults topic carries.
     share_faults(&sim, counters);
-    warm_later_onsets(&mut warmer, fault_gen, &sim, counters);
+    warm_later_onsets(&mut warmer, fault_gen, config, &sim, counters);
     let mut vib = Sensors::new(
         &config.sensors,
         sim.model(),
@@ -192,7 +192,7 @@ fn run_inner(
                     fault_gen += 1;
                     // Back to the faults at the start.
                     share_faults(&sim, counters);
-                    warm_later_onsets(&mut warmer, fault_gen, &sim, counters);
+                    warm_later_onsets(&mut warmer, fault_gen, config, &sim, counters);
                 }
                 Control::InjectFault { fault, reply } => {
                     let r = faults::with_injected(sim.model().faults(), fault, sim.t_secs())
@@ -201,7 +201,7 @@ fn run_inner(
                         injected.push(f.clone());
                         share_faults(&sim, counters);
                         fault_gen += 1;
-                        warm(&mut warmer, fault_gen, &sim, counters);
+                        warm(&mut warmer, fault_gen, config, &sim, counters);
                     }
                     // A reply slot of one per request: never blocks.
                     let _ = reply.try_send(r);
@@ -213,7 +213,7 @@ fn run_inner(
                         injected.retain(|f| !gone.contains(&f.name));
                         share_faults(&sim, counters);
                         fault_gen += 1;
-                        warm(&mut warmer, fault_gen, &sim, counters);
+                        warm(&mut warmer, fault_gen, config, &sim, counters);
                     }
                     let _ = reply.try_send(r);
                 }
@@ -240,15 +240,22 @@ fn run_inner(
                 // Ground truth: the faults topic follows the scenario (onsets, growth).
                 share_faults(&sim, counters);
                 fault_gen += 1;
-                warm(&mut warmer, fault_gen, &sim, counters);
+                warm(&mut warmer, fault_gen, config, &sim, counters);
             }
         }
         let warmed = warmer.adopt_into(fault_gen, &mut sim);
         if warmed > 0 {
             counters.warmed_regimes.fetch_add(warmed as u64, Ordering::Relaxed);
         }
+        let structure = sim.structure_changes();
         if let Err(e) = sim.advance_tick(&mut vib) {
             return Err(blowup(&e, sim.t_secs()));
+        }
+        if sim.structure_changes() != structure {
+            // A distributed fault's onset rebuilt the stepper: what the
+            // warmer has or runs is of the elements before it.
+            fault_gen += 1;
+            warm(&mut warmer, fault_gen, config, &sim, counters);
         }
         counters
             .regimes_built
@@ -490,12 +497,12 @@ fn has_tooth_fault(sim: &Simulation) -> bool {
     sim.model().faults().iter().any(|f| f.kind.is_tooth_fault())
 }
 
-/// After a change of the fault list (generation `gen`): a tooth fault's
-/// regimes are built ahead on the warmer's thread, up to 10 s past the
-/// latest onset still to come. (Distributed faults change few regimes;
-/// they are met as they come.)
-fn warm(warmer: &mut Warmer, gen: u64, sim: &Simulation, counters: &Counters) {
-    if has_tooth_fault(sim) && !warmer.request(gen, warm_secs(sim), sim) {
+/// After a change of the fault list or of the elements (generation
+/// `gen`), which rebuilt the stepper: the regimes are built ahead on the
+/// warmer's thread, as far as the prewarm goes and up to 10 s past the
+/// latest tooth-fault onset still to come.
+fn warm(warmer: &mut Warmer, gen: u64, config: &Config, sim: &Simulation, counters: &Counters) {
+    if !warmer.request(gen, warm_secs(config, sim), sim) {
         counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
     }
 }
@@ -503,18 +510,18 @@ fn warm(warmer: &mut Warmer, gen: u64, sim: &Simulation, counters: &Counters) {
 /// At the start: a tooth fault whose onset is to come (a scenario's, or a
 /// configured one with `onset_s`) has regimes the prewarm's 10 s from the
 /// start may not reach; the warmer runs to 10 s past it in the background.
-fn warm_later_onsets(warmer: &mut Warmer, gen: u64, sim: &Simulation, counters: &Counters) {
-    if warm_secs(sim) > TOOTH_FAULT_PREWARM_SECS {
-        warm(warmer, gen, sim, counters);
+fn warm_later_onsets(warmer: &mut Warmer, gen: u64, config: &Config, sim: &Simulation, counters: &Counters) {
+    if warm_secs(config, sim) > prewarm_secs(config, sim) {
+        warm(warmer, gen, config, sim, counters);
     }
 }
 
-/// How far ahead a warm-up runs: 10 s past the latest tooth-fault onset
-/// to come, at most `MAX_WARM_AHEAD_SECS`; the copy runs at simulation
+/// How far ahead a warm-up runs: as far as the prewarm, or 10 s past the
+/// latest tooth-fault onset to come, at most `MAX_WARM_AHEAD_SECS`; the copy runs at simulation
 /// speed on a thread of normal priority (about a second of CPU per 25 s
 /// ahead with 51.2 kHz sensors) and stops short of a distributed fault's
 /// onset (`Simulation::prewarm`).
-fn warm_secs(sim: &Simulation) -> f64 {
+fn warm_secs(config: &Config, sim: &Simulation) -> f64 {
     let t = sim.t_secs();
     let latest = sim
         .model()
@@ -522,8 +529,10 @@ fn warm_secs(sim: &Simulation) -> f64 {
         .iter()
         .filter(|f| f.kind.is_tooth_fault() && f.onset_secs > t)
         .map(|f| f.onset_secs - t)
-        .fold(0.0, f64::max);
-    (latest + TOOTH_FAULT_PREWARM_SECS).min(MAX_WARM_AHEAD_SECS)
+        .fold(f64::NEG_INFINITY, f64::max);
+    (latest + TOOTH_FAULT_PREWARM_SECS)
+        .max(prewarm_secs(config, sim))
+        .min(MAX_WARM_AHEAD_SECS)
 }
 
 /// The farthest a warm-up runs ahead (s of simulated time).

@@ -1,16 +1,17 @@
-//! Builds the regime propagators of a fault that appears mid-run on a
-//! helper thread, so that the physics thread finds them ready instead of
-//! building them between ticks. A sun-tooth crack injected into a running
-//! node meets about 340 new regimes over its first 10 s, about 0.2 ms
-//! each with 51.2 kHz sensors, and overran 97 ticks (max lateness 10.5 ms)
-//! before this helper took them over.
+//! Builds the regime propagators of a fault that appears mid-run (or of
+//! the elements a distributed fault's onset changed) on a helper thread,
+//! so that the physics thread finds them ready instead of building them
+//! between ticks. A sun-tooth crack injected into a running node meets
+//! about 340 new regimes over its first 10 s, about 0.2 ms each with
+//! 51.2 kHz sensors, and overran 97 ticks (max lateness 10.5 ms) before
+//! this helper took them over.
 //!
-//! The helper runs a regime-less copy of the simulation ahead (10 s past
-//! the latest tooth-fault onset still to come, as far as the start-up
-//! prewarm goes past the start) and hands back what it built; the physics thread
-//! takes the regimes it still lacks at a tick boundary, and the copy goes
-//! back to the helper to be freed there. Results for an older fault list
-//! are discarded.
+//! The helper runs a regime-less copy of the simulation ahead (as far as
+//! the start-up prewarm goes, and 10 s past the latest tooth-fault onset
+//! still to come; never past a distributed fault's onset) and hands back
+//! what it built; the physics thread takes the regimes it still lacks at a
+//! tick boundary, and the copy goes back to the helper to be freed there.
+//! Results for an older fault list or older elements are discarded.
 
 use crate::sim::Simulation;
 use crossbeam_channel::{bounded, Receiver, Sender};

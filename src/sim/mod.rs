@@ -275,6 +275,8 @@ pub struct Simulation {
     dy: Vec<f64>,
     /// The model's outputs at a sample time (from a state).
     outputs: Vec<f64>,
+    /// Distributed-fault onsets met (each rebuilt the stepper).
+    structure_changes: u64,
 }
 
 impl Simulation {
@@ -303,6 +305,7 @@ impl Simulation {
             next_sample: 1,
             dy,
             outputs,
+            structure_changes: 0,
         })
     }
 
@@ -322,6 +325,7 @@ impl Simulation {
             next_sample: self.next_sample,
             dy: self.dy.clone(),
             outputs: self.outputs.clone(),
+            structure_changes: self.structure_changes,
         })
     }
 
@@ -337,6 +341,12 @@ impl Simulation {
 
     pub fn model(&self) -> &GearboxModel {
         &self.model
+    }
+
+    /// Distributed-fault onsets met so far: each changed the elements and
+    /// rebuilt the stepper (its regimes are gone).
+    pub fn structure_changes(&self) -> u64 {
+        self.structure_changes
     }
 
     /// Regime propagators the exact stepper built (a prewarm's included;
@@ -455,6 +465,7 @@ impl Simulation {
                 if reason == StopReason::StopTimeReached {
                     if self.model.set_structure_time(self.engine.t()) {
                         self.engine.rebuild(&self.model);
+                        self.structure_changes += 1;
                     }
                     break;
                 }
