@@ -685,6 +685,26 @@ fn run_publishes_the_scenario_faults_as_simulate_records_them() {
     let _ = std::fs::remove_dir_all(p.parent().unwrap());
 }
 
+/// `run --no-record` with `args` (in the netns): the report's regimes
+/// taken from the warmer and built between ticks.
+fn run_regimes(report: &Path, args: &[&str]) -> (u64, u64) {
+    let out = common::bin()
+        .args([
+            "run",
+            "--quiet",
+            "--no-record",
+            "--report-json",
+            report.to_str().unwrap(),
+        ])
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
+    let n = |k: &str| r[k].as_u64().unwrap_or_else(|| panic!("no {k} in {r}"));
+    (n("warmed_regimes"), n("regimes_built"))
+}
+
 /// A scenario's tooth fault is warmed before its onset: the start-up
 /// prewarm runs with the scenario's fault list (set after it, the list
 /// threw the prewarm away at the first tick), and the regimes of an onset
@@ -698,19 +718,16 @@ fn run_builds_a_scenario_crack_s_regimes_before_its_onset() {
     }
     let yaml = "seed: 1\nduration_s: 12.0\ntimeline:\n  - fault: { at_s: 11.0, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.3 }\n";
     let p = scenario_file("run-warm", yaml, &[]);
-    let report = p.with_extension("json");
-    let out = common::bin()
-        .args(["run", "--quiet", "--no-record", "--scenario", p.to_str().unwrap()])
-        .args(["--report-json", report.to_str().unwrap()])
-        // 6 s of wall time; the warm-up needs well under one.
-        .args(["--ros-args", "-p", "simulation.real_time_factor:=2.0"])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    let (warmed, built) = (
-        r["warmed_regimes"].as_u64().unwrap(),
-        r["regimes_built"].as_u64().unwrap(),
+    // 6 s of wall time; the warm-up needs well under one.
+    let (warmed, built) = run_regimes(
+        &p.with_extension("json"),
+        &[
+            "--scenario",
+            p.to_str().unwrap(),
+            "--ros-args",
+            "-p",
+            "simulation.real_time_factor:=2.0",
+        ],
     );
     assert!(
         warmed >= 200,
@@ -734,20 +751,12 @@ fn run_warms_the_regimes_after_a_distributed_fault_s_onset() {
         return;
     }
     let report = tmp("run-pin").join("report.json");
-    let out = common::bin()
-        .args(["run", "--quiet", "--no-record", "--duration", "4"])
-        .args(["--report-json", report.to_str().unwrap(), "--ros-args"])
-        .args(["-p", "faults.p.kind:=pin_error", "-p", "faults.p.planet:=0"])
-        .args(["-p", "faults.p.tangential_mm:=0.02", "-p", "faults.p.radial_mm:=0.0"])
-        .args(["-p", "faults.p.severity:=0.5", "-p", "faults.p.onset_s:=1.0"])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    let (warmed, built) = (
-        r["warmed_regimes"].as_u64().unwrap(),
-        r["regimes_built"].as_u64().unwrap(),
-    );
+    let pin = "faults.p.kind:=pin_error faults.p.planet:=0 faults.p.tangential_mm:=0.02 faults.p.radial_mm:=0.0 faults.p.severity:=0.5 faults.p.onset_s:=1.0";
+    let mut args = vec!["--duration", "4", "--ros-args"];
+    for p in pin.split(' ') {
+        args.extend(["-p", p]);
+    }
+    let (warmed, built) = run_regimes(&report, &args);
     // The first few after the onset are met before the copy is back.
     assert!(
         warmed >= 30,
