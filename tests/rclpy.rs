@@ -171,12 +171,20 @@ fn rclpy_on_fast_dds_sees_topics_commands_services_parameters_and_graph() {
         assert_eq!(e["stamps_increasing"], true, "{base}: {e}");
         let received = e["received"].as_f64().unwrap();
         let published = e["published_in_span"].as_f64().unwrap();
+        // `/clock` is rclcpp's ClockQoS (best effort, keep last 1): a reader
+        // that falls behind gets the newest stamp, not every one (CI on a
+        // loaded 2-core machine: 1726 of 3013).
+        let (share, min_hz) = if topic(base) == "/clock" {
+            (0.3, 250.0)
+        } else {
+            (0.8, 500.0)
+        };
         assert!(
-            received >= 0.8 * published,
+            received >= share * published,
             "{base}: {received} of {published} received ({e})"
         );
         let hz = e["rate_hz"].as_f64().unwrap();
-        assert!((500.0..1100.0).contains(&hz), "{base}: {hz} Hz ({e})");
+        assert!((min_hz..1100.0).contains(&hz), "{base}: {hz} Hz ({e})");
     }
     for (base, _) in telemetry {
         let frame = if base == "vibration" {
