@@ -815,11 +815,7 @@ fn issue12_regimes_built_ahead_on_another_thread_change_nothing() {
     assert!(adopted > 20, "only {adopted} regimes adopted");
     // A second adoption finds nothing new.
     assert_eq!(warmed.adopt_regimes(&mut copy), 0);
-    let regimes = |s: &Simulation| match s.engine() {
-        gearbox_sim::sim::Engine::Exact(e) => e.piecewise_stats().regimes_built,
-        _ => unreachable!(),
-    };
-    let (built_own, built_warmed) = (regimes(&own), regimes(&warmed));
+    let (built_own, built_warmed) = (own.regimes_built(), warmed.regimes_built());
     for tick in 0..500 {
         own.advance_tick(&mut sample_own).unwrap();
         warmed.advance_tick(&mut sample_warmed).unwrap();
@@ -831,7 +827,7 @@ fn issue12_regimes_built_ahead_on_another_thread_change_nothing() {
         sample_own.clear();
         sample_warmed.clear();
     }
-    let (new_own, new_warmed) = (regimes(&own) - built_own, regimes(&warmed) - built_warmed);
+    let (new_own, new_warmed) = (own.regimes_built() - built_own, warmed.regimes_built() - built_warmed);
     assert!(
         new_warmed < new_own,
         "the warmed run built {new_warmed} regimes itself, the other {new_own}"
