@@ -862,3 +862,71 @@ fn a_prewarm_stops_short_of_a_distributed_onset_and_keeps_its_regimes() {
     }
     assert!(sim.regimes_built() > built);
 }
+
+/// Issue 12 (growing faults): a change of the fault list keeps the regimes
+/// whose systems it leaves exactly as they were (a crack's growth leaves
+/// every regime without the cracked tooth in contact), and the run goes on
+/// exactly as one that built every regime afresh, sensors' exact samples
+/// included; so does one after a pin error, which changes the structure.
+#[test]
+fn issue12_a_fault_change_keeps_only_the_regimes_it_leaves_unchanged() {
+    let cfg = common::config_with(&[
+        "sensors.sample_rate_hz:=51200.0",
+        "simulation.vibration_sample_rate_hz:=51200.0",
+        "sensors.accelerometers.top.angle_deg:=90.0",
+    ]);
+    let kept = |sim: &Simulation| match sim.engine() {
+        gearbox_sim::sim::Engine::Exact(e) => e.piecewise_stats().regimes_kept,
+        gearbox_sim::sim::Engine::Generic(_) => 0,
+    };
+    let mut own = Simulation::new(&cfg).unwrap();
+    own.set_faults(&[crack(GearRef::Sun, 0, 0.3, 0.0)]).unwrap();
+    let mut sample_own = gearbox_sim::sensors::Sensors::new(&cfg.sensors, own.model(), 1e-3);
+    // Long enough to meet the cracked tooth at every planet.
+    for _ in 0..400 {
+        own.advance_tick(&mut sample_own).unwrap();
+        sample_own.clear();
+    }
+    let mut afresh = own.fresh_copy().expect("the default stepper is exact");
+    let mut sample_afresh = gearbox_sim::sensors::Sensors::new(&cfg.sensors, afresh.model(), 1e-3);
+    let pin = FaultKind::PinError {
+        planet: 1,
+        tangential_m: 20e-6,
+        radial_m: 5e-6,
+    };
+    let changes = [
+        vec![crack(GearRef::Sun, 0, 0.35, 0.0)],
+        vec![crack(GearRef::Sun, 0, 0.35, 0.0), fault("pin", pin, 0.5, 0.0)],
+    ];
+    for (c, faults) in changes.iter().enumerate() {
+        let before = kept(&own);
+        own.set_faults(faults).unwrap();
+        afresh.set_faults(faults).unwrap();
+        let (built_own, built_afresh) = (own.regimes_built(), afresh.regimes_built());
+        for tick in 0..300 {
+            own.advance_tick(&mut sample_own).unwrap();
+            afresh.advance_tick(&mut sample_afresh).unwrap();
+            assert!(
+                own.state() == afresh.state(),
+                "change {c}: states differ at tick {tick}"
+            );
+            assert!(
+                sample_own.batch().data == sample_afresh.batch().data
+                    && sample_own.batch().ring_x_m_per_s2 == sample_afresh.batch().ring_x_m_per_s2,
+                "change {c}: samples differ at tick {tick}"
+            );
+            sample_own.clear();
+            sample_afresh.clear();
+        }
+        // Kept regimes are checked when the run meets them.
+        let kept_now = kept(&own) - before;
+        let (new_own, new_afresh) = (own.regimes_built() - built_own, afresh.regimes_built() - built_afresh);
+        if c == 0 {
+            assert!(kept_now > 0, "the crack's growth kept no regime");
+            assert_eq!(new_own + kept_now, new_afresh, "kept {kept_now}, built {new_own}");
+        }
+        // The next change again against a copy with no regimes.
+        afresh = own.fresh_copy().unwrap();
+        eprintln!("change {c}: kept {kept_now}, built {new_own} against {new_afresh} afresh");
+    }
+}

@@ -171,6 +171,9 @@ impl Default for PiecewiseOptions {
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct PiecewiseStatistics {
     pub regimes_built: u64,
+    /// Regimes a rebuild kept (their systems unchanged by the change, e.g.
+    /// the regimes without the cracked tooth when a crack grows).
+    pub regimes_kept: u64,
     pub events_located: u64,
     pub fallback_steps: u64,
     pub matvecs: u64,
@@ -207,6 +210,13 @@ struct Regime {
     /// `A z = [z_v, A_lower z]`, for remainders.
     a_lower: Vec<f64>,
     c: Vec<f64>,
+    /// What the system gave for this key when it was built (`K`, `c`, and
+    /// with output sampling `Cs`, `Ca`, `d`): a rebuild keeps the regime
+    /// while the system still gives exactly these.
+    inputs: Vec<f64>,
+    /// `inputs` are known to be the system's (false for a regime kept
+    /// through a rebuild until it is checked).
+    verified: bool,
     /// Per level, the response to the constant force `u` (the `u` columns
     /// times `u`), valid while `forced_gen[k]` equals the stepper's `u_gen`.
     forced: Vec<Vec<f64>>,
@@ -219,6 +229,17 @@ struct Regime {
     accel: Affine,
     /// With output sampling on: the output propagators (empty otherwise).
     outputs: OutputStack,
+}
+
+impl Regime {
+    /// The cached forced responses (for a `u` of another stepper or
+    /// system) are recomputed at their next use.
+    fn mark_stale(&mut self) {
+        self.forced_gen.fill(u64::MAX);
+        self.outputs.gen = u64::MAX;
+        self.probe_accel.gen = u64::MAX;
+        self.accel.gen = u64::MAX;
+    }
 }
 
 /// `C exp(A j p)` for `j = 0..=J` (`J` sample periods per substep) stacked
@@ -362,6 +383,8 @@ pub struct PiecewiseExact {
     pstats: PiecewiseStatistics,
     k_scratch: Vec<f64>,
     c_scratch: Vec<f64>,
+    /// A regime's inputs, to check a kept one (grown once).
+    inputs_scratch: Vec<f64>,
     /// Column-major matrix-vector products (one and two vectors), chosen
     /// once for this CPU.
     kernel: MatVec,
@@ -379,6 +402,8 @@ pub struct PiecewiseExact {
     m_stride: usize,
     /// The probe `P`, column-major with stride `m_stride`.
     probe: Vec<f64>,
+    /// `M^-1` and `M^-1 C` as the system gave them: shared by every regime.
+    mass_inputs: Vec<f64>,
     /// Deflections, their rates and accelerations at a window's start (0)
     /// and end (1); `start_valid` says the start is current.
     d0: Vec<f64>,
@@ -638,6 +663,27 @@ impl ExpWork {
 
 /// The first `rows` rows of `m`, column-major with column stride `stride`
 /// (the padding rows stay zero).
+/// The probe `P` column-major with stride `m_stride`.
+fn padded_probe<S: PiecewiseLinear>(sys: &S, m_stride: usize) -> Vec<f64> {
+    let (n, m) = (sys.dofs(), sys.probe_rows());
+    let mut probe = vec![0.0; m_stride * n];
+    for (j, col) in sys.probe().chunks_exact(m.max(1)).enumerate().take(n) {
+        probe[j * m_stride..j * m_stride + m].copy_from_slice(&col[..m]);
+    }
+    probe
+}
+
+/// `M^-1` and `M^-1 C`, which every regime's matrices are built from.
+fn mass_inputs<S: PiecewiseLinear>(sys: &S) -> Vec<f64> {
+    sys.inv_mass().iter().chain(sys.damping_over_mass()).copied().collect()
+}
+
+/// Bit for bit equal (no tolerance: a kept regime must be the one a build
+/// would give).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 fn column_major_padded(m: &DMatrix<f64>, rows: usize, stride: usize) -> Vec<f64> {
     let mut cm = Vec::with_capacity(stride * m.ncols());
     // DMatrix is column-major too: whole column prefixes at a time.
@@ -857,10 +903,7 @@ impl PiecewiseExact {
         let stride = rows.next_multiple_of(8);
         let m = sys.probe_rows();
         let m_stride = m.next_multiple_of(8).max(8);
-        let mut probe = vec![0.0; m_stride * n];
-        for (j, col) in sys.probe().chunks_exact(m.max(1)).enumerate().take(n) {
-            probe[j * m_stride..j * m_stride + m].copy_from_slice(&col[..m]);
-        }
+        let probe = padded_probe(sys, m_stride);
         PiecewiseExact {
             opts,
             n,
@@ -885,6 +928,7 @@ impl PiecewiseExact {
             pstats: PiecewiseStatistics::default(),
             k_scratch: vec![0.0; n * n],
             c_scratch: vec![0.0; n],
+            inputs_scratch: Vec::new(),
             kernel: select_kernel().0,
             kernel2: select_kernel().1,
             kernel_prefix: select_kernel().2,
@@ -895,6 +939,7 @@ impl PiecewiseExact {
             m,
             m_stride,
             probe,
+            mass_inputs: mass_inputs(sys),
             d0: vec![0.0; m_stride],
             dv0: vec![0.0; m_stride],
             da0: vec![0.0; m_stride],
@@ -1005,6 +1050,7 @@ impl PiecewiseExact {
         self.stats = Statistics::default();
         self.pstats = PiecewiseStatistics {
             regimes_built: self.pstats.regimes_built,
+            regimes_kept: self.pstats.regimes_kept,
             ..Default::default()
         };
     }
@@ -1039,12 +1085,69 @@ impl PiecewiseExact {
     /// The system's structure changed (probe rows, the regime systems a key
     /// stands for; e.g. a fault changed a bearing clearance): starts afresh
     /// at the current state with the same options, keeping the statistics.
-    /// Allocates; not for every step.
+    /// Not for every step.
+    ///
+    /// Regimes whose systems the change left exactly as they were (same
+    /// `K`, `c`, outputs, masses, damping, harmonics and probe, compared bit
+    /// for bit, when the run next meets them) are kept: a growing crack
+    /// costs only the regimes with the cracked tooth in contact, not every
+    /// regime at every update.
     pub fn rebuild<S: PiecewiseLinear>(&mut self, sys: &S) {
-        let mut fresh = self.fresh(sys);
-        fresh.stats = std::mem::take(&mut self.stats);
-        fresh.pstats = std::mem::take(&mut self.pstats);
-        *self = fresh;
+        let (n, m) = (sys.dofs(), sys.probe_rows());
+        if (n, 2 * n + 2 * sys.forcing().harmonics.len(), m) != (self.n, self.rows, self.m) {
+            // Another shape: nothing carries over.
+            let mut fresh = self.fresh(sys);
+            fresh.stats = std::mem::take(&mut self.stats);
+            fresh.pstats = std::mem::take(&mut self.pstats);
+            *self = fresh;
+            return;
+        }
+        // In place (no allocation of the buffers `new` makes), as `fresh`
+        // would be but for the regimes, which are kept unverified: each is
+        // checked against `sys` when first used (`ensure_regime`), so a
+        // change costs the regimes the run meets, not every regime known.
+        let probe = padded_probe(sys, self.m_stride);
+        let mass = mass_inputs(sys);
+        if same_bits(&probe, &self.probe)
+            && same_bits(&mass, &self.mass_inputs)
+            && self.forcing.same_harmonics(sys.forcing())
+        {
+            for r in &mut self.regimes {
+                r.mark_stale();
+                r.verified = false;
+            }
+        } else {
+            self.cache.clear();
+            self.regimes.clear();
+        }
+        self.probe = probe;
+        self.mass_inputs = mass;
+        self.forcing = sys.forcing().clone();
+        self.omega_bound = sys.frequency_bound_rad_per_s().max(1.0);
+        self.fallback.invalidate();
+        self.z_valid = false;
+        self.key = None;
+        self.segment_ready = false;
+        self.next_bp = f64::NAN;
+        self.start_valid = false;
+        self.guards_hold = false;
+    }
+
+    /// What regime `key`'s matrices are built from (see `Regime::inputs`);
+    /// leaves `K` and `c` in the scratch buffers.
+    fn regime_inputs<S: PiecewiseLinear>(&mut self, sys: &S, key: u128, out: &mut Vec<f64>) {
+        sys.regime_system(key, &mut self.k_scratch, &mut self.c_scratch);
+        out.clear();
+        out.extend_from_slice(&self.k_scratch);
+        out.extend_from_slice(&self.c_scratch);
+        if let Some(sp) = self.sampling.as_ref().filter(|s| s.kind == SampleKind::Outputs) {
+            let (n, no) = (self.n, sp.n_out);
+            let start = out.len();
+            out.resize(start + no * 2 * n + no * n + no, 0.0);
+            let (cs, rest) = out[start..].split_at_mut(no * 2 * n);
+            let (ca, d) = rest.split_at_mut(no * n);
+            sys.regime_outputs(key, cs, ca, d);
+        }
     }
 
     /// A stepper for `sys` at this one's time and state, with its settings
@@ -1091,10 +1194,7 @@ impl PiecewiseExact {
                 continue;
             }
             // Computed for the other stepper's `u`: never valid here.
-            r.forced_gen.fill(u64::MAX);
-            r.outputs.gen = u64::MAX;
-            r.probe_accel.gen = u64::MAX;
-            r.accel.gen = u64::MAX;
+            r.mark_stale();
             self.cache.insert(k, self.regimes.len());
             self.regimes.push(r);
             taken += 1;
@@ -1104,7 +1204,8 @@ impl PiecewiseExact {
 
     fn build_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) -> Regime {
         let (n, na, rows, stride) = (self.n, self.na, self.rows, self.stride);
-        sys.regime_system(key, &mut self.k_scratch, &mut self.c_scratch);
+        let mut inputs = Vec::new();
+        self.regime_inputs(sys, key, &mut inputs);
         let inv_m = sys.inv_mass();
         let d = sys.damping_over_mass();
         let mut a = DMatrix::<f64>::zeros(na, na);
@@ -1196,6 +1297,8 @@ impl PiecewiseExact {
             levels,
             a_lower,
             c: self.c_scratch.clone(),
+            inputs,
+            verified: true,
             forced,
             forced_gen: vec![0; count],
             probe_accel: Affine::new(probe_accel, ms),
@@ -1272,7 +1375,20 @@ impl PiecewiseExact {
     /// Makes `key` the current regime, building it if new.
     fn ensure_regime<S: PiecewiseLinear>(&mut self, sys: &S, key: u128) {
         self.cur = match self.cache.get(&key) {
-            Some(&i) => i,
+            Some(&i) if self.regimes[i].verified => i,
+            Some(&i) => {
+                // Kept through a rebuild: still this system's, or built anew.
+                let mut inputs = std::mem::take(&mut self.inputs_scratch);
+                self.regime_inputs(sys, key, &mut inputs);
+                if same_bits(&inputs, &self.regimes[i].inputs) {
+                    self.regimes[i].verified = true;
+                    self.pstats.regimes_kept += 1;
+                } else {
+                    self.regimes[i] = self.build_regime(sys, key);
+                }
+                self.inputs_scratch = inputs;
+                i
+            }
             None => {
                 if self.regimes.len() >= self.opts.max_cached_regimes {
                     self.cache.clear();
