@@ -398,6 +398,44 @@ fn fault_onset_and_growth_reach_the_model_piecewise_constant() {
     );
 }
 
+/// `run` warms a growing fault's regimes only as far as the next update of
+/// the list (`Player::next_fault_change_secs`): that must be when the list
+/// does change next, and infinity when its next update slot changes nothing.
+#[test]
+fn the_next_fault_change_is_the_next_update_that_changes_the_list() {
+    let cfg = config();
+    for yaml in [
+        "seed: 1\ngrowth_update_s: 0.02\ntimeline:\n  - fault: { at_s: 0.05, name: c, kind: crack, gear: sun, tooth: 3, severity: 0.1 }\n  - fault_growth: { at_s: 0.1, fault: c, duration_s: 0.1, to_severity: 0.5 }\n",
+        "seed: 1\ntimeline:\n  - fault: { at_s: 0.05, name: c, kind: crack, gear: sun, tooth: 3, severity: 0.1 }\n  - fault_growth: { at_s: 0.1, fault: c, duration_s: 0.1, to_severity: 0.5 }\n",
+    ] {
+        let s = Scenario::from_text(Path::new("test.yaml"), yaml.to_string(), &cfg).unwrap();
+        let mut sim = Simulation::new(&cfg).unwrap();
+        let mut p = Player::new(Arc::new(s), cfg.faults.clone(), sim.tick_secs());
+        // Per tick: its start, whether it changed the list, the prediction.
+        let mut ticks = Vec::new();
+        for _ in 0..260 {
+            let t = sim.t_secs();
+            let changed = p.apply(&mut sim).unwrap().faults_changed;
+            ticks.push((t, changed, p.next_fault_change_secs(t)));
+            sim.advance_tick(&mut NoHandler).unwrap();
+        }
+        let mut finite = 0;
+        for (i, &(t, _, next)) in ticks.iter().enumerate().skip(1) {
+            let actual = ticks[i + 1..].iter().find(|x| x.1).map(|x| x.0);
+            if next.is_finite() {
+                finite += 1;
+                let a = actual.expect("a change was predicted");
+                assert!((a - next).abs() < 1e-9, "{yaml}: at {t} predicted {next}, changed at {a}");
+            } else if let Some(a) = actual {
+                // Nothing at the next slot: the next change is later.
+                let slot = if yaml.contains("growth_update_s") { 0.02 } else { sim.tick_secs() };
+                assert!(a > t + slot + 1e-9, "{yaml}: at {t} none predicted, changed at {a}");
+            }
+        }
+        assert!(finite > 50, "{yaml}: {finite} predictions");
+    }
+}
+
 #[test]
 fn clearance_changes_ramp_the_bearing_clearance() {
     let cfg = config();
@@ -763,4 +801,27 @@ fn run_warms_the_regimes_after_a_distributed_fault_s_onset() {
         "{warmed} regimes warmed ahead, {built} built between ticks"
     );
     let _ = std::fs::remove_dir_all(report.parent().unwrap());
+}
+
+/// A growing crack changes the fault list at every update (0.1 s here),
+/// and every change makes the regimes with the cracked tooth in contact
+/// anew. The warmer ran each copy 10 s ahead, so it came back after several
+/// more updates, for a list gone by, and nearly every such regime was built
+/// between ticks (fault_growth.yaml in real time: 23 warmed, 449 built, 140
+/// overruns, p99 lateness 1.2 ms; this test: 24 warmed, 195 built with
+/// each copy cut at the next update). A copy now runs, during each
+/// interval, with the next update's list (here 1065 warmed, 14 built).
+#[test]
+fn run_warms_a_growing_crack_s_regimes_up_to_each_update() {
+    if common::reexec_in_netns("run_warms_a_growing_crack_s_regimes_up_to_each_update") {
+        return;
+    }
+    let yaml = "seed: 1\nduration_s: 4.0\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.5, fault: c, duration_s: 3.0, to_severity: 0.5 }\n";
+    let p = scenario_file("run-growth", yaml, &[]);
+    let (warmed, built) = run_regimes(&p.with_extension("json"), &["--scenario", p.to_str().unwrap()]);
+    assert!(
+        warmed >= 200 && built <= 60,
+        "{warmed} regimes warmed ahead, {built} built between ticks"
+    );
+    let _ = std::fs::remove_dir_all(p.parent().unwrap());
 }

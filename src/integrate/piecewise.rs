@@ -171,8 +171,10 @@ impl Default for PiecewiseOptions {
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct PiecewiseStatistics {
     pub regimes_built: u64,
-    /// Regimes a rebuild kept (their systems unchanged by the change, e.g.
-    /// the regimes without the cracked tooth when a crack grows).
+    /// Regimes kept through a rebuild or adopted from another stepper and
+    /// found, when first used, to be this system's (their systems
+    /// unchanged by the change, e.g. the regimes without the cracked tooth
+    /// when a crack grows).
     pub regimes_kept: u64,
     pub events_located: u64,
     pub fallback_steps: u64,
@@ -1166,18 +1168,24 @@ impl PiecewiseExact {
         fresh
     }
 
-    /// Takes from `other` (a stepper of the same system, e.g. one that ran
-    /// ahead on another thread) every regime this one lacks, up to the cache
+    /// Takes from `other` (a stepper of the same system, or of the system
+    /// after a coming change, e.g. one that ran ahead on another thread)
+    /// every regime this one lacks or has only unchecked, up to the cache
     /// limit; returns how many. Nothing is taken unless both have the same
-    /// harmonics, substep and sampling, on which the propagators depend.
-    /// The regimes' cached forced responses are marked stale. What is not
-    /// taken stays in `other`, to be dropped where it costs nothing.
+    /// shape, probe, masses, harmonics, substep and sampling. Each regime
+    /// taken is checked against the system when first used (rebuilt if its
+    /// system differs), and its cached forced responses are marked stale.
+    /// What is not taken stays in `other`, to be dropped where it costs
+    /// nothing.
     pub fn adopt(&mut self, other: &mut PiecewiseExact) -> usize {
         let sampling = |e: &PiecewiseExact| e.sampling.as_ref().map(|s| (s.period_secs, s.kind, s.n_out, s.blocks));
         if !self.forcing.same_harmonics(&other.forcing)
             || self.opts.substep_secs != other.opts.substep_secs
             || self.opts.levels != other.opts.levels
             || sampling(self) != sampling(other)
+            || (self.n, self.na, self.m_stride) != (other.n, other.na, other.m_stride)
+            || !same_bits(&self.probe, &other.probe)
+            || !same_bits(&self.mass_inputs, &other.mass_inputs)
         {
             return 0;
         }
@@ -1188,15 +1196,26 @@ impl PiecewiseExact {
         other.cache.clear();
         let mut taken = 0;
         for (mut r, k) in std::mem::take(&mut other.regimes).into_iter().zip(keys) {
-            if self.cache.contains_key(&k) || self.regimes.len() >= self.opts.max_cached_regimes {
+            let own = self.cache.get(&k).copied();
+            let full = own.is_none() && self.regimes.len() >= self.opts.max_cached_regimes;
+            if own.is_some_and(|i| self.regimes[i].verified) || full {
                 other.cache.insert(k, other.regimes.len());
                 other.regimes.push(r);
                 continue;
             }
-            // Computed for the other stepper's `u`: never valid here.
+            // Computed for the other stepper's `u`: never valid here. Built
+            // for the other's system, which may differ (a warm-up for the
+            // next step of a growing fault): checked at first use.
             r.mark_stale();
-            self.cache.insert(k, self.regimes.len());
-            self.regimes.push(r);
+            r.verified = false;
+            match own {
+                // In place of one kept unchecked through a rebuild.
+                Some(i) => self.regimes[i] = r,
+                None => {
+                    self.cache.insert(k, self.regimes.len());
+                    self.regimes.push(r);
+                }
+            }
             taken += 1;
         }
         taken

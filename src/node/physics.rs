@@ -240,7 +240,19 @@ fn run_inner(
                 // Ground truth: the faults topic follows the scenario (onsets, growth).
                 share_faults(&sim, counters);
                 fault_gen += 1;
-                warm(&mut warmer, fault_gen, config, &sim, counters);
+                match p.next_fault_change(sim.t_secs()) {
+                    // A growing fault changes the list again at its next
+                    // update: a copy of this list would come back for a list
+                    // gone by, so the next one is warmed (none every tick or
+                    // two: no time for it).
+                    Some((at, next)) => {
+                        if at - sim.t_secs() > 2.5 * sim.tick_secs() {
+                            let next = next.into_iter().chain(injected.iter().cloned()).collect();
+                            warm_next_update(&mut warmer, fault_gen + 1, at, next, config, &sim, counters);
+                        }
+                    }
+                    None => warm(&mut warmer, fault_gen, config, &sim, counters),
+                }
             }
         }
         let warmed = warmer.adopt_into(fault_gen, &mut sim);
@@ -503,6 +515,26 @@ fn has_tooth_fault(sim: &Simulation) -> bool {
 /// latest tooth-fault onset still to come.
 fn warm(warmer: &mut Warmer, gen: u64, config: &Config, sim: &Simulation, counters: &Counters) {
     if !warmer.request(gen, warm_secs(config, sim), sim) {
+        counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// A growing fault's next update (at `at`, generation `gen`, list
+/// `faults`) makes its regimes anew once more: a copy with that list, from
+/// now to one interval past the update, builds them during this interval (the regimes differ
+/// from the live run's only in what the change touches; each is checked
+/// when first used).
+fn warm_next_update(
+    warmer: &mut Warmer,
+    gen: u64,
+    at: f64,
+    faults: Vec<crate::model::Fault>,
+    config: &Config,
+    sim: &Simulation,
+    counters: &Counters,
+) {
+    let secs = (2.0 * (at - sim.t_secs())).min(warm_secs(config, sim));
+    if !warmer.request_with_faults(gen, secs, sim, faults) {
         counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
     }
 }

@@ -11,8 +11,10 @@
 //! still to come; never past a distributed fault's onset) and hands back
 //! what it built; the physics thread takes the regimes it still lacks at a
 //! tick boundary, and the copy goes back to the helper to be freed there.
-//! Results for an older fault list or older elements are discarded.
+//! Results for an older fault list or older elements are discarded; one
+//! for a later list (a growing fault's next update) is held until then.
 
+use crate::model::Fault;
 use crate::sim::Simulation;
 use crossbeam_channel::{bounded, Receiver, Sender};
 use std::thread::JoinHandle;
@@ -24,9 +26,16 @@ const QUEUE: usize = 16;
 /// the copy that runs (or ran) there.
 type Request = (u64, f64, Simulation);
 
+/// A request, with the fault list the helper gives the copy first (the
+/// compilation is its work, not the physics thread's).
+type Order = (Request, Option<Vec<Fault>>);
+
 pub struct Warmer {
-    requests: Option<Sender<Request>>,
+    requests: Option<Sender<Order>>,
     results: Receiver<Request>,
+    /// A finished request for a later generation (the next step of a
+    /// growing fault), held until the run gets there.
+    pending: Option<Request>,
     leftovers: Option<Sender<Simulation>>,
     handle: Option<JoinHandle<()>>,
 }
@@ -37,7 +46,7 @@ impl Warmer {
     /// `sample_period_secs` is the exact samples' period (the propagators
     /// depend on it).
     pub fn spawn(sample_period_secs: Option<f64>) -> Self {
-        let (req_tx, req_rx) = bounded::<Request>(QUEUE);
+        let (req_tx, req_rx) = bounded::<Order>(QUEUE);
         let (res_tx, res_rx) = bounded::<Request>(1);
         let (left_tx, left_rx) = bounded::<Simulation>(QUEUE);
         let handle = std::thread::Builder::new()
@@ -50,7 +59,11 @@ impl Warmer {
                         while let Ok(newer) = req_rx.try_recv() {
                             req = newer;
                         }
-                        let (gen, secs, mut sim) = req;
+                        let ((gen, secs, mut sim), faults) = req;
+                        // A list the live run would refuse is its to report.
+                        if faults.is_some_and(|f| sim.set_faults(&f).is_err()) {
+                            continue;
+                        }
                         // A failure ahead (a numerical fault) is the live run's
                         // to meet and report; here it only means no warm-up.
                         if sim.prewarm(secs, sample_period_secs).is_ok() && res_tx.send((gen, secs, sim)).is_err() {
@@ -67,6 +80,7 @@ impl Warmer {
         Warmer {
             requests: handle.as_ref().map(|_| req_tx),
             results: res_rx,
+            pending: None,
             leftovers: Some(left_tx),
             handle,
         }
@@ -77,12 +91,24 @@ impl Warmer {
     /// Returns false when it could not be queued (the faults are then met
     /// unwarmed: count it).
     pub fn request(&mut self, gen: u64, secs: f64, sim: &Simulation) -> bool {
+        // A generic stepper has nothing to warm.
+        self.order(gen, secs, sim, None)
+    }
+
+    /// [`request`](Self::request) with `faults` in place of `sim`'s: e.g.
+    /// the list a growing fault will have at its next update, tagged with
+    /// the generation that update will have.
+    pub fn request_with_faults(&mut self, gen: u64, secs: f64, sim: &Simulation, faults: Vec<Fault>) -> bool {
+        self.order(gen, secs, sim, Some(faults))
+    }
+
+    fn order(&mut self, gen: u64, secs: f64, sim: &Simulation, faults: Option<Vec<Fault>>) -> bool {
         let Some(tx) = self.requests.as_ref() else {
             return false;
         };
         // A generic stepper has nothing to warm.
         sim.fresh_copy()
-            .is_none_or(|copy| tx.try_send((gen, secs, copy)).is_ok())
+            .is_none_or(|copy| tx.try_send(((gen, secs, copy), faults)).is_ok())
     }
 
     /// Moves into `sim` the regimes of a finished request if it is of
@@ -90,9 +116,14 @@ impl Warmer {
     /// the stretch the copy ran (past it, a pending distributed fault may
     /// have changed the elements since); returns how many.
     pub fn adopt_into(&mut self, gen: u64, sim: &mut Simulation) -> usize {
-        let Ok((g, secs, mut warmed)) = self.results.try_recv() else {
+        let Some((g, secs, mut warmed)) = self.pending.take().or_else(|| self.results.try_recv().ok()) else {
             return 0;
         };
+        if g > gen {
+            // For a change still to come: kept (the helper waits meanwhile).
+            self.pending = Some((g, secs, warmed));
+            return 0;
+        }
         // The copy is back at its start after running ahead, which stopped
         // short of a distributed-fault onset: past that, the elements differ.
         let end = (warmed.t_secs() + secs).min(warmed.model().next_structure_change_secs());

@@ -133,6 +133,29 @@ impl Player {
     }
 
     /// Re-evaluates the scenario's faults on the growth grid; true if any changed.
+    /// When the fault list next changes after the tick at `t_secs` (just
+    /// played): the next update slot if a fault grows into it, else
+    /// infinity (no growth in progress; a later one is not looked for).
+    pub fn next_fault_change_secs(&self, t_secs: f64) -> f64 {
+        self.next_fault_change(t_secs).map_or(f64::INFINITY, |(t, _)| t)
+    }
+
+    /// [`next_fault_change_secs`](Self::next_fault_change_secs) and the
+    /// scenario's fault list from then on (`None`: no change ahead).
+    pub fn next_fault_change(&self, t_secs: f64) -> Option<(f64, Vec<Fault>)> {
+        let s = &*self.scenario;
+        if s.faults.is_empty() {
+            return None;
+        }
+        let next = match s.growth_update_secs {
+            Some(h) => (((t_secs + TIME_EPS_SECS) / h).floor() + 1.0) * h,
+            None => t_secs + self.tick_secs,
+        }
+        .max(t_secs + self.tick_secs);
+        let mut ahead = self.clone();
+        ahead.update_faults(next).then_some((next, ahead.faults))
+    }
+
     fn update_faults(&mut self, t: f64) -> bool {
         let s = &*self.scenario;
         if s.faults.is_empty() {
