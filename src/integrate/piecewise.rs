@@ -213,11 +213,11 @@ struct Regime {
     a_lower: Vec<f64>,
     c: Vec<f64>,
     /// What the system gave for this key when it was built (`K`, `c`, and
-    /// with output sampling `Cs`, `Ca`, `d`): a rebuild keeps the regime
-    /// while the system still gives exactly these.
+    /// with output sampling `Cs`, `Ca`, `d`): a regime kept through a
+    /// rebuild, or adopted, stands while the system still gives exactly these.
     inputs: Vec<f64>,
     /// `inputs` are known to be the system's (false for a regime kept
-    /// through a rebuild until it is checked).
+    /// through a rebuild or adopted, until it is checked).
     verified: bool,
     /// Per level, the response to the constant force `u` (the `u` columns
     /// times `u`), valid while `forced_gen[k]` equals the stepper's `u_gen`.
@@ -663,8 +663,6 @@ impl ExpWork {
     }
 }
 
-/// The first `rows` rows of `m`, column-major with column stride `stride`
-/// (the padding rows stay zero).
 /// The probe `P` column-major with stride `m_stride`.
 fn padded_probe<S: PiecewiseLinear>(sys: &S, m_stride: usize) -> Vec<f64> {
     let (n, m) = (sys.dofs(), sys.probe_rows());
@@ -686,6 +684,8 @@ fn same_bits(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
+/// The first `rows` rows of `m`, column-major with column stride `stride`
+/// (the padding rows stay zero).
 fn column_major_padded(m: &DMatrix<f64>, rows: usize, stride: usize) -> Vec<f64> {
     let mut cm = Vec::with_capacity(stride * m.ncols());
     // DMatrix is column-major too: whole column prefixes at a time.
@@ -1396,7 +1396,8 @@ impl PiecewiseExact {
         self.cur = match self.cache.get(&key) {
             Some(&i) if self.regimes[i].verified => i,
             Some(&i) => {
-                // Kept through a rebuild: still this system's, or built anew.
+                // Kept through a rebuild or adopted: still this system's, or
+                // built anew.
                 let mut inputs = std::mem::take(&mut self.inputs_scratch);
                 self.regime_inputs(sys, key, &mut inputs);
                 if same_bits(&inputs, &self.regimes[i].inputs) {

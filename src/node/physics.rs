@@ -520,10 +520,10 @@ fn warm(warmer: &mut Warmer, gen: u64, config: &Config, sim: &Simulation, counte
 }
 
 /// A growing fault's next update (at `at`, generation `gen`, list
-/// `faults`) makes its regimes anew once more: a copy with that list, from
-/// now to one interval past the update, builds them during this interval (the regimes differ
-/// from the live run's only in what the change touches; each is checked
-/// when first used).
+/// `faults`) makes its regimes anew once more: a copy with that list runs
+/// from now to one interval past the update and builds them during this
+/// interval. They differ from the live run's only in what the change
+/// touches; each is checked when first used.
 fn warm_next_update(
     warmer: &mut Warmer,
     gen: u64,

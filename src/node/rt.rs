@@ -398,9 +398,8 @@ pub struct FifoWhileIdle {
     /// Whether SCHED_FIFO was granted at the start (only then is it retaken).
     granted: bool,
     fifo: bool,
-    /// Most busy share of a window that keeps SCHED_FIFO; `None`: the
-    /// kernel does not throttle, so it is never given up.
-    max_busy: Option<f64>,
+    /// Most busy share of a window that keeps SCHED_FIFO.
+    max_busy: f64,
     window_start: std::time::Instant,
     idle: std::time::Duration,
     yields: u64,
@@ -418,7 +417,7 @@ impl FifoWhileIdle {
             priority,
             granted,
             fifo: granted,
-            max_busy: rt_runtime_share().map(|share| share - 0.05),
+            max_busy: rt_runtime_share() - 0.05,
             window_start: now,
             idle: std::time::Duration::ZERO,
             yields: 0,
@@ -464,26 +463,28 @@ impl FifoWhileIdle {
 }
 
 /// `Some(new state)` when a window with this busy share should change it.
-fn fifo_decision(granted: bool, fifo: bool, busy: f64, max_busy: Option<f64>) -> Option<bool> {
-    let max = max_busy?;
-    match (fifo, busy > max) {
+fn fifo_decision(granted: bool, fifo: bool, busy: f64, max_busy: f64) -> Option<bool> {
+    match (fifo, busy > max_busy) {
         (true, true) => Some(false),
         (false, false) if granted => Some(true),
         _ => None,
     }
 }
 
-/// `sched_rt_runtime_us / sched_rt_period_us`; `None` when unlimited (-1).
-/// Unreadable: the kernel's default, 0.95.
-fn rt_runtime_share() -> Option<f64> {
+/// `sched_rt_runtime_us / sched_rt_period_us`, at most the kernel's
+/// default, 0.95, which also stands where it is unreadable or unlimited
+/// (-1, or the runtime the whole period): a thread that never sleeps would
+/// then hold its CPU outright and starve every other thread there (a
+/// second node published no `/tf` for 60 s on such a machine).
+fn rt_runtime_share() -> f64 {
+    const DEFAULT: f64 = 0.95;
     let read = |f: &str| -> Option<f64> { std::fs::read_to_string(f).ok()?.trim().parse().ok() };
     match (
         read("/proc/sys/kernel/sched_rt_runtime_us"),
         read("/proc/sys/kernel/sched_rt_period_us"),
     ) {
-        (Some(r), _) if r < 0.0 => None,
-        (Some(r), Some(p)) if p > 0.0 => Some(r / p).filter(|s| *s < 1.0),
-        _ => Some(0.95),
+        (Some(r), Some(p)) if r >= 0.0 && p > 0.0 => (r / p).min(DEFAULT),
+        _ => DEFAULT,
     }
 }
 
@@ -538,15 +539,15 @@ mod tests {
 
     #[test]
     fn fifo_is_given_up_while_the_thread_hardly_sleeps_and_retaken_after() {
-        let max = Some(0.9);
+        let max = 0.9;
         assert_eq!(fifo_decision(true, true, 0.95, max), Some(false));
         assert_eq!(fifo_decision(true, true, 0.5, max), None);
         assert_eq!(fifo_decision(true, false, 0.95, max), None);
         assert_eq!(fifo_decision(true, false, 0.5, max), Some(true));
         // Never granted: never asked for again.
         assert_eq!(fifo_decision(false, false, 0.5, max), None);
-        // The kernel does not throttle: kept however busy.
-        assert_eq!(fifo_decision(true, true, 1.0, None), None);
+        // Where the kernel does not throttle, the default budget holds.
+        assert!(rt_runtime_share() <= 0.95);
     }
 
     #[test]
