@@ -1175,7 +1175,8 @@ impl PiecewiseExact {
     /// shape, probe, masses, harmonics, substep and sampling. Each regime
     /// taken is checked against the system when first used (rebuilt if its
     /// system differs), and its cached forced responses are marked stale.
-    /// What is not taken stays in `other`, to be dropped where it costs
+    /// What is not taken stays in `other`, and so does what a taken one
+    /// replaces (outside `other`'s cache), to be dropped where it costs
     /// nothing.
     pub fn adopt(&mut self, other: &mut PiecewiseExact) -> usize {
         let sampling = |e: &PiecewiseExact| e.sampling.as_ref().map(|s| (s.period_secs, s.kind, s.n_out, s.blocks));
@@ -1189,13 +1190,18 @@ impl PiecewiseExact {
         {
             return 0;
         }
-        let mut keys = vec![0u128; other.regimes.len()];
+        let mut keys = vec![None; other.regimes.len()];
         for (&k, &i) in &other.cache {
-            keys[i] = k;
+            keys[i] = Some(k);
         }
         other.cache.clear();
         let mut taken = 0;
         for (mut r, k) in std::mem::take(&mut other.regimes).into_iter().zip(keys) {
+            // One an earlier adoption displaced: not `other`'s to give.
+            let Some(k) = k else {
+                other.regimes.push(r);
+                continue;
+            };
             let own = self.cache.get(&k).copied();
             let full = own.is_none() && self.regimes.len() >= self.opts.max_cached_regimes;
             if own.is_some_and(|i| self.regimes[i].verified) || full {
@@ -1209,8 +1215,10 @@ impl PiecewiseExact {
             r.mark_stale();
             r.verified = false;
             match own {
-                // In place of one kept unchecked through a rebuild.
-                Some(i) => self.regimes[i] = r,
+                // In place of one kept unchecked through a rebuild, which
+                // goes with `other` (hundreds of propagators at a growth
+                // update: about 1 ms to free on this thread).
+                Some(i) => other.regimes.push(std::mem::replace(&mut self.regimes[i], r)),
                 None => {
                     self.cache.insert(k, self.regimes.len());
                     self.regimes.push(r);
