@@ -436,6 +436,49 @@ fn the_next_fault_change_is_the_next_update_that_changes_the_list() {
     }
 }
 
+/// Issue 12 (the first update of a growth): `next_fault_change` looks one
+/// update slot ahead, so a growth that begins later, after the onset, was
+/// met unannounced. `Player::later_fault_change` finds it: the first update
+/// at which the list does change (a step's start, a ramp's next slot), and
+/// the list then.
+#[test]
+fn the_later_fault_change_is_the_first_update_of_a_growth_to_come() {
+    let cfg = config();
+    for (growth, first_change) in [("duration_s: 0.1", 0.12), ("duration_s: 0.0", 0.1)] {
+        let yaml = format!(
+            "seed: 1\ngrowth_update_s: 0.02\ntimeline:\n  - fault: {{ at_s: 0.05, name: c, kind: crack, gear: sun, tooth: 3, severity: 0.1 }}\n  - fault_growth: {{ at_s: 0.1, fault: c, {growth}, to_severity: 0.5 }}\n"
+        );
+        let s = Arc::new(Scenario::from_text(Path::new("test.yaml"), yaml.clone(), &cfg).unwrap());
+        let mut sim = Simulation::new(&cfg).unwrap();
+        let mut p = Player::new(s.clone(), cfg.faults.clone(), sim.tick_secs());
+        // The first tick hands the list over.
+        assert!(p.apply(&mut sim).unwrap().faults_changed);
+        sim.advance_tick(&mut NoHandler).unwrap();
+        let (at, list) = p.later_fault_change(sim.t_secs()).expect("a growth to come");
+        assert!((at - first_change).abs() < 1e-9, "{growth}: predicted {at}");
+        assert_eq!(p.next_fault_change(sim.t_secs()), None, "{growth}: not the next slot's");
+        loop {
+            let t = sim.t_secs();
+            if p.apply(&mut sim).unwrap().faults_changed {
+                assert!((t - at).abs() < 1e-9, "{growth}: changed at {t}, predicted {at}");
+                assert_eq!(p.faults(), &list[..], "{growth}");
+                break;
+            }
+            assert!(t < at + 1e-9, "{growth}: no change by {t}");
+            sim.advance_tick(&mut NoHandler).unwrap();
+        }
+        // Under way, and no other growth to come.
+        assert_eq!(p.later_fault_change(sim.t_secs()), None, "{growth}");
+        // Growth every tick: not looked for.
+        let every_tick = yaml.replace("growth_update_s: 0.02\n", "");
+        let s = Scenario::from_text(Path::new("test.yaml"), every_tick, &cfg).unwrap();
+        let mut sim = Simulation::new(&cfg).unwrap();
+        let mut p = Player::new(Arc::new(s), cfg.faults.clone(), sim.tick_secs());
+        p.apply(&mut sim).unwrap();
+        assert_eq!(p.later_fault_change(sim.t_secs()), None, "{growth}, every tick");
+    }
+}
+
 #[test]
 fn clearance_changes_ramp_the_bearing_clearance() {
     let cfg = config();
@@ -821,6 +864,26 @@ fn run_warms_a_growing_crack_s_regimes_up_to_each_update() {
     let (warmed, built) = run_regimes(&p.with_extension("json"), &["--scenario", p.to_str().unwrap()]);
     assert!(
         warmed >= 200 && built <= 60,
+        "{warmed} regimes warmed ahead, {built} built between ticks"
+    );
+    let _ = std::fs::remove_dir_all(p.parent().unwrap());
+}
+
+/// Issue 12 (the first update of a growth): a crack that grows in one step
+/// 2.8 s after its onset. No update in progress announced that change, so
+/// the regimes it makes were built between ticks until the warm-up started
+/// at the change came back (5 to 13 in four runs); now they are warmed
+/// ahead of it (`Player::later_fault_change`; none built in four runs).
+#[test]
+fn run_warms_the_first_update_of_a_growth_that_begins_later() {
+    if common::reexec_in_netns("run_warms_the_first_update_of_a_growth_that_begins_later") {
+        return;
+    }
+    let yaml = "seed: 1\nduration_s: 3.6\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 3.0, fault: c, duration_s: 0.0, to_severity: 0.4 }\n";
+    let p = scenario_file("run-first-growth", yaml, &[]);
+    let (warmed, built) = run_regimes(&p.with_extension("json"), &["--scenario", p.to_str().unwrap()]);
+    assert!(
+        warmed >= 300 && built <= 2,
         "{warmed} regimes warmed ahead, {built} built between ticks"
     );
     let _ = std::fs::remove_dir_all(p.parent().unwrap());

@@ -8,7 +8,7 @@ use super::{rt, Control, Counters, Fault, TickOut};
 use crate::config::Config;
 use crate::model::Loads;
 use crate::ros::faults;
-use crate::scenario::{Player, Scenario};
+use crate::scenario::{Player, Scenario, TIME_EPS_SECS};
 use crate::sensors::Sensors;
 use crate::sim::{SimError, Simulation};
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
@@ -101,6 +101,10 @@ fn run_inner(
     // Faults `inject_fault` added (and `clear_faults` has not removed): a
     // scenario's updates of its own faults keep them.
     let mut injected: Vec<crate::model::Fault> = Vec::new();
+    // A scenario's fault change that starts later (a growth still to
+    // begin) is warmed ahead of it; looked up again whenever the list is
+    // handed over or changes.
+    let mut lookahead = Lookahead::Due;
     // The faults at the start (a scenario's among them, pending until their
     // onsets) are the first ground truth the faults topic carries.
     share_faults(&sim, counters);
@@ -190,6 +194,7 @@ fn run_inner(
                     counters.resets.fetch_add(1, Ordering::Relaxed);
                     loads_changed = true;
                     fault_gen += 1;
+                    lookahead = Lookahead::Due;
                     // Back to the faults at the start.
                     share_faults(&sim, counters);
                     warm_later_onsets(&mut warmer, fault_gen, config, &sim, counters);
@@ -236,7 +241,8 @@ fn run_inner(
         }
         let compute_start = Instant::now();
         if let Some(p) = player.as_mut() {
-            if apply_scenario(p, &injected, &mut sim, &mut loads, commanded_torque - configured_torque)? {
+            let changed = apply_scenario(p, &injected, &mut sim, &mut loads, commanded_torque - configured_torque)?;
+            if changed {
                 // Ground truth: the faults topic follows the scenario (onsets, growth).
                 share_faults(&sim, counters);
                 fault_gen += 1;
@@ -252,6 +258,15 @@ fn run_inner(
                         }
                     }
                     None => warm(&mut warmer, fault_gen, config, &sim, counters),
+                }
+                lookahead = Lookahead::Due;
+            }
+            if let Some((at, next)) = lookahead.poll(p, sim.t_secs()) {
+                if at - sim.t_secs() > 2.5 * sim.tick_secs() {
+                    let next = next.into_iter().chain(injected.iter().cloned()).collect();
+                    if !warmer.request_with_faults(fault_gen + 1, warm_secs(config, &sim), &sim, next) {
+                        counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
+                    }
                 }
             }
         }
@@ -539,6 +554,52 @@ fn warm_next_update(
     }
 }
 
+/// A scenario's next fault change that does not follow an update in
+/// progress (the first update of a growth, `Player::later_fault_change`):
+/// a copy with the list it brings runs as far as a warm-up does, from
+/// `LOOKAHEAD_LEAD_SECS` (or one update interval, if longer) before it, so
+/// that it is back by then; its result is held until the change.
+#[derive(Debug, PartialEq)]
+enum Lookahead {
+    /// To be looked up at the next tick (the list was handed over or changed).
+    Due,
+    /// The change at `at` with the scenario's list then, warmed from `from`.
+    At {
+        from: f64,
+        at: f64,
+        faults: Vec<crate::model::Fault>,
+    },
+    None,
+}
+
+/// About four times what a 10 s warm-up with a tooth fault and 51.2 kHz
+/// sensors takes (0.5 s of CPU).
+const LOOKAHEAD_LEAD_SECS: f64 = 2.0;
+
+impl Lookahead {
+    /// After the tick's scenario inputs at `t_secs`: the change to warm now,
+    /// if its time has come (once per change).
+    fn poll(&mut self, p: &Player, t_secs: f64) -> Option<(f64, Vec<crate::model::Fault>)> {
+        if let Lookahead::Due = self {
+            *self = match (p.later_fault_change(t_secs), p.scenario().growth_update_secs) {
+                (Some((at, faults)), Some(h)) => Lookahead::At {
+                    from: at - h.max(LOOKAHEAD_LEAD_SECS),
+                    at,
+                    faults,
+                },
+                _ => Lookahead::None,
+            };
+        }
+        if !matches!(self, Lookahead::At { from, .. } if t_secs >= *from - TIME_EPS_SECS) {
+            return None;
+        }
+        match std::mem::replace(self, Lookahead::None) {
+            Lookahead::At { at, faults, .. } => Some((at, faults)),
+            _ => None,
+        }
+    }
+}
+
 /// At the start: a tooth fault whose onset is to come (a scenario's, or a
 /// configured one with `onset_s`) has regimes the prewarm's 10 s from the
 /// start may not reach; the warmer runs to 10 s past it in the background.
@@ -575,6 +636,38 @@ mod tests {
     use super::*;
     use crate::config::ConfigSource;
     use crate::model::{FaultKind, GearRef};
+
+    /// Issue 12 (the first update of a growth): a growth that begins after
+    /// its crack's onset is handed to the warmer once, with the grown
+    /// list, `LOOKAHEAD_LEAD_SECS` before its first update; it was met
+    /// unwarmed.
+    #[test]
+    fn a_growth_to_come_is_warmed_once_ahead_of_its_first_update() {
+        let config = ConfigSource::default().load().unwrap();
+        let yaml = "seed: 1\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 3.0, fault: c, duration_s: 1.0, to_severity: 0.3 }\n";
+        let s = Scenario::from_text(std::path::Path::new("s.yaml"), yaml.into(), &config).unwrap();
+        let mut p = Player::new(Arc::new(s), config.faults.clone(), 1e-3);
+        let mut lookahead = Lookahead::Due;
+        let mut handed = Vec::new();
+        for k in 0..4500 {
+            let t = k as f64 * 1e-3;
+            if p.next_tick(t).faults_changed {
+                lookahead = Lookahead::Due;
+            }
+            if let Some((at, faults)) = lookahead.poll(&p, t) {
+                handed.push((t, at, faults));
+            }
+        }
+        assert_eq!(handed.len(), 1, "{handed:?}");
+        let (t, at, faults) = &handed[0];
+        // The ramp changes the list one update after its start.
+        assert!(
+            (at - 3.1).abs() < 1e-9 && (t - (3.1 - LOOKAHEAD_LEAD_SECS)).abs() < 1e-9,
+            "{t} {at}"
+        );
+        assert!((faults[0].severity - (0.1 + 0.2 * 0.1)).abs() < 1e-12, "{faults:?}");
+        assert_eq!(lookahead, Lookahead::None);
+    }
 
     /// A fault `inject_fault` added stays through a scenario's growth
     /// updates (which set the whole list); the first tick's hand-over of

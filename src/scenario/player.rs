@@ -132,7 +132,6 @@ impl Player {
         }
     }
 
-    /// Re-evaluates the scenario's faults on the growth grid; true if any changed.
     /// When the fault list next changes after the tick at `t_secs` (just
     /// played): the next update slot if a fault grows into it, else
     /// infinity (no growth in progress; a later one is not looked for).
@@ -156,6 +155,39 @@ impl Player {
         ahead.update_faults(next).then_some((next, ahead.faults))
     }
 
+    /// The first change of the fault list that starts later than the next
+    /// update slot after `t_secs`, which
+    /// [`next_fault_change`](Self::next_fault_change) does not look for (a
+    /// growth or clearance entry still to begin): its update slot and the
+    /// scenario's list from then on. `None` without `growth_update_s`,
+    /// where growth changes the list every tick.
+    pub fn later_fault_change(&self, t_secs: f64) -> Option<(f64, Vec<Fault>)> {
+        let s = &*self.scenario;
+        let h = s.growth_update_secs?;
+        let start = s
+            .faults
+            .iter()
+            .flat_map(|f| {
+                f.severity
+                    .segments
+                    .iter()
+                    .chain(f.clearance_m.iter().flat_map(|c| &c.segments))
+            })
+            .map(|seg| seg.0)
+            .filter(|&start| start > t_secs + TIME_EPS_SECS)
+            .fold(f64::INFINITY, f64::min);
+        if !start.is_finite() {
+            return None;
+        }
+        // A step changes its value at its start, a ramp one slot later.
+        let first = ((start - TIME_EPS_SECS) / h).ceil();
+        [first, first + 1.0].into_iter().find_map(|k| {
+            let mut ahead = self.clone();
+            ahead.update_faults(k * h).then_some((k * h, ahead.faults))
+        })
+    }
+
+    /// Re-evaluates the scenario's faults on the growth grid; true if any changed.
     fn update_faults(&mut self, t: f64) -> bool {
         let s = &*self.scenario;
         if s.faults.is_empty() {
