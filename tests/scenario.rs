@@ -822,10 +822,11 @@ fn run_builds_a_scenario_crack_s_regimes_before_its_onset() {
 }
 
 /// A distributed fault's onset rebuilds the stepper (the elements change):
-/// the warmer then builds the regimes of the new elements ahead, as after
-/// any change of the fault list. Before, all 98 were built between ticks
-/// after a pin error's onset (13 overruns, max lateness 3.9 ms, in one
-/// real-time run with 51.2 kHz sensors).
+/// the warmer builds the regimes of the new elements ahead, with a copy on
+/// which the fault acts already, from 2 s before the onset. Before, all 98
+/// were built between ticks after a pin error's onset (13 overruns, max
+/// lateness 3.9 ms, in one real-time run with 51.2 kHz sensors); with a
+/// copy only from the onset on, 7 (here, in two runs) were; now 1.
 #[test]
 fn run_warms_the_regimes_after_a_distributed_fault_s_onset() {
     if common::reexec_in_netns("run_warms_the_regimes_after_a_distributed_fault_s_onset") {
@@ -838,9 +839,8 @@ fn run_warms_the_regimes_after_a_distributed_fault_s_onset() {
         args.extend(["-p", p]);
     }
     let (warmed, built) = run_regimes(&report, &args);
-    // The first few after the onset are met before the copy is back.
     assert!(
-        warmed >= 30,
+        warmed >= 30 && built <= 3,
         "{warmed} regimes warmed ahead, {built} built between ticks"
     );
     let _ = std::fs::remove_dir_all(report.parent().unwrap());

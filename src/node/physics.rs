@@ -105,6 +105,8 @@ fn run_inner(
     // begin) is warmed ahead of it; looked up again whenever the list is
     // handed over or changes.
     let mut lookahead = Lookahead::Due;
+    // The distributed-fault onset last warmed ahead of (once each).
+    let mut onset_warmed = f64::NEG_INFINITY;
     // The faults at the start (a scenario's among them, pending until their
     // onsets) are the first ground truth the faults topic carries.
     share_faults(&sim, counters);
@@ -195,6 +197,7 @@ fn run_inner(
                     loads_changed = true;
                     fault_gen += 1;
                     lookahead = Lookahead::Due;
+                    onset_warmed = f64::NEG_INFINITY;
                     // Back to the faults at the start.
                     share_faults(&sim, counters);
                     warm_later_onsets(&mut warmer, fault_gen, config, &sim, counters);
@@ -254,7 +257,7 @@ fn run_inner(
                     Some((at, next)) => {
                         if at - sim.t_secs() > 2.5 * sim.tick_secs() {
                             let next = next.into_iter().chain(injected.iter().cloned()).collect();
-                            warm_next_update(&mut warmer, fault_gen + 1, at, next, config, &sim, counters);
+                            warm_next_update(&mut warmer, at, next, config, &sim, counters);
                         }
                     }
                     None => warm(&mut warmer, fault_gen, config, &sim, counters),
@@ -264,10 +267,17 @@ fn run_inner(
             if let Some((at, next)) = lookahead.poll(p, sim.t_secs()) {
                 if at - sim.t_secs() > 2.5 * sim.tick_secs() {
                     let next = next.into_iter().chain(injected.iter().cloned()).collect();
-                    if !warmer.request_with_faults(fault_gen + 1, warm_secs(config, &sim), &sim, next) {
+                    if !warmer.request_ahead(at, next, None, warm_secs(config, &sim), &sim) {
                         counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
                     }
                 }
+            }
+        }
+        let onset = sim.model().next_structure_change_secs();
+        if onset > onset_warmed && sim.t_secs() >= onset - LOOKAHEAD_LEAD_SECS {
+            onset_warmed = onset;
+            if onset - sim.t_secs() > 2.5 * sim.tick_secs() {
+                warm_onset(&mut warmer, onset, config, &sim, counters);
             }
         }
         let warmed = warmer.adopt_into(fault_gen, &mut sim);
@@ -534,14 +544,13 @@ fn warm(warmer: &mut Warmer, gen: u64, config: &Config, sim: &Simulation, counte
     }
 }
 
-/// A growing fault's next update (at `at`, generation `gen`, list
-/// `faults`) makes its regimes anew once more: a copy with that list runs
-/// from now to one interval past the update and builds them during this
-/// interval. They differ from the live run's only in what the change
-/// touches; each is checked when first used.
+/// A growing fault's next update (at `at`, list `faults`) makes its
+/// regimes anew once more: a copy with that list runs from now to one
+/// interval past the update and builds them during this interval. They
+/// differ from the live run's only in what the change touches; each is
+/// checked when first used.
 fn warm_next_update(
     warmer: &mut Warmer,
-    gen: u64,
     at: f64,
     faults: Vec<crate::model::Fault>,
     config: &Config,
@@ -549,7 +558,28 @@ fn warm_next_update(
     counters: &Counters,
 ) {
     let secs = (2.0 * (at - sim.t_secs())).min(warm_secs(config, sim));
-    if !warmer.request_with_faults(gen, secs, sim, faults) {
+    if !warmer.request_ahead(at, faults, None, secs, sim) {
+        counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// A distributed fault's onset (at `onset`) changes the elements and so
+/// every regime they enter: a copy on which the faults of that onset act
+/// already builds the regimes of the new elements before it, held until
+/// the onset (`LOOKAHEAD_LEAD_SECS` ahead, as far as a warm-up goes).
+fn warm_onset(warmer: &mut Warmer, onset: f64, config: &Config, sim: &Simulation, counters: &Counters) {
+    let faults = sim.model().faults().to_vec();
+    let now: Vec<_> = faults
+        .iter()
+        .cloned()
+        .map(|mut f| {
+            if !f.kind.is_tooth_fault() && f.onset_secs == onset {
+                f.onset_secs = sim.t_secs();
+            }
+            f
+        })
+        .collect();
+    if !warmer.request_ahead(onset, faults, Some(now), warm_secs(config, sim), sim) {
         counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
     }
 }

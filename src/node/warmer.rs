@@ -12,7 +12,9 @@
 //! what it built; the physics thread takes the regimes it still lacks at a
 //! tick boundary, and the copy goes back to the helper to be freed there.
 //! Results for an older fault list or older elements are discarded; one
-//! for a later list (a growing fault's next update) is held until then.
+//! for a change still to come (a growing fault's next update, a growth's
+//! first one, a distributed fault's onset) is held until the run is there,
+//! and taken only if the run's fault list is then the one it was for.
 
 use crate::model::Fault;
 use crate::sim::Simulation;
@@ -22,9 +24,24 @@ use std::thread::JoinHandle;
 /// Requests queued while the helper works: only the newest is run.
 const QUEUE: usize = 16;
 
-/// A fault-list generation, how far ahead to run (s of simulated time) and
+/// Warm-ups held for changes to come: a growth's next update, another
+/// growth's first, a distributed onset.
+const HELD: usize = 4;
+
+/// What a warm-up is for.
+#[derive(Debug)]
+enum Target {
+    /// The run's fault list of this generation (bumped at every change).
+    Current(u64),
+    /// A change still to come, at `at_secs`, after which the run's fault
+    /// list is `faults` (a growing fault's next update, a growth's first
+    /// one, a distributed fault's onset).
+    Ahead { at_secs: f64, faults: Vec<Fault> },
+}
+
+/// What a warm-up is for, how far ahead to run (s of simulated time) and
 /// the copy that runs (or ran) there.
-type Request = (u64, f64, Simulation);
+type Request = (Target, f64, Simulation);
 
 /// A request, with the fault list the helper gives the copy first (the
 /// compilation is its work, not the physics thread's).
@@ -33,9 +50,9 @@ type Order = (Request, Option<Vec<Fault>>);
 pub struct Warmer {
     requests: Option<Sender<Order>>,
     results: Receiver<Request>,
-    /// A finished request for a later generation (the next step of a
-    /// growing fault), held until the run gets there.
-    pending: Option<Request>,
+    /// Finished warm-ups for changes still to come (at most `HELD`, the
+    /// oldest dropped first), each held until the run gets there.
+    held: Vec<Request>,
     leftovers: Option<Sender<Simulation>>,
     handle: Option<JoinHandle<()>>,
 }
@@ -59,14 +76,14 @@ impl Warmer {
                         while let Ok(newer) = req_rx.try_recv() {
                             req = newer;
                         }
-                        let ((gen, secs, mut sim), faults) = req;
+                        let ((target, secs, mut sim), faults) = req;
                         // A list the live run would refuse is its to report.
                         if faults.is_some_and(|f| sim.set_faults(&f).is_err()) {
                             continue;
                         }
                         // A failure ahead (a numerical fault) is the live run's
                         // to meet and report; here it only means no warm-up.
-                        if sim.prewarm(secs, sample_period_secs).is_ok() && res_tx.send((gen, secs, sim)).is_err() {
+                        if sim.prewarm(secs, sample_period_secs).is_ok() && res_tx.send((target, secs, sim)).is_err() {
                             return;
                         }
                     }
@@ -80,7 +97,7 @@ impl Warmer {
         Warmer {
             requests: handle.as_ref().map(|_| req_tx),
             results: res_rx,
-            pending: None,
+            held: Vec::with_capacity(HELD),
             leftovers: Some(left_tx),
             handle,
         }
@@ -91,53 +108,94 @@ impl Warmer {
     /// Returns false when it could not be queued (the faults are then met
     /// unwarmed: count it).
     pub fn request(&mut self, gen: u64, secs: f64, sim: &Simulation) -> bool {
-        // A generic stepper has nothing to warm.
-        self.order(gen, secs, sim, None)
+        self.order((Target::Current(gen), secs), sim, None)
     }
 
-    /// [`request`](Self::request) with `faults` in place of `sim`'s: e.g.
-    /// the list a growing fault will have at its next update, tagged with
-    /// the generation that update will have.
-    pub fn request_with_faults(&mut self, gen: u64, secs: f64, sim: &Simulation, faults: Vec<Fault>) -> bool {
-        self.order(gen, secs, sim, Some(faults))
+    /// Asks for the regimes of a change still to come: at `at_secs` the
+    /// run's fault list becomes `faults`. A copy with `copy_faults` (the
+    /// list to run ahead with; `faults` itself when `None`) runs `secs`
+    /// from `sim`'s state now, and its regimes are taken once the run is
+    /// at the change, if its list is then `faults` (each checked when first
+    /// used). [`request`](Self::request)'s return.
+    pub fn request_ahead(
+        &mut self,
+        at_secs: f64,
+        faults: Vec<Fault>,
+        copy_faults: Option<Vec<Fault>>,
+        secs: f64,
+        sim: &Simulation,
+    ) -> bool {
+        let copy_faults = copy_faults.unwrap_or_else(|| faults.clone());
+        self.order((Target::Ahead { at_secs, faults }, secs), sim, Some(copy_faults))
     }
 
-    fn order(&mut self, gen: u64, secs: f64, sim: &Simulation, faults: Option<Vec<Fault>>) -> bool {
+    fn order(&mut self, (target, secs): (Target, f64), sim: &Simulation, faults: Option<Vec<Fault>>) -> bool {
         let Some(tx) = self.requests.as_ref() else {
             return false;
         };
         // A generic stepper has nothing to warm.
         sim.fresh_copy()
-            .is_none_or(|copy| tx.try_send(((gen, secs, copy), faults)).is_ok())
+            .is_none_or(|copy| tx.try_send(((target, secs, copy), faults)).is_ok())
     }
 
-    /// Moves into `sim` the regimes of a finished request if it is of
-    /// generation `gen` (the current fault list) and `sim` is still inside
-    /// the stretch the copy ran (past it, a pending distributed fault may
-    /// have changed the elements since); returns how many.
+    /// Moves into `sim` the regimes of finished warm-ups, returning how
+    /// many: one for generation `gen` (the current fault list) while `sim`
+    /// is inside the stretch the copy ran (past it, a pending distributed
+    /// fault may have changed the elements since), and those held for a
+    /// change once the run is at it with the fault list they were for.
     pub fn adopt_into(&mut self, gen: u64, sim: &mut Simulation) -> usize {
-        let Some((g, secs, mut warmed)) = self.pending.take().or_else(|| self.results.try_recv().ok()) else {
-            return 0;
-        };
-        if g > gen {
-            // For a change still to come: kept (the helper waits meanwhile).
-            self.pending = Some((g, secs, warmed));
-            return 0;
+        let mut n = 0;
+        while let Some(i) = self
+            .held
+            .iter()
+            .position(|r| matches!(&r.0, Target::Ahead { at_secs, .. } if sim.t_secs() >= at_secs - 1e-9))
+        {
+            let (target, _, warmed) = self.held.remove(i);
+            let expected = matches!(&target, Target::Ahead { faults, .. } if faults[..] == *sim.model().faults());
+            // Its elements are the run's until the next onset after the
+            // copy's start (how far it ran does not matter).
+            let end = warmed.model().next_structure_change_secs();
+            n += self.take(expected, end, warmed, sim);
         }
-        // The copy is back at its start after running ahead, which stopped
-        // short of a distributed-fault onset: past that, the elements differ.
-        let end = (warmed.t_secs() + secs).min(warmed.model().next_structure_change_secs());
-        let inside = sim.t_secs() < end;
-        let n = if g == gen && inside {
+        if let Ok((target, secs, warmed)) = self.results.try_recv() {
+            match target {
+                Target::Current(g) => {
+                    // The copy is back at its start after running ahead,
+                    // which stopped short of a distributed-fault onset:
+                    // past that, the elements differ.
+                    let end = (warmed.t_secs() + secs).min(warmed.model().next_structure_change_secs());
+                    n += self.take(g == gen, end, warmed, sim)
+                }
+                // Looked at from the next tick.
+                ahead => {
+                    if self.held.len() == HELD {
+                        let (_, _, oldest) = self.held.remove(0);
+                        self.free(oldest);
+                    }
+                    self.held.push((ahead, secs, warmed));
+                }
+            }
+        }
+        n
+    }
+
+    /// `warmed`'s regimes into `sim` if `wanted` and `sim` is before `end`
+    /// (where their elements may stop being the run's); then it is freed.
+    fn take(&self, wanted: bool, end: f64, mut warmed: Simulation, sim: &mut Simulation) -> usize {
+        let n = if wanted && sim.t_secs() < end {
             sim.adopt_regimes(&mut warmed)
         } else {
             0
         };
-        // Freed on the helper, not here (tens of MB of propagators).
-        if let Some(tx) = self.leftovers.as_ref() {
-            let _ = tx.try_send(warmed);
-        }
+        self.free(warmed);
         n
+    }
+
+    /// Freed on the helper, not here (tens of MB of propagators).
+    fn free(&self, copy: Simulation) {
+        if let Some(tx) = self.leftovers.as_ref() {
+            let _ = tx.try_send(copy);
+        }
     }
 }
 
