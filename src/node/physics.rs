@@ -105,7 +105,8 @@ fn run_inner(
     // begin) is warmed ahead of it; looked up again whenever the list is
     // handed over or changes.
     let mut lookahead = Lookahead::Due;
-    // The distributed-fault onset last warmed ahead of (once each).
+    // The distributed-fault onset last warmed ahead of (once each, unless
+    // a change brings an earlier one).
     let mut onset_warmed = f64::NEG_INFINITY;
     // The faults at the start (a scenario's among them, pending until their
     // onsets) are the first ground truth the faults topic carries.
@@ -274,7 +275,7 @@ fn run_inner(
             }
         }
         let onset = sim.model().next_structure_change_secs();
-        if onset > onset_warmed && sim.t_secs() >= onset - LOOKAHEAD_LEAD_SECS {
+        if onset != onset_warmed && sim.t_secs() >= onset - LOOKAHEAD_LEAD_SECS {
             onset_warmed = onset;
             if onset - sim.t_secs() > 2.5 * sim.tick_secs() {
                 warm_onset(&mut warmer, onset, config, &sim, counters);

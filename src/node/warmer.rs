@@ -210,3 +210,60 @@ impl Drop for Warmer {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ConfigSource;
+    use crate::model::{FaultKind, GearRef};
+
+    fn crack(severity: f64) -> Fault {
+        Fault {
+            name: "c".into(),
+            kind: FaultKind::Crack {
+                gear: GearRef::Sun,
+                tooth: 0,
+            },
+            severity,
+            onset_secs: 0.0,
+        }
+    }
+
+    /// Waits for the helper's result (held, being for a change to come).
+    fn wait_held(w: &mut Warmer, gen: u64, sim: &mut Simulation) {
+        for _ in 0..2000 {
+            assert_eq!(w.adopt_into(gen, sim), 0, "taken before its change");
+            if !w.held.is_empty() {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        panic!("no warm-up came back");
+    }
+
+    /// Issue 12 (warm-ups ahead): a warm-up for a change to come is held
+    /// while the run is before the change, whatever the generation does
+    /// meanwhile, and taken at the change only if the run's fault list is
+    /// then the one it was for.
+    #[test]
+    fn a_warm_up_ahead_is_taken_at_its_change_with_its_list_only() {
+        let config = ConfigSource::default().load().unwrap();
+        for (then, taken) in [(crack(0.4), true), (crack(0.35), false)] {
+            let mut sim = Simulation::new(&config).unwrap();
+            sim.set_faults(&[crack(0.3)]).unwrap();
+            let mut w = Warmer::spawn(None);
+            let at = 0.02;
+            assert!(w.request_ahead(at, vec![crack(0.4)], None, 0.2, &sim));
+            // Another change bumps the generation before it: not taken.
+            wait_held(&mut w, 7, &mut sim);
+            while sim.t_secs() < at - 1e-9 {
+                assert_eq!(w.adopt_into(8, &mut sim), 0);
+                sim.advance_tick(&mut crate::sim::NoHandler).unwrap();
+            }
+            sim.set_faults(std::slice::from_ref(&then)).unwrap();
+            let n = w.adopt_into(8, &mut sim);
+            assert_eq!(n > 0, taken, "{then:?}: {n} regimes taken");
+            assert!(w.held.is_empty());
+        }
+    }
+}
