@@ -786,6 +786,19 @@ fn run_regimes(report: &Path, args: &[&str]) -> (u64, u64) {
     (n("warmed_regimes"), n("regimes_built"))
 }
 
+/// `run --scenario` with `yaml` (in the netns) takes at least
+/// `min_warmed` regimes from the warmer and builds at most `max_built`
+/// between ticks.
+fn assert_run_warms(name: &str, yaml: &str, min_warmed: u64, max_built: u64) {
+    let p = scenario_file(name, yaml, &[]);
+    let (warmed, built) = run_regimes(&p.with_extension("json"), &["--scenario", p.to_str().unwrap()]);
+    assert!(
+        warmed >= min_warmed && built <= max_built,
+        "{warmed} regimes warmed ahead, {built} built between ticks"
+    );
+    let _ = std::fs::remove_dir_all(p.parent().unwrap());
+}
+
 /// A scenario's tooth fault is warmed before its onset: the start-up
 /// prewarm runs with the scenario's fault list (set after it, the list
 /// threw the prewarm away at the first tick), and the regimes of an onset
@@ -860,13 +873,7 @@ fn run_warms_a_growing_crack_s_regimes_up_to_each_update() {
         return;
     }
     let yaml = "seed: 1\nduration_s: 4.0\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.5, fault: c, duration_s: 3.0, to_severity: 0.5 }\n";
-    let p = scenario_file("run-growth", yaml, &[]);
-    let (warmed, built) = run_regimes(&p.with_extension("json"), &["--scenario", p.to_str().unwrap()]);
-    assert!(
-        warmed >= 200 && built <= 60,
-        "{warmed} regimes warmed ahead, {built} built between ticks"
-    );
-    let _ = std::fs::remove_dir_all(p.parent().unwrap());
+    assert_run_warms("run-growth", yaml, 200, 60);
 }
 
 /// Issue 12 (the first update of a growth): a crack that grows in one step
@@ -880,11 +887,5 @@ fn run_warms_the_first_update_of_a_growth_that_begins_later() {
         return;
     }
     let yaml = "seed: 1\nduration_s: 3.6\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 3.0, fault: c, duration_s: 0.0, to_severity: 0.4 }\n";
-    let p = scenario_file("run-first-growth", yaml, &[]);
-    let (warmed, built) = run_regimes(&p.with_extension("json"), &["--scenario", p.to_str().unwrap()]);
-    assert!(
-        warmed >= 300 && built <= 2,
-        "{warmed} regimes warmed ahead, {built} built between ticks"
-    );
-    let _ = std::fs::remove_dir_all(p.parent().unwrap());
+    assert_run_warms("run-first-growth", yaml, 300, 2);
 }
