@@ -245,8 +245,7 @@ fn run_inner(
         }
         let compute_start = Instant::now();
         if let Some(p) = player.as_mut() {
-            let changed = apply_scenario(p, &injected, &mut sim, &mut loads, commanded_torque - configured_torque)?;
-            if changed {
+            if apply_scenario(p, &injected, &mut sim, &mut loads, commanded_torque - configured_torque)? {
                 // Ground truth: the faults topic follows the scenario (onsets, growth).
                 share_faults(&sim, counters);
                 fault_gen += 1;
@@ -256,30 +255,23 @@ fn run_inner(
                     // gone by, so the next one is warmed (none every tick or
                     // two: no time for it).
                     Some((at, next)) => {
-                        if at - sim.t_secs() > 2.5 * sim.tick_secs() {
-                            let next = next.into_iter().chain(injected.iter().cloned()).collect();
-                            warm_next_update(&mut warmer, at, next, config, &sim, counters);
-                        }
+                        let next = next.into_iter().chain(injected.iter().cloned()).collect();
+                        let secs = (2.0 * (at - sim.t_secs())).min(warm_secs(config, &sim));
+                        warm_ahead(&mut warmer, at, next, None, secs, &sim, counters);
                     }
                     None => warm(&mut warmer, fault_gen, config, &sim, counters),
                 }
                 lookahead = Lookahead::Due;
             }
             if let Some((at, next)) = lookahead.poll(p, sim.t_secs()) {
-                if at - sim.t_secs() > 2.5 * sim.tick_secs() {
-                    let next = next.into_iter().chain(injected.iter().cloned()).collect();
-                    if !warmer.request_ahead(at, next, None, warm_secs(config, &sim), &sim) {
-                        counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
-                    }
-                }
+                let next = next.into_iter().chain(injected.iter().cloned()).collect();
+                warm_ahead(&mut warmer, at, next, None, warm_secs(config, &sim), &sim, counters);
             }
         }
         let onset = sim.model().next_structure_change_secs();
         if onset != onset_warmed && sim.t_secs() >= onset - LOOKAHEAD_LEAD_SECS {
             onset_warmed = onset;
-            if onset - sim.t_secs() > 2.5 * sim.tick_secs() {
-                warm_onset(&mut warmer, onset, config, &sim, counters);
-            }
+            warm_onset(&mut warmer, onset, config, &sim, counters);
         }
         let warmed = warmer.adopt_into(fault_gen, &mut sim);
         if warmed > 0 {
@@ -545,21 +537,22 @@ fn warm(warmer: &mut Warmer, gen: u64, config: &Config, sim: &Simulation, counte
     }
 }
 
-/// A growing fault's next update (at `at`, list `faults`) makes its
-/// regimes anew once more: a copy with that list runs from now to one
-/// interval past the update and builds them during this interval. They
-/// differ from the live run's only in what the change touches; each is
-/// checked when first used.
-fn warm_next_update(
+/// The regimes of a change at `at` to the fault list `faults` (a growing
+/// fault's next update, a growth's first, a distributed onset), built by a
+/// copy with `copy_faults` (`faults` if `None`) over the next `secs` and
+/// held until the change. They differ from the live run's only in what the
+/// change touches; each is checked when first used. None for a change a
+/// tick or two away: no time for it.
+fn warm_ahead(
     warmer: &mut Warmer,
     at: f64,
     faults: Vec<crate::model::Fault>,
-    config: &Config,
+    copy_faults: Option<Vec<crate::model::Fault>>,
+    secs: f64,
     sim: &Simulation,
     counters: &Counters,
 ) {
-    let secs = (2.0 * (at - sim.t_secs())).min(warm_secs(config, sim));
-    if !warmer.request_ahead(at, faults, None, secs, sim) {
+    if at - sim.t_secs() > 2.5 * sim.tick_secs() && !warmer.request_ahead(at, faults, copy_faults, secs, sim) {
         counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
     }
 }
@@ -580,9 +573,7 @@ fn warm_onset(warmer: &mut Warmer, onset: f64, config: &Config, sim: &Simulation
             f
         })
         .collect();
-    if !warmer.request_ahead(onset, faults, Some(now), warm_secs(config, sim), sim) {
-        counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
-    }
+    warm_ahead(warmer, onset, faults, Some(now), warm_secs(config, sim), sim, counters);
 }
 
 /// A scenario's next fault change that does not follow an update in
@@ -668,16 +659,21 @@ mod tests {
     use crate::config::ConfigSource;
     use crate::model::{FaultKind, GearRef};
 
+    /// The default configuration and a player of scenario `yaml`.
+    fn player(yaml: &str) -> (Config, Player) {
+        let config = ConfigSource::default().load().unwrap();
+        let s = Scenario::from_text(std::path::Path::new("s.yaml"), yaml.into(), &config).unwrap();
+        let p = Player::new(Arc::new(s), config.faults.clone(), 1e-3);
+        (config, p)
+    }
+
     /// Issue 12 (the first update of a growth): a growth that begins after
     /// its crack's onset is handed to the warmer once, with the grown
     /// list, `LOOKAHEAD_LEAD_SECS` before its first update; it was met
     /// unwarmed.
     #[test]
     fn a_growth_to_come_is_warmed_once_ahead_of_its_first_update() {
-        let config = ConfigSource::default().load().unwrap();
-        let yaml = "seed: 1\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 3.0, fault: c, duration_s: 1.0, to_severity: 0.3 }\n";
-        let s = Scenario::from_text(std::path::Path::new("s.yaml"), yaml.into(), &config).unwrap();
-        let mut p = Player::new(Arc::new(s), config.faults.clone(), 1e-3);
+        let (_, mut p) = player("seed: 1\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 3.0, fault: c, duration_s: 1.0, to_severity: 0.3 }\n");
         let mut lookahead = Lookahead::Due;
         let mut handed = Vec::new();
         for k in 0..4500 {
@@ -705,10 +701,7 @@ mod tests {
     /// the list `start` set changes nothing and keeps the prewarm.
     #[test]
     fn scenario_updates_keep_the_injected_faults_and_the_prewarm() {
-        let config = ConfigSource::default().load().unwrap();
-        let yaml = "seed: 1\ngrowth_update_s: 0.005\ntimeline:\n  - fault: { at_s: 0.0, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.0, fault: c, duration_s: 0.02, to_severity: 0.3 }\n";
-        let s = Scenario::from_text(std::path::Path::new("s.yaml"), yaml.into(), &config).unwrap();
-        let mut p = Player::new(Arc::new(s), config.faults.clone(), 1e-3);
+        let (config, mut p) = player("seed: 1\ngrowth_update_s: 0.005\ntimeline:\n  - fault: { at_s: 0.0, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.0, fault: c, duration_s: 0.02, to_severity: 0.3 }\n");
         let mut sim = start(&config, Some(&p), None).unwrap();
         let prewarmed = sim.regimes_built();
         assert!(prewarmed > 0);

@@ -17,6 +17,7 @@
 //! and taken only if the run's fault list is then the one it was for.
 
 use crate::model::Fault;
+use crate::scenario::TIME_EPS_SECS;
 use crate::sim::Simulation;
 use crossbeam_channel::{bounded, Receiver, Sender};
 use std::thread::JoinHandle;
@@ -148,7 +149,7 @@ impl Warmer {
         while let Some(i) = self
             .held
             .iter()
-            .position(|r| matches!(&r.0, Target::Ahead { at_secs, .. } if sim.t_secs() >= at_secs - 1e-9))
+            .position(|r| matches!(&r.0, Target::Ahead { at_secs, .. } if sim.t_secs() >= at_secs - TIME_EPS_SECS))
         {
             let (target, _, warmed) = self.held.remove(i);
             let expected = matches!(&target, Target::Ahead { faults, .. } if faults[..] == *sim.model().faults());
