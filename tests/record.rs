@@ -1047,3 +1047,41 @@ fn issue10_killed_recording_opens_in_rosbags_and_mcap_without_repair() {
     assert!(custom_data(&dir).contains_key("gearbox_sim.config_json"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `simulate` hands its ticks to the bag thread in batches: the ticks of a
+/// last, partial batch (and, with `--record-every`, ticks not recorded)
+/// still reach the bag, every one of them, in order.
+#[test]
+fn simulate_bag_holds_the_ticks_of_a_last_partial_batch() {
+    for (ticks, every) in [(5u64, 1u64), (37, 1), (37, 4)] {
+        let dir = tmp(&format!("partial-{ticks}-{every}"));
+        let duration = format!("{}", ticks as f64 * 1e-3);
+        let out = common::bin()
+            .args(["simulate", "--duration", &duration])
+            .args(["--record-rate-hz", &(1000 / every).to_string()])
+            .args(["--output", dir.to_str().unwrap(), "--no-sync"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        // Ticks count from 1: those that are multiples of `every`.
+        let recorded = ticks / every;
+        let info = record::info(&dir).unwrap();
+        assert!(info.is_complete());
+        // Seven topics per recorded tick and the faults message at the start.
+        assert_eq!(info.message_count, recorded * 7 + 1, "{ticks} ticks, every {every}");
+        let buf = std::fs::read(&record::bag_files(&dir).unwrap()[0]).unwrap();
+        let clock: Vec<u64> = mcap::MessageStream::new(&buf)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .filter(|m| m.channel.topic == "/clock")
+            .map(|m| m.log_time)
+            .collect();
+        // One per recorded tick, `every` ticks of 1 ms apart.
+        assert_eq!(clock.len() as u64, recorded);
+        assert!(
+            clock.windows(2).all(|w| w[1] - w[0] == every * 1_000_000),
+            "{ticks} ticks, every {every}: {clock:?}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -2,8 +2,9 @@
 //! chunking, compression and writes run on a second core while the
 //! simulation steps. Lossless, unlike `run`'s recorder: offline there is
 //! no deadline, so a full channel makes the simulation wait instead of
-//! dropping. Tick buffers go back to the simulation through a pool, so a
-//! tick allocates nothing once the pool is primed.
+//! dropping. Ticks travel in batches, and their buffers go back to the
+//! simulation through a pool, so a tick allocates nothing once the pool
+//! is primed.
 
 use crate::record::{BagSummary, ChannelId, Qos, RecordError, SensorTopics, TelemetryRecorder};
 use crate::ros::faults::FaultState;
@@ -18,14 +19,42 @@ use std::time::Instant;
 /// and write (about 30 ticks at 51.2 kHz) without holding up the simulation.
 const IN_FLIGHT_TICKS: usize = 64;
 
+/// Ticks handed over at once. One hand-over per tick woke the idle writer
+/// every tick: a futex call that took about 8% of the simulation thread.
+const BATCH_TICKS: usize = 16;
+
 /// One recorded tick: its telemetry, the sensors' batch up to it, and the
 /// fault list if it changed since the last one; or (`recorded` false) only
 /// a fault change at a tick not recorded.
-struct Item {
+struct Tick {
     recorded: bool,
     sample: Sample,
     sensors: SensorBatch,
     faults: Option<FaultState>,
+}
+
+/// Consecutive ticks for the writer: the first `len` of `ticks` (the rest
+/// are buffers kept for reuse).
+#[derive(Default)]
+struct Batch {
+    ticks: Vec<Tick>,
+    len: usize,
+}
+
+impl Batch {
+    /// The next tick's slot, its buffers reused.
+    fn push(&mut self) -> &mut Tick {
+        if self.len == self.ticks.len() {
+            self.ticks.push(Tick {
+                recorded: false,
+                sample: Sample::default(),
+                sensors: SensorBatch::default(),
+                faults: None,
+            });
+        }
+        self.len += 1;
+        &mut self.ticks[self.len - 1]
+    }
 }
 
 /// What the thread leaves: the first write error (which stopped it), and
@@ -34,8 +63,10 @@ type Outcome = (Option<RecordError>, Result<BagSummary, RecordError>);
 
 /// The simulation's end of the recording thread.
 pub(super) struct BagThread {
-    items: Option<Sender<Item>>,
-    pool: Receiver<Item>,
+    items: Option<Sender<Batch>>,
+    pool: Receiver<Batch>,
+    /// The batch being filled.
+    pending: Batch,
     handle: JoinHandle<Outcome>,
     every_ticks: u64,
     waited_secs: f64,
@@ -58,20 +89,24 @@ impl BagThread {
         rec.write_message(ch, 0, &faults)?;
         let every_ticks = rec.options().every_ticks;
         let dir = rec.writer().dir().to_path_buf();
-        let (tx, rx) = bounded::<Item>(IN_FLIGHT_TICKS);
-        let (pool_tx, pool) = bounded::<Item>(IN_FLIGHT_TICKS + 1);
+        let in_flight = IN_FLIGHT_TICKS.div_ceil(BATCH_TICKS);
+        let (tx, rx) = bounded::<Batch>(in_flight);
+        let (pool_tx, pool) = bounded::<Batch>(in_flight + 1);
         let handle = std::thread::Builder::new()
             .name("bag-writer".into())
             .spawn(move || {
                 let mut faults = (ch, faults);
                 let mut error = None;
-                for item in rx.iter() {
-                    if let Err(e) = write(&mut rec, &mut msgs, &topics, &mut faults, &item) {
-                        error = Some(e);
-                        break;
+                'batches: for mut batch in rx.iter() {
+                    for tick in &batch.ticks[..batch.len] {
+                        if let Err(e) = write(&mut rec, &mut msgs, &topics, &mut faults, tick) {
+                            error = Some(e);
+                            break 'batches;
+                        }
                     }
+                    batch.len = 0;
                     // The simulation may have stopped taking buffers back.
-                    let _ = pool_tx.try_send(item);
+                    let _ = pool_tx.try_send(batch);
                 }
                 // Closing the channel here (not at the join) stops a
                 // simulation that is still sending.
@@ -82,46 +117,56 @@ impl BagThread {
         Ok(BagThread {
             items: Some(tx),
             pool,
+            pending: Batch::default(),
             handle,
             every_ticks,
             waited_secs: 0.0,
         })
     }
 
-    /// Hands tick `s` to the thread if it is one to record, with the
+    /// Queues tick `s` for the thread if it is one to record, with the
     /// sensors' batch up to it and the fault list if it changed; returns
-    /// whether it did (the caller then empties the batch). Waits while
-    /// the thread is `IN_FLIGHT_TICKS` behind.
+    /// whether it did (the caller then empties the batch). Hands the ticks
+    /// over `BATCH_TICKS` at a time, and waits while the thread is
+    /// `IN_FLIGHT_TICKS` behind.
     pub fn send(&mut self, s: &Sample, sensors: &SensorBatch, faults: Option<FaultState>) -> Result<bool, Stopped> {
         // As `TelemetryRecorder::record` decides; the sensors' batch ends there.
         let recorded = s.tick.is_multiple_of(self.every_ticks);
         if !recorded && faults.is_none() {
             return Ok(false);
         }
-        let mut item = self.pool.try_recv().unwrap_or_else(|_| Item {
-            recorded,
-            sample: Sample::default(),
-            sensors: SensorBatch::default(),
-            faults: None,
-        });
-        item.recorded = recorded;
-        if recorded {
-            item.sample.copy_from(s);
-            item.sensors.copy_from(sensors);
+        if self.items.is_none() {
+            return Err(Stopped);
         }
-        item.faults = faults;
-        let tx = self.items.as_ref().ok_or(Stopped)?;
-        match tx.try_send(item) {
-            Ok(()) => {}
-            Err(TrySendError::Full(item)) => {
-                // The writer is the bottleneck: wait, and say how long.
-                let start = Instant::now();
-                tx.send(item).map_err(|_| Stopped)?;
-                self.waited_secs += start.elapsed().as_secs_f64();
-            }
-            Err(TrySendError::Disconnected(_)) => return Err(Stopped),
+        let tick = self.pending.push();
+        tick.recorded = recorded;
+        if recorded {
+            tick.sample.copy_from(s);
+            tick.sensors.copy_from(sensors);
+        }
+        tick.faults = faults;
+        if self.pending.len == BATCH_TICKS {
+            self.hand_over()?;
         }
         Ok(recorded)
+    }
+
+    /// Sends the pending ticks and takes an empty batch from the pool.
+    fn hand_over(&mut self) -> Result<(), Stopped> {
+        let empty = self.pool.try_recv().unwrap_or_default();
+        let batch = std::mem::replace(&mut self.pending, empty);
+        let tx = self.items.as_ref().ok_or(Stopped)?;
+        match tx.try_send(batch) {
+            Ok(()) => Ok(()),
+            Err(TrySendError::Full(batch)) => {
+                // The writer is the bottleneck: wait, and say how long.
+                let start = Instant::now();
+                tx.send(batch).map_err(|_| Stopped)?;
+                self.waited_secs += start.elapsed().as_secs_f64();
+                Ok(())
+            }
+            Err(TrySendError::Disconnected(_)) => Err(Stopped),
+        }
     }
 
     /// Wall time the simulation has waited for the writer so far (s): the
@@ -132,6 +177,10 @@ impl BagThread {
 
     /// Waits for the thread to write everything sent and finish the bag.
     pub fn finish(mut self) -> Outcome {
+        if self.pending.len > 0 {
+            // Stopped: the thread's error is in its outcome.
+            let _ = self.hand_over();
+        }
         drop(self.items.take());
         match self.handle.join() {
             Ok(outcome) => outcome,
@@ -145,7 +194,7 @@ fn write(
     msgs: &mut SensorMessages,
     topics: &SensorTopics,
     (ch, last): &mut (Option<ChannelId>, FaultState),
-    item: &Item,
+    item: &Tick,
 ) -> Result<(), RecordError> {
     // The fault change first: it took effect at the start of this tick.
     if let Some(m) = item.faults.as_ref().filter(|m| m.faults != last.faults) {

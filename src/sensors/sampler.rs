@@ -44,6 +44,10 @@ pub struct Sensors {
     /// `(cos, sin)` of the carrier's turn over `m` exact samples, for runs
     /// of them (`on_output_batch`).
     carrier_steps: Vec<(f64, f64)>,
+    /// The run the tables turn from: its first sample's index and the
+    /// `(sin, cos)` of the carrier angle there (the accelerometers hold
+    /// their planets' phases at it).
+    run: Option<(u64, f64, f64)>,
     anti_alias: Option<AntiAlias>,
     /// The model outputs read (the simulation's model must give these).
     outputs: OutputSet,
@@ -69,6 +73,7 @@ impl Sensors {
             period_secs,
             carrier_steps: turn_table(params.carrier_speed_rad_per_s() * period_secs),
             raw: vec![0.0; 2 + accelerometers.len()],
+            run: None,
             anti_alias: (oversampling > 1).then(|| AntiAlias::new(oversampling, 2 + accelerometers.len())),
             next_index: 1,
             seed: settings.noise_seed,
@@ -126,6 +131,7 @@ impl Sensors {
     /// noise streams and pulse count from the start, as in a new run.
     pub fn restart(&mut self, t: f64) {
         self.next_index = (t / self.period_secs).round() as u64 + 1;
+        self.run = None;
         for (c, n) in self.noise.iter_mut().enumerate() {
             *n = NoiseStream::new(self.seed, c as u64);
         }
@@ -175,48 +181,61 @@ impl Sensors {
 
     /// Consecutive exact samples `first + m` at `times` from the outputs
     /// (`k` per time): the carrier angle and the window phases come from
-    /// the run's first sample turned by tables, not from a sine and a
-    /// cosine per sample and planet; otherwise as [`sample`](Self::sample).
+    /// a run's first sample turned by tables, not from a sine and a cosine
+    /// per sample and planet; otherwise as [`sample`](Self::sample). A run
+    /// goes on across calls (windows) while its tables reach.
     fn sample_run(&mut self, model: &GearboxModel, first: u64, times: &[f64], outputs: &[f64], k: usize) {
         let ring_u = self.outputs.ring_u();
-        for (r, (times, outputs)) in times.chunks(RUN_TABLE).zip(outputs.chunks(RUN_TABLE * k)).enumerate() {
-            let phi = wrap(model.carrier_angle_rad(times[0]));
-            let (s0, c0) = phi.sin_cos();
-            for a in &mut self.accelerometers {
-                a.start_run(phi);
-            }
-            let index0 = first + (r * RUN_TABLE) as u64;
+        let mut j = 0;
+        while j < times.len() {
+            let index0 = first + j as u64;
+            let (base, s0, c0) = match self.run {
+                Some((base, s0, c0)) if index0 >= base && index0 - base < RUN_TABLE as u64 => (base, s0, c0),
+                _ => {
+                    let phi = wrap(model.carrier_angle_rad(times[j]));
+                    let (s0, c0) = phi.sin_cos();
+                    for a in &mut self.accelerometers {
+                        a.start_run(phi);
+                    }
+                    self.run = Some((index0, s0, c0));
+                    (index0, s0, c0)
+                }
+            };
+            let m0 = (index0 - base) as usize;
+            let len = (RUN_TABLE - m0).min(times.len() - j);
+            let (times_run, outputs_run) = (&times[j..j + len], &outputs[j * k..(j + len) * k]);
+            j += len;
             // Straight into the batch where nothing else can happen: no
             // filter, no noise, room for the whole run.
             let direct = self.anti_alias.is_none()
-                && self.batch.samples() + times.len() <= self.sample_capacity
+                && self.batch.samples() + len <= self.sample_capacity
                 && !self.chains.iter().any(SignalChain::noisy);
             if direct {
                 let b = &mut self.batch;
                 if b.samples() == 0 {
                     b.first_sample_index = index0;
-                    b.start_secs = times[0];
+                    b.start_secs = times_run[0];
                 }
-                for (m, (o, &(cm, sm))) in outputs.chunks_exact(k).zip(&self.carrier_steps).enumerate() {
+                for (m, (o, &(cm, sm))) in outputs_run.chunks_exact(k).zip(&self.carrier_steps[m0..]).enumerate() {
                     let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm), ring_u);
                     b.ring_x_m_per_s2.push(ring.x_m_per_s2);
                     b.ring_y_m_per_s2.push(ring.y_m_per_s2);
                     for (a, chain) in self.accelerometers.iter().zip(&self.chains) {
                         b.data
-                            .push(chain.output(a.acceleration_in_run(m, &ring, o, self.steady_n), 0.0));
+                            .push(chain.output(a.acceleration_in_run(m0 + m, &ring, o, self.steady_n), 0.0));
                     }
                 }
-                self.next_index = index0 + times.len() as u64;
+                self.next_index = index0 + len as u64;
                 continue;
             }
             // Through `raw` and `take_raw` (filter, noise, overflow).
-            for (m, (&t, o)) in times.iter().zip(outputs.chunks_exact(k)).enumerate() {
-                let (cm, sm) = self.carrier_steps[m];
+            for (m, (&t, o)) in times_run.iter().zip(outputs_run.chunks_exact(k)).enumerate() {
+                let (cm, sm) = self.carrier_steps[m0 + m];
                 let ring = ring_acceleration(o, (s0 * cm + c0 * sm, c0 * cm - s0 * sm), ring_u);
                 self.raw[0] = ring.x_m_per_s2;
                 self.raw[1] = ring.y_m_per_s2;
                 for (a, v) in self.accelerometers.iter().zip(&mut self.raw[2..]) {
-                    *v = a.acceleration_in_run(m, &ring, o, self.steady_n);
+                    *v = a.acceleration_in_run(m0 + m, &ring, o, self.steady_n);
                 }
                 self.take_raw(index0 + m as u64, t);
             }
@@ -327,6 +346,57 @@ impl StepHandler for Sensors {
         } else {
             for (&t, o) in times.iter().zip(outputs.chunks_exact(k)) {
                 self.on_outputs(model, t, o);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::GearboxParams;
+    use crate::sensors::settings::AccelerometerSettings;
+
+    /// Runs of samples that go on from one window to the next give what
+    /// sampling one at a time does (a sine and a cosine per sample), for
+    /// windows of any length.
+    #[test]
+    fn runs_across_windows_match_samples_taken_one_at_a_time() {
+        let params = GearboxParams::paper_example();
+        let mut settings = SensorSettings::legacy(51_200.0);
+        settings.accelerometers = vec![AccelerometerSettings::ideal("top", 1.3, &params)];
+        let mut model = GearboxModel::new(params);
+        model.set_output_set(settings.output_set());
+        let k = model.output_count();
+        let p = 1.0 / settings.sample_rate_hz;
+        let total = 700;
+        // Outputs that change from sample to sample (any numbers do).
+        let outputs: Vec<f64> = (0..total * k).map(|i| ((i * 7919) % 1000) as f64 * 1e3 - 5e5).collect();
+        let times: Vec<f64> = (1..=total).map(|i| i as f64 * p).collect();
+        let mut one = Sensors::new(&settings, &model, 1.0);
+        for (&t, o) in times.iter().zip(outputs.chunks_exact(k)) {
+            one.on_outputs(&model, t, o);
+        }
+        let mut runs = Sensors::new(&settings, &model, 1.0);
+        let (mut i, mut w) = (0, 1);
+        while i < total {
+            let n = w.min(total - i);
+            runs.on_output_batch(&model, &times[i..i + n], &outputs[i * k..(i + n) * k]);
+            i += n;
+            w = w % 23 + 3;
+        }
+        let (a, b) = (one.batch(), runs.batch());
+        assert_eq!(a.samples(), total);
+        assert_eq!(b.samples(), total);
+        for (x, y) in [
+            (&a.ring_x_m_per_s2, &b.ring_x_m_per_s2),
+            (&a.ring_y_m_per_s2, &b.ring_y_m_per_s2),
+            (&a.data, &b.data),
+        ] {
+            let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(scale > 0.0);
+            for (m, (u, v)) in x.iter().zip(y).enumerate() {
+                assert!((u - v).abs() <= 1e-12 * scale, "sample {m}: {u} against {v}");
             }
         }
     }
