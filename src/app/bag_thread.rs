@@ -26,6 +26,7 @@ const BATCH_TICKS: usize = 16;
 /// One recorded tick: its telemetry, the sensors' batch up to it, and the
 /// fault list if it changed since the last one; or (`recorded` false) only
 /// a fault change at a tick not recorded.
+#[derive(Default)]
 struct Tick {
     recorded: bool,
     sample: Sample,
@@ -45,12 +46,7 @@ impl Batch {
     /// The next tick's slot, its buffers reused.
     fn push(&mut self) -> &mut Tick {
         if self.len == self.ticks.len() {
-            self.ticks.push(Tick {
-                recorded: false,
-                sample: Sample::default(),
-                sensors: SensorBatch::default(),
-                faults: None,
-            });
+            self.ticks.push(Tick::default());
         }
         self.len += 1;
         &mut self.ticks[self.len - 1]
@@ -135,9 +131,6 @@ impl BagThread {
         if !recorded && faults.is_none() {
             return Ok(false);
         }
-        if self.items.is_none() {
-            return Err(Stopped);
-        }
         let tick = self.pending.push();
         tick.recorded = recorded;
         if recorded {
@@ -194,16 +187,16 @@ fn write(
     msgs: &mut SensorMessages,
     topics: &SensorTopics,
     (ch, last): &mut (Option<ChannelId>, FaultState),
-    item: &Tick,
+    tick: &Tick,
 ) -> Result<(), RecordError> {
     // The fault change first: it took effect at the start of this tick.
-    if let Some(m) = item.faults.as_ref().filter(|m| m.faults != last.faults) {
+    if let Some(m) = tick.faults.as_ref().filter(|m| m.faults != last.faults) {
         rec.write_message(*ch, m.header.stamp.as_nanos().max(0) as u64, m)?;
         last.clone_from(m);
     }
-    let s = &item.sample;
-    if item.recorded && rec.record(s)? {
-        topics.write(rec, msgs, s.t_secs, s.carrier_angle_rad, &item.sensors)?;
+    let s = &tick.sample;
+    if tick.recorded && rec.record(s)? {
+        topics.write(rec, msgs, s.t_secs, s.carrier_angle_rad, &tick.sensors)?;
     }
     Ok(())
 }
