@@ -401,6 +401,8 @@ fn fault_onset_and_growth_reach_the_model_piecewise_constant() {
 /// `run` warms a growing fault's regimes only as far as the next update of
 /// the list (`Player::next_fault_change_secs`): that must be when the list
 /// does change next, and infinity when its next update slot changes nothing.
+/// Past a growth's last update the copy runs on (`Player::changes_after`
+/// false): that must be exactly where no change follows at the next slot.
 #[test]
 fn the_next_fault_change_is_the_next_update_that_changes_the_list() {
     let cfg = config();
@@ -411,28 +413,35 @@ fn the_next_fault_change_is_the_next_update_that_changes_the_list() {
         let s = Scenario::from_text(Path::new("test.yaml"), yaml.to_string(), &cfg).unwrap();
         let mut sim = Simulation::new(&cfg).unwrap();
         let mut p = Player::new(Arc::new(s), cfg.faults.clone(), sim.tick_secs());
-        // Per tick: its start, whether it changed the list, the prediction.
+        // Per tick: its start, whether it changed the list, the prediction,
+        // and whether a change follows the predicted one.
         let mut ticks = Vec::new();
         for _ in 0..260 {
             let t = sim.t_secs();
             let changed = p.apply(&mut sim).unwrap().faults_changed;
-            ticks.push((t, changed, p.next_fault_change_secs(t)));
+            let next = p.next_fault_change_secs(t);
+            ticks.push((t, changed, next, next.is_finite() && p.changes_after(next)));
             sim.advance_tick(&mut NoHandler).unwrap();
         }
-        let mut finite = 0;
-        for (i, &(t, _, next)) in ticks.iter().enumerate().skip(1) {
+        let slot = if yaml.contains("growth_update_s") { 0.02 } else { sim.tick_secs() };
+        let (mut finite, mut last) = (0, 0);
+        for (i, &(t, _, next, more)) in ticks.iter().enumerate().skip(1) {
             let actual = ticks[i + 1..].iter().find(|x| x.1).map(|x| x.0);
             if next.is_finite() {
                 finite += 1;
                 let a = actual.expect("a change was predicted");
                 assert!((a - next).abs() < 1e-9, "{yaml}: at {t} predicted {next}, changed at {a}");
+                let then = ticks.iter().find(|x| x.1 && x.0 > a + 1e-9).map(|x| x.0);
+                let follows = then.is_some_and(|b| (b - (a + slot)).abs() < 1e-9);
+                assert_eq!(more, follows, "{yaml}: at {t}, after the change at {a} the next is at {then:?}");
+                last += usize::from(!more);
             } else if let Some(a) = actual {
                 // Nothing at the next slot: the next change is later.
-                let slot = if yaml.contains("growth_update_s") { 0.02 } else { sim.tick_secs() };
                 assert!(a > t + slot + 1e-9, "{yaml}: at {t} none predicted, changed at {a}");
             }
         }
         assert!(finite > 50, "{yaml}: {finite} predictions");
+        assert!(last >= 1, "{yaml}: the growth's last update never predicted");
     }
 }
 
@@ -874,6 +883,25 @@ fn run_warms_a_growing_crack_s_regimes_up_to_each_update() {
     }
     let yaml = "seed: 1\nduration_s: 4.0\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.5, fault: c, duration_s: 3.0, to_severity: 0.5 }\n";
     assert_run_warms("run-growth", yaml, 200, 60);
+}
+
+/// Issue 12 (a growth's end, and a distributed onset during it): a crack
+/// growing from 1 s to 2 s with the carrier-ring bearing wearing over the
+/// same second. Past the last update, the warm-up started there came back
+/// only after the run had met the final list's regimes; and the warm-up
+/// started at the wear's onset (a rebuild of the elements) ran 10 s ahead
+/// with the list of that moment, holding up the copy for the next update
+/// behind it. 10, 17 and 18 regimes were built between ticks in three runs
+/// (fault_growth.yaml: 24 and 37, with 4 and 12 overruns); now the copy for
+/// the last update runs 2 s on, and an onset during a growth warms the next
+/// update's list: 0, 1 and 0 (fault_growth.yaml: 1 in each of four runs).
+#[test]
+fn run_warms_past_a_growth_s_last_update_and_an_onset_during_it() {
+    if common::reexec_in_netns("run_warms_past_a_growth_s_last_update_and_an_onset_during_it") {
+        return;
+    }
+    let yaml = "seed: 1\nduration_s: 2.6\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 3, severity: 0.1 }\n  - fault_growth: { at_s: 1.0, fault: c, duration_s: 1.0, to_severity: 0.5 }\n  - clearance: { at_s: 1.0, bearing: carrier_ring, clearance_mm: 1.3, duration_s: 1.0, severity: 0.3 }\n";
+    assert_run_warms("run-growth-end", yaml, 500, 5);
 }
 
 /// Issue 12 (the first update of a growth): a crack that grows in one step

@@ -249,18 +249,7 @@ fn run_inner(
                 // Ground truth: the faults topic follows the scenario (onsets, growth).
                 share_faults(&sim, counters);
                 fault_gen += 1;
-                match p.next_fault_change(sim.t_secs()) {
-                    // A growing fault changes the list again at its next
-                    // update: a copy of this list would come back for a list
-                    // gone by, so the next one is warmed (none every tick or
-                    // two: no time for it).
-                    Some((at, next)) => {
-                        let next = next.into_iter().chain(injected.iter().cloned()).collect();
-                        let secs = (2.0 * (at - sim.t_secs())).min(warm_secs(config, &sim));
-                        warm_ahead(&mut warmer, at, next, None, secs, &sim, counters);
-                    }
-                    None => warm(&mut warmer, fault_gen, config, &sim, counters),
-                }
+                warm_after_change(&mut warmer, Some(p), &injected, fault_gen, config, &sim, counters);
                 lookahead = Lookahead::Due;
             }
             if let Some((at, next)) = lookahead.poll(p, sim.t_secs()) {
@@ -284,8 +273,14 @@ fn run_inner(
         if sim.structure_changes() != structure {
             // A distributed fault's onset rebuilt the stepper: what the
             // warmer has or runs is of the elements before it.
+            // With a growth updating every tick or two no copy is in time,
+            // but one of this list still brings the regimes of the new
+            // elements that the growth leaves alone.
             fault_gen += 1;
-            warm(&mut warmer, fault_gen, config, &sim, counters);
+            let growth = player
+                .as_ref()
+                .filter(|p| in_time(p.next_fault_change_secs(sim.t_secs()), &sim));
+            warm_after_change(&mut warmer, growth, &injected, fault_gen, config, &sim, counters);
         }
         counters
             .regimes_built
@@ -537,6 +532,40 @@ fn warm(warmer: &mut Warmer, gen: u64, config: &Config, sim: &Simulation, counte
     }
 }
 
+/// After a change of the fault list or of the elements (generation
+/// `gen`). With a scenario's fault growing, the list changes again at its
+/// next update: a copy of this list would come back for a list gone by,
+/// so the copy runs with the next one, up to the update after it. Past a
+/// growth's last update it runs `LOOKAHEAD_LEAD_SECS` on, as long as the
+/// warm-up started at that update takes to come back: before, the regimes
+/// met in between were built between ticks. Else a warm-up of this list.
+/// None for an update a tick or two away (see `warm_ahead`).
+#[allow(clippy::too_many_arguments, reason = "the physics loop's parts")]
+fn warm_after_change(
+    warmer: &mut Warmer,
+    player: Option<&Player>,
+    injected: &[crate::model::Fault],
+    gen: u64,
+    config: &Config,
+    sim: &Simulation,
+    counters: &Counters,
+) {
+    let now = sim.t_secs();
+    match player.and_then(|p| Some((p, p.next_fault_change(now)?))) {
+        Some((p, (at, next))) => {
+            let next = next.into_iter().chain(injected.iter().cloned()).collect();
+            let on = if p.changes_after(at) {
+                at - now
+            } else {
+                LOOKAHEAD_LEAD_SECS
+            };
+            let secs = (at - now + on).min(warm_secs(config, sim));
+            warm_ahead(warmer, at, next, None, secs, sim, counters);
+        }
+        None => warm(warmer, gen, config, sim, counters),
+    }
+}
+
 /// The regimes of a change at `at` to the fault list `faults` (a growing
 /// fault's next update, a growth's first, a distributed onset), built by a
 /// copy with `copy_faults` (`faults` if `None`) over the next `secs` and
@@ -552,9 +581,14 @@ fn warm_ahead(
     sim: &Simulation,
     counters: &Counters,
 ) {
-    if at - sim.t_secs() > 2.5 * sim.tick_secs() && !warmer.request_ahead(at, faults, copy_faults, secs, sim) {
+    if in_time(at, sim) && !warmer.request_ahead(at, faults, copy_faults, secs, sim) {
         counters.warm_requests_skipped.fetch_add(1, Ordering::Relaxed);
     }
+}
+
+/// A copy for a change at `at` can be back by then (not a tick or two away).
+fn in_time(at: f64, sim: &Simulation) -> bool {
+    at - sim.t_secs() > 2.5 * sim.tick_secs()
 }
 
 /// A distributed fault's onset (at `onset`) changes the elements and so

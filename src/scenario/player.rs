@@ -155,6 +155,18 @@ impl Player {
         ahead.update_faults(next).then_some((next, ahead.faults))
     }
 
+    /// Whether the fault list changes again at the update slot after `at`,
+    /// a change [`next_fault_change`](Self::next_fault_change) gave (false
+    /// past a growth's last update).
+    pub fn changes_after(&self, at: f64) -> bool {
+        let mut ahead = self.clone();
+        ahead.update_faults(at);
+        // As `next_tick` leaves it (a growth without `growth_update_s`
+        // updates by tick).
+        ahead.tick += 1;
+        ahead.next_fault_change(at).is_some()
+    }
+
     /// The first change of the fault list that starts later than the next
     /// update slot after `t_secs`, which
     /// [`next_fault_change`](Self::next_fault_change) does not look for (a
