@@ -16,10 +16,11 @@ use std::thread::JoinHandle;
 use std::time::Instant;
 
 /// Recorded ticks in flight: about 1 s simulated, a few MB at 51.2 kHz.
-/// The writer keeps up on average but falls behind in stretches (its core
-/// shared with the bag's helper process and the rest of a 2-core machine):
-/// with 64, issue 12's case over 30 s waited 0.17 s of its 0.99 s, with
-/// 1024 0.05 s of 0.80 s (medians of 21 pairs), for 3.5 MB more.
+/// The writer keeps up on average but stops at every chunk until the
+/// bag's helper process has written and synced it (about 100 times in
+/// issue 12's 30 s run, up to 2.5 ms each under strace): with 64, that
+/// case waited 0.17 s of its 0.99 s, with 1024 0.05 s of 0.80 s (medians
+/// of 21 pairs), for 3.5 MB more.
 const IN_FLIGHT_TICKS: usize = 1024;
 
 /// Ticks handed over at once. One hand-over per tick woke the idle writer
