@@ -452,17 +452,19 @@ fn issue10_write_helper_applies_whole_commits_only() {
         b[0]
     };
     assert_eq!(status(), 0, "the open");
-    let frame = |bytes: &[u8], data_len: usize| {
+    // Sync byte: 0 never, 1 before the answer, 2 after it.
+    let frame_synced = |bytes: &[u8], data_len: usize, sync: u8| {
         let mut f = Vec::new();
         f.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
         f.extend_from_slice(&(data_len as u64).to_le_bytes());
-        f.push(0);
+        f.push(sync);
         f.extend_from_slice(bytes);
         f
     };
-    to.write_all(&frame(b"DATA1tail-one", 5)).unwrap();
+    let frame = |bytes: &[u8], data_len: usize| frame_synced(bytes, data_len, 0);
+    to.write_all(&frame_synced(b"DATA1tail-one", 5, 2)).unwrap();
     assert_eq!(status(), 0);
-    to.write_all(&frame(b"DATA2T2", 5)).unwrap();
+    to.write_all(&frame_synced(b"DATA2T2", 5, 1)).unwrap();
     assert_eq!(status(), 0);
     // The second tail replaced the first one (the file shrank to fit it).
     assert_eq!(std::fs::read(&path).unwrap(), b"DATA1DATA2T2");

@@ -12,7 +12,7 @@
 //! finished file. The writes themselves, and why a SIGKILL does not cut
 //! them short, are in [`super::disk_io`].
 
-use super::disk_io::FileIo;
+use super::disk_io::{FileIo, SyncMode};
 use binrw::BinWrite;
 use mcap::records::{op, ChunkIndex, Footer, Record, SchemaHeader, Statistics};
 use std::collections::BTreeMap;
@@ -207,8 +207,9 @@ impl DiskFile {
     /// Completes the file with what the mcap writer wrote at `finish` (data end, summary, footer).
     pub fn finish(mut self) -> io::Result<()> {
         let n = self.pending.len();
-        // The footer makes the file complete: always worth a sync.
-        self.io.commit(&self.pending, n, true)?;
+        // The footer makes the file complete: always worth a sync, and
+        // the answer says it is on disk (the chunks' before it, too).
+        self.io.commit(&self.pending, n, SyncMode::Before)?;
         self.size.store(self.committed + n as u64, Ordering::Relaxed);
         Ok(())
     }
@@ -228,7 +229,8 @@ impl Write for DiskFile {
         // file as it was: see `FileIo::commit`).
         let mut pending = std::mem::take(&mut self.pending);
         self.build_tail(self.committed + data_len as u64, &mut pending);
-        let r = self.io.commit(&pending, data_len, self.sync);
+        let sync = if self.sync { SyncMode::After } else { SyncMode::Never };
+        let r = self.io.commit(&pending, data_len, sync);
         let tail_len = pending.len() - data_len;
         pending.truncate(data_len);
         self.pending = pending;

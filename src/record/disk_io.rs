@@ -24,6 +24,31 @@ use std::process::{Child, ChildStdin, ChildStdout, Command, ExitCode, Stdio};
 /// The hidden subcommand that runs [`helper_main`].
 pub const HELPER_ARG: &str = "__bag-io";
 
+/// When a commit's bytes are synced to disk (`fdatasync`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum SyncMode {
+    /// Not at all (`--no-sync`).
+    Never,
+    /// Before the commit is answered: its answer says it is on disk.
+    Before,
+    /// Right after it is answered, by the helper, while the writer goes on
+    /// (each chunk's sync held the writer up, and through it the
+    /// simulation); a failed sync is the answer to the next commit, which
+    /// is then not applied. In this process, as `Before`.
+    After,
+}
+
+impl SyncMode {
+    /// The frame's sync byte.
+    fn byte(self) -> u8 {
+        match self {
+            SyncMode::Never => 0,
+            SyncMode::Before => 1,
+            SyncMode::After => 2,
+        }
+    }
+}
+
 /// Applies commits to the file: the tail on disk always starts at `at`, and
 /// a commit overwrites it with new data plus a new tail.
 pub(crate) struct Committer {
@@ -54,6 +79,10 @@ impl Committer {
         })
     }
 
+    fn sync(&mut self) -> io::Result<()> {
+        self.file.sync_data()
+    }
+
     /// Writes `bytes` at the tail's offset: `bytes[..data_len]` is data, the rest the new tail.
     fn commit(&mut self, bytes: &[u8], data_len: usize, sync: bool) -> io::Result<()> {
         let old_end = self.at + self.tail.len() as u64;
@@ -63,7 +92,7 @@ impl Committer {
                 self.file.set_len(end)?;
             }
             if sync {
-                self.file.sync_data()?;
+                self.sync()?;
             }
             Ok(())
         });
@@ -100,10 +129,10 @@ impl FileIo {
         }
     }
 
-    /// Commits `bytes` (data first, `data_len` bytes of it, then the new tail); `sync`: `fdatasync` after.
-    pub fn commit(&mut self, bytes: &[u8], data_len: usize, sync: bool) -> io::Result<()> {
+    /// Commits `bytes` (data first, `data_len` bytes of it, then the new tail), synced as `sync` says.
+    pub fn commit(&mut self, bytes: &[u8], data_len: usize, sync: SyncMode) -> io::Result<()> {
         match self {
-            FileIo::Direct(c) => c.commit(bytes, data_len, sync),
+            FileIo::Direct(c) => c.commit(bytes, data_len, sync != SyncMode::Never),
             FileIo::Helper(h) => h.commit(bytes, data_len, sync),
         }
     }
@@ -149,11 +178,11 @@ impl Helper {
         Ok(h)
     }
 
-    fn commit(&mut self, bytes: &[u8], data_len: usize, sync: bool) -> io::Result<()> {
+    fn commit(&mut self, bytes: &[u8], data_len: usize, sync: SyncMode) -> io::Result<()> {
         let mut header = [0u8; FRAME_HEADER];
         header[..8].copy_from_slice(&(bytes.len() as u64).to_le_bytes());
         header[8..16].copy_from_slice(&(data_len as u64).to_le_bytes());
-        header[16] = u8::from(sync);
+        header[16] = sync.byte();
         let to = self.to.as_mut().expect("helper input open until drop");
         let sent = to.write_all(&header).and_then(|()| to.write_all(bytes));
         if let Err(e) = sent {
@@ -242,6 +271,8 @@ pub fn helper_main(path: Option<&OsStr>) -> ExitCode {
         return ExitCode::FAILURE;
     }
     let mut bytes = Vec::new();
+    // A sync after an answer that failed: the answer to the next commit.
+    let mut failed_sync = None;
     loop {
         let mut header = [0u8; FRAME_HEADER];
         // The end of the input, here or inside a frame, ends the helper; a partial frame is not a commit.
@@ -261,9 +292,20 @@ pub fn helper_main(path: Option<&OsStr>) -> ExitCode {
         if input.read_exact(&mut bytes).is_err() {
             return ExitCode::SUCCESS;
         }
-        let r = committer.commit(&bytes, data_len, header[16] != 0);
+        let r = match failed_sync.take() {
+            Some(e) => Err(e),
+            None => committer.commit(&bytes, data_len, header[16] == SyncMode::Before.byte()),
+        };
+        let sync_after = r.is_ok() && header[16] == SyncMode::After.byte();
         if answer(&mut output, r).is_err() {
-            return ExitCode::SUCCESS; // the parent is gone; what it sent is on disk
+            // The parent is gone; what it sent is on disk (and synced, if it asked).
+            if sync_after {
+                let _ = committer.sync();
+            }
+            return ExitCode::SUCCESS;
+        }
+        if sync_after {
+            failed_sync = committer.sync().err();
         }
     }
 }
