@@ -1,15 +1,17 @@
-//! The recording thread of `simulate` (and `sweep`): CDR encoding,
-//! chunking, compression and writes run on a second core while the
-//! simulation steps. Lossless, unlike `run`'s recorder: offline there is
+//! The recording thread of `simulate` (and `sweep`): the sensor model
+//! (replayed from what the simulation recorded of its outputs, see
+//! `sensors::feed`), CDR encoding, chunking, compression and writes run on
+//! a second core while the simulation steps. Lossless, unlike `run`'s recorder: offline there is
 //! no deadline, so a full channel makes the simulation wait instead of
 //! dropping. Ticks travel in batches, and their buffers go back to the
 //! simulation through a pool, so a tick allocates nothing once the pool
 //! is primed.
 
+use crate::model::GearboxModel;
 use crate::record::{BagSummary, ChannelId, Qos, RecordError, SensorTopics, TelemetryRecorder};
 use crate::ros::faults::FaultState;
 use crate::ros::wire::SensorMessages;
-use crate::sensors::SensorBatch;
+use crate::sensors::{SensorFeed, Sensors};
 use crate::telemetry::Sample;
 use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
 use std::thread::JoinHandle;
@@ -17,24 +19,24 @@ use std::time::Instant;
 
 /// Recorded ticks in flight: about 1 s simulated, a few MB at 51.2 kHz.
 /// The writer keeps up on average but stops at every chunk until the
-/// bag's helper process has written and synced it (about 100 times in
-/// issue 12's 30 s run, up to 2.5 ms each under strace): with 64, that
-/// case waited 0.17 s of its 0.99 s, with 1024 0.05 s of 0.80 s (medians
-/// of 21 pairs), for 3.5 MB more.
+/// bag's helper process has written it (and, until the helper synced
+/// after answering, synced it: about 100 times in issue 12's 30 s run, up
+/// to 2.5 ms each under strace). With 64, that case waited 0.17 s of its
+/// 0.99 s, with 1024 0.05 s of 0.80 s (medians of 21 pairs), for 3.5 MB more.
 const IN_FLIGHT_TICKS: usize = 1024;
 
 /// Ticks handed over at once. One hand-over per tick woke the idle writer
 /// every tick: a futex call that took about 8% of the simulation thread.
 const BATCH_TICKS: usize = 16;
 
-/// One recorded tick: its telemetry, the sensors' batch up to it, and the
-/// fault list if it changed since the last one; or (`recorded` false) only
-/// a fault change at a tick not recorded.
+/// One recorded tick: its telemetry, what the sensors read up to it, and
+/// the fault list if it changed since the last one; or (`recorded` false)
+/// only a fault change at a tick not recorded.
 #[derive(Default)]
 struct Tick {
     recorded: bool,
     sample: Sample,
-    sensors: SensorBatch,
+    feed: SensorFeed,
     faults: Option<FaultState>,
 }
 
@@ -79,10 +81,13 @@ pub(super) struct Stopped;
 impl BagThread {
     /// Starts the thread on `rec`, adding the sensor topics `msgs` has
     /// messages for and the latched faults topic, which starts at `faults`.
+    /// `sensors` run there, on what the simulation's feed recorded, with
+    /// `model` (the simulation's parameters and output set).
     pub fn spawn(
         mut rec: TelemetryRecorder,
         mut msgs: SensorMessages,
         faults: FaultState,
+        (mut sensors, model): (Sensors, GearboxModel),
     ) -> Result<Self, RecordError> {
         let topics = SensorTopics::add(&mut rec, &msgs)?;
         let ch = rec.add_topic::<FaultState>("faults", Qos::LATCHED)?;
@@ -99,7 +104,14 @@ impl BagThread {
                 let mut error = None;
                 'batches: for mut batch in rx.iter() {
                     for tick in &batch.ticks[..batch.len] {
-                        if let Err(e) = write(&mut rec, &mut msgs, &topics, &mut faults, tick) {
+                        if tick.recorded {
+                            tick.feed.replay(&model, &mut sensors);
+                        }
+                        let r = write(&mut rec, &mut msgs, &topics, &mut faults, tick, &sensors);
+                        if tick.recorded {
+                            sensors.clear();
+                        }
+                        if let Err(e) = r {
                             error = Some(e);
                             break 'batches;
                         }
@@ -124,28 +136,27 @@ impl BagThread {
         })
     }
 
-    /// Queues tick `s` for the thread if it is one to record, with the
-    /// sensors' batch up to it and the fault list if it changed; returns
-    /// whether it did (the caller then empties the batch). Hands the ticks
-    /// over `BATCH_TICKS` at a time, and waits while the thread is
-    /// `IN_FLIGHT_TICKS` behind.
-    pub fn send(&mut self, s: &Sample, sensors: &SensorBatch, faults: Option<FaultState>) -> Result<bool, Stopped> {
+    /// Queues tick `s` for the thread if it is one to record, with what
+    /// the sensors read up to it (`feed`, then emptied) and the fault list
+    /// if it changed. Hands the ticks over `BATCH_TICKS` at a time, and
+    /// waits while the thread is `IN_FLIGHT_TICKS` behind.
+    pub fn send(&mut self, s: &Sample, feed: &mut SensorFeed, faults: Option<FaultState>) -> Result<(), Stopped> {
         // As `TelemetryRecorder::record` decides; the sensors' batch ends there.
         let recorded = s.tick.is_multiple_of(self.every_ticks);
         if !recorded && faults.is_none() {
-            return Ok(false);
+            return Ok(());
         }
         let tick = self.pending.push();
         tick.recorded = recorded;
         if recorded {
             tick.sample.copy_from(s);
-            tick.sensors.copy_from(sensors);
+            feed.move_to(&mut tick.feed);
         }
         tick.faults = faults;
         if self.pending.len == BATCH_TICKS {
             self.hand_over()?;
         }
-        Ok(recorded)
+        Ok(())
     }
 
     /// Sends the pending ticks and takes an empty batch from the pool.
@@ -192,6 +203,7 @@ fn write(
     topics: &SensorTopics,
     (ch, last): &mut (Option<ChannelId>, FaultState),
     tick: &Tick,
+    sensors: &Sensors,
 ) -> Result<(), RecordError> {
     // The fault change first: it took effect at the start of this tick.
     if let Some(m) = tick.faults.as_ref().filter(|m| m.faults != last.faults) {
@@ -200,7 +212,7 @@ fn write(
     }
     let s = &tick.sample;
     if tick.recorded && rec.record(s)? {
-        topics.write(rec, msgs, s.t_secs, s.carrier_angle_rad, &tick.sensors)?;
+        topics.write(rec, msgs, s.t_secs, s.carrier_angle_rad, sensors.batch())?;
     }
     Ok(())
 }

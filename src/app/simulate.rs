@@ -9,7 +9,7 @@ use crate::model::GearboxModel;
 use crate::ros::faults::FaultState;
 use crate::ros::wire::SensorMessages;
 use crate::scenario::{Player, Scenario};
-use crate::sensors::Sensors;
+use crate::sensors::{SensorFeed, Sensors};
 use crate::sim::batch::{simulate_with_inputs, SimulateReport};
 use crate::sim::Simulation;
 use crate::telemetry::Sample;
@@ -60,37 +60,35 @@ pub(super) fn execute(
         }
         None => None,
     };
-    // The sensors, recorded in batches with each recorded tick.
+    // The sensors, recorded in batches with each recorded tick: they run
+    // on the bag thread, from what the simulation's feed records.
     let every = recorder.as_ref().map_or(1, |r| r.options().every_ticks);
-    let mut sensors = recorder.as_ref().map(|_| {
-        Sensors::new(
-            &cfg.sensors,
-            &GearboxModel::new(cfg.model.clone()),
-            Sensors::batch_secs_for(1.0 / cfg.simulation.tick_rate_hz, every),
-        )
+    let sensors = recorder.as_ref().map(|_| {
+        let mut model = GearboxModel::new(cfg.model.clone());
+        model.set_output_set(cfg.sensors.output_set());
+        let batch_secs = Sensors::batch_secs_for(1.0 / cfg.simulation.tick_rate_hz, every);
+        (Sensors::new(&cfg.sensors, &model, batch_secs), model)
     });
+    let mut feed = sensors.as_ref().map(|(s, _)| SensorFeed::for_sensors(s));
     let mut player = scenario.map(|s| Player::new(Arc::new(s), cfg.faults.clone(), 1.0 / cfg.simulation.tick_rate_hz));
     // The faults topic as the node has it: latched, the faults at the start
     // (the scenario's among them, pending until their onsets), then each
     // change of the list (scenario growth), stamped with its tick's start.
     let first = FaultState::of(0.0, player.as_ref().map_or(&cfg.faults[..], |p| p.faults()));
     let sensor_msgs = SensorMessages::new(&cfg.sensors, cfg.model.carrier_speed_rad_per_s());
-    let mut bag = match recorder {
-        Some(r) => Some(BagThread::spawn(r, sensor_msgs, first)?),
-        None => None,
+    let mut bag = match (recorder, sensors) {
+        (Some(r), Some(sensors)) => Some(BagThread::spawn(r, sensor_msgs, first, sensors)?),
+        _ => None,
     };
     let changed_faults: std::cell::Cell<Option<FaultState>> = Default::default();
-    let on_tick = |s: &Sample, sensors: &mut Option<Sensors>| -> Result<()> {
+    let on_tick = |s: &Sample, feed: &mut Option<SensorFeed>| -> Result<()> {
         if let Some(w) = writer.as_mut() {
             csv_row(w, s)?;
         }
-        if let (Some(b), Some(v)) = (bag.as_mut(), sensors.as_mut()) {
+        if let (Some(b), Some(f)) = (bag.as_mut(), feed.as_mut()) {
             // Stopped: the thread's error comes with its finish, below.
-            if b.send(s, v.batch(), changed_faults.take())
-                .map_err(|_| anyhow::anyhow!("recording failed"))?
-            {
-                v.clear();
-            }
+            b.send(s, f, changed_faults.take())
+                .map_err(|_| anyhow::anyhow!("recording failed"))?;
         }
         Ok(())
     };
@@ -119,7 +117,7 @@ pub(super) fn execute(
         }
         Ok(())
     };
-    let mut report = simulate_with_inputs(cfg, duration, inputs, &mut sensors, on_tick, progress);
+    let mut report = simulate_with_inputs(cfg, duration, inputs, &mut feed, on_tick, progress);
     // Finalize the bag whatever happened, then report. The wall time
     // includes waiting for the writer to catch up and finish the bag.
     let go_on = record.is_some_and(|(_, a)| matches!(a.on_write_error, crate::cli::OnWriteErrorArg::Continue));

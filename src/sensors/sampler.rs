@@ -1,7 +1,8 @@
 //! The sensor set as a step handler: samples every accelerometer at its
 //! exact sample times `k / rate` into a preallocated batch, and collects the
 //! tacho pulses, between two calls to [`Sensors::clear`]. Shared by `run`
-//! (the node's physics thread) and `simulate --output`.
+//! (the node's physics thread) and `simulate --output` (its bag thread,
+//! replaying a [`SensorFeed`](super::SensorFeed)).
 //!
 //! A sample needs only the time, the model's outputs at that time (the
 //! ring's acceleration and the net mesh forces, `model::outputs`) and the
@@ -154,6 +155,22 @@ impl Sensors {
             model.output_set(),
             self.outputs
         );
+    }
+
+    /// A step ended at `t`, the steady mesh load then `steady_n` (N): the
+    /// tacho's pulses up to `t` (`on_step`, or a replayed `SensorFeed`).
+    pub fn step(&mut self, t: f64, steady_n: f64) {
+        self.steady_n = steady_n;
+        if let Some(tacho) = &mut self.tacho {
+            let b = &mut self.batch;
+            self.overflow += tacho.advance(t, &mut b.carrier_pulse_times_secs, &mut b.sun_pulse_times_secs);
+            b.carrier_revolutions = tacho.carrier_revolutions();
+        }
+    }
+
+    /// Period of the exact samples (s): what the stepper samples at.
+    pub fn period_secs(&self) -> f64 {
+        self.period_secs
     }
 
     /// Time of the next exact sample due (s).
@@ -311,12 +328,7 @@ impl StepHandler for Sensors {
     }
 
     fn on_step(&mut self, model: &GearboxModel, _t_prev: f64, t: f64, _: &[f64]) {
-        self.steady_n = steady_mesh_load_n(model);
-        if let Some(tacho) = &mut self.tacho {
-            let b = &mut self.batch;
-            self.overflow += tacho.advance(t, &mut b.carrier_pulse_times_secs, &mut b.sun_pulse_times_secs);
-            b.carrier_revolutions = tacho.carrier_revolutions();
-        }
+        self.step(t, steady_mesh_load_n(model));
     }
 
     fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
