@@ -17,7 +17,7 @@ use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-/// Recorded ticks in flight: about 1 s simulated, a few MB at 51.2 kHz.
+/// Simulated ticks in flight (1 s; a few MB at 51.2 kHz, recording every tick).
 /// The writer keeps up on average but stops at every chunk until the
 /// bag's helper process has written it (and, until the helper synced
 /// after answering, synced it: about 100 times in issue 12's 30 s run, up
@@ -25,8 +25,9 @@ use std::time::Instant;
 /// 0.99 s, with 1024 0.05 s of 0.80 s (medians of 21 pairs), for 3.5 MB more.
 const IN_FLIGHT_TICKS: usize = 1024;
 
-/// Ticks handed over at once. One hand-over per tick woke the idle writer
-/// every tick: a futex call that took about 8% of the simulation thread.
+/// Simulated ticks handed over at once (at least one recorded tick). One
+/// hand-over per tick woke the idle writer every tick: a futex call that
+/// took about 8% of the simulation thread.
 const BATCH_TICKS: usize = 16;
 
 /// One recorded tick: its telemetry, what the sensors read up to it, and
@@ -71,6 +72,8 @@ pub(super) struct BagThread {
     pending: Batch,
     handle: JoinHandle<Outcome>,
     every_ticks: u64,
+    /// Ticks handed over at once.
+    batch_len: usize,
     waited_secs: f64,
 }
 
@@ -94,7 +97,11 @@ impl BagThread {
         rec.write_message(ch, 0, &faults)?;
         let every_ticks = rec.options().every_ticks;
         let dir = rec.writer().dir().to_path_buf();
-        let in_flight = IN_FLIGHT_TICKS.div_ceil(BATCH_TICKS);
+        // Counted in simulated ticks, not recorded ones: a recorded tick
+        // carries the sensors' samples since the last (1 s of them at
+        // `--record-rate-hz 1`, where 1024 in flight would hold gigabytes).
+        let batch_len = (BATCH_TICKS as u64 / every_ticks).max(1) as usize;
+        let in_flight = (IN_FLIGHT_TICKS as u64 / (every_ticks * batch_len as u64)).max(2) as usize;
         let (tx, rx) = bounded::<Batch>(in_flight);
         let (pool_tx, pool) = bounded::<Batch>(in_flight + 1);
         let handle = std::thread::Builder::new()
@@ -132,14 +139,16 @@ impl BagThread {
             pending: Batch::default(),
             handle,
             every_ticks,
+            batch_len,
             waited_secs: 0.0,
         })
     }
 
     /// Queues tick `s` for the thread if it is one to record, with what
     /// the sensors read up to it (`feed`, then emptied) and the fault list
-    /// if it changed. Hands the ticks over `BATCH_TICKS` at a time, and
-    /// waits while the thread is `IN_FLIGHT_TICKS` behind.
+    /// if it changed. Hands the ticks over `BATCH_TICKS` simulated ticks'
+    /// worth at a time, and waits while the thread is `IN_FLIGHT_TICKS`
+    /// behind.
     pub fn send(&mut self, s: &Sample, feed: &mut SensorFeed, faults: Option<FaultState>) -> Result<(), Stopped> {
         // As `TelemetryRecorder::record` decides; the sensors' batch ends there.
         let recorded = s.tick.is_multiple_of(self.every_ticks);
@@ -153,7 +162,7 @@ impl BagThread {
             feed.move_to(&mut tick.feed);
         }
         tick.faults = faults;
-        if self.pending.len == BATCH_TICKS {
+        if self.pending.len == self.batch_len {
             self.hand_over()?;
         }
         Ok(())
