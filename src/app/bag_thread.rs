@@ -1,9 +1,9 @@
 //! The recording thread of `simulate` (and `sweep`): the sensor model
 //! (replayed from what the simulation recorded of its outputs, see
 //! `sensors::feed`), CDR encoding, chunking, compression and writes run on
-//! a second core while the simulation steps. Lossless, unlike `run`'s recorder: offline there is
-//! no deadline, so a full channel makes the simulation wait instead of
-//! dropping. Ticks travel in batches, and their buffers go back to the
+//! a second core while the simulation steps. Lossless, unlike `run`'s
+//! recorder: offline there is no deadline, so a full channel makes the
+//! simulation wait instead of dropping. Ticks travel in batches, and their buffers go back to the
 //! simulation through a pool, so a tick allocates nothing once the pool
 //! is primed.
 
@@ -111,13 +111,12 @@ impl BagThread {
                 let mut error = None;
                 'batches: for mut batch in rx.iter() {
                     for tick in &batch.ticks[..batch.len] {
+                        // A slot of a tick not recorded may hold a feed from its last use.
                         if tick.recorded {
                             tick.feed.replay(&model, &mut sensors);
                         }
                         let r = write(&mut rec, &mut msgs, &topics, &mut faults, tick, &sensors);
-                        if tick.recorded {
-                            sensors.clear();
-                        }
+                        sensors.clear();
                         if let Err(e) = r {
                             error = Some(e);
                             break 'batches;
