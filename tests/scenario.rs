@@ -795,10 +795,13 @@ fn run_regimes(report: &Path, args: &[&str]) -> (u64, u64) {
     (n("warmed_regimes"), n("regimes_built"))
 }
 
-/// `run --scenario` with `yaml` (in the netns) takes at least
-/// `min_warmed` regimes from the warmer and builds at most `max_built`
-/// between ticks.
-fn assert_run_warms(name: &str, yaml: &str, min_warmed: u64, max_built: u64) {
+/// The body of test `test`: `run --scenario` with `yaml`, in the test's
+/// network namespace, takes at least `min_warmed` regimes from the warmer
+/// and builds at most `max_built` between ticks.
+fn assert_run_warms(test: &str, name: &str, yaml: &str, min_warmed: u64, max_built: u64) {
+    if common::reexec_in_netns(test) {
+        return;
+    }
     let p = scenario_file(name, yaml, &[]);
     let (warmed, built) = run_regimes(&p.with_extension("json"), &["--scenario", p.to_str().unwrap()]);
     assert!(
@@ -878,11 +881,14 @@ fn run_warms_the_regimes_after_a_distributed_fault_s_onset() {
 /// interval, with the next update's list (here 1065 warmed, 14 built).
 #[test]
 fn run_warms_a_growing_crack_s_regimes_up_to_each_update() {
-    if common::reexec_in_netns("run_warms_a_growing_crack_s_regimes_up_to_each_update") {
-        return;
-    }
     let yaml = "seed: 1\nduration_s: 4.0\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.5, fault: c, duration_s: 3.0, to_severity: 0.5 }\n";
-    assert_run_warms("run-growth", yaml, 200, 60);
+    assert_run_warms(
+        "run_warms_a_growing_crack_s_regimes_up_to_each_update",
+        "run-growth",
+        yaml,
+        200,
+        60,
+    );
 }
 
 /// Issue 12 (a growth's end, and a distributed onset during it): a crack
@@ -897,11 +903,14 @@ fn run_warms_a_growing_crack_s_regimes_up_to_each_update() {
 /// update's list: 0, 1 and 0 (fault_growth.yaml: 1 in each of four runs).
 #[test]
 fn run_warms_past_a_growth_s_last_update_and_an_onset_during_it() {
-    if common::reexec_in_netns("run_warms_past_a_growth_s_last_update_and_an_onset_during_it") {
-        return;
-    }
     let yaml = "seed: 1\nduration_s: 2.6\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 3, severity: 0.1 }\n  - fault_growth: { at_s: 1.0, fault: c, duration_s: 1.0, to_severity: 0.5 }\n  - clearance: { at_s: 1.0, bearing: carrier_ring, clearance_mm: 1.3, duration_s: 1.0, severity: 0.3 }\n";
-    assert_run_warms("run-growth-end", yaml, 500, 5);
+    assert_run_warms(
+        "run_warms_past_a_growth_s_last_update_and_an_onset_during_it",
+        "run-growth-end",
+        yaml,
+        500,
+        5,
+    );
 }
 
 /// Issue 12 (the first update of a growth): a crack that grows in one step
@@ -911,9 +920,12 @@ fn run_warms_past_a_growth_s_last_update_and_an_onset_during_it() {
 /// ahead of it (`Player::later_fault_change`; none built in four runs).
 #[test]
 fn run_warms_the_first_update_of_a_growth_that_begins_later() {
-    if common::reexec_in_netns("run_warms_the_first_update_of_a_growth_that_begins_later") {
-        return;
-    }
     let yaml = "seed: 1\nduration_s: 3.6\ngrowth_update_s: 0.1\ntimeline:\n  - fault: { at_s: 0.2, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 3.0, fault: c, duration_s: 0.0, to_severity: 0.4 }\n";
-    assert_run_warms("run-first-growth", yaml, 300, 2);
+    assert_run_warms(
+        "run_warms_the_first_update_of_a_growth_that_begins_later",
+        "run-first-growth",
+        yaml,
+        300,
+        2,
+    );
 }
