@@ -205,8 +205,13 @@ impl Helper {
         let code = i32::from_le_bytes(head[..4].try_into().expect("4 bytes"));
         let mut msg = vec![0u8; u32::from_le_bytes(head[4..].try_into().expect("4 bytes")) as usize];
         self.from.read_exact(&mut msg).map_err(|e| self.gone(e))?;
-        Err(if code >= 0 {
+        Err(if code >= 0 && msg.is_empty() {
             io::Error::from_raw_os_error(code)
+        } else if code >= 0 {
+            io::Error::new(
+                io::Error::from_raw_os_error(code).kind(),
+                String::from_utf8_lossy(&msg).into_owned(),
+            )
         } else {
             io::Error::other(String::from_utf8_lossy(&msg).into_owned())
         })
@@ -263,11 +268,11 @@ pub fn helper_main(path: Option<&OsStr>) -> ExitCode {
     let mut committer = match opened {
         Ok(c) => c,
         Err(e) => {
-            let _ = answer(&mut output, Err(e));
+            let _ = answer(&mut output, Err(e), "");
             return ExitCode::FAILURE;
         }
     };
-    if answer(&mut output, Ok(())).is_err() {
+    if answer(&mut output, Ok(()), "").is_err() {
         return ExitCode::FAILURE;
     }
     let mut bytes = Vec::new();
@@ -285,6 +290,7 @@ pub fn helper_main(path: Option<&OsStr>) -> ExitCode {
             let _ = answer(
                 &mut output,
                 Err(io::Error::other("malformed commit (data past its end)")),
+                "",
             );
             return ExitCode::FAILURE;
         }
@@ -292,12 +298,15 @@ pub fn helper_main(path: Option<&OsStr>) -> ExitCode {
         if input.read_exact(&mut bytes).is_err() {
             return ExitCode::SUCCESS;
         }
-        let r = match failed_sync.take() {
-            Some(e) => Err(e),
-            None => committer.commit(&bytes, data_len, header[16] == SyncMode::Before.byte()),
+        let (r, context) = match failed_sync.take() {
+            Some(e) => (Err(e), DEFERRED_SYNC_FAILED),
+            None => (
+                committer.commit(&bytes, data_len, header[16] == SyncMode::Before.byte()),
+                "",
+            ),
         };
         let sync_after = r.is_ok() && header[16] == SyncMode::After.byte();
-        if answer(&mut output, r).is_err() {
+        if answer(&mut output, r, context).is_err() {
             // The parent is gone; what it sent is on disk (and synced, if it asked).
             if sync_after {
                 let _ = committer.sync();
@@ -310,13 +319,25 @@ pub fn helper_main(path: Option<&OsStr>) -> ExitCode {
     }
 }
 
-fn answer(out: &mut impl Write, r: io::Result<()>) -> io::Result<()> {
+/// What a commit refused for the failed sync of the one before it says:
+/// the error would otherwise read as this commit's own.
+const DEFERRED_SYNC_FAILED: &str = "fdatasync after the chunk before failed (this one was not written)";
+
+/// Answers a commit: `0`, or `1`, the OS error code (or -1) and a message,
+/// empty for a bare OS error (the parent rebuilds it from the code), else
+/// `context` and the error.
+fn answer(out: &mut impl Write, r: io::Result<()>, context: &str) -> io::Result<()> {
     match r {
         Ok(()) => out.write_all(&[0])?,
         Err(e) => {
-            let msg = e.to_string();
+            let code = e.raw_os_error();
+            let msg = match (code, context) {
+                (Some(_), "") => String::new(),
+                (None, "") => e.to_string(),
+                (_, c) => format!("{c}: {e}"),
+            };
             out.write_all(&[1])?;
-            out.write_all(&e.raw_os_error().unwrap_or(-1).to_le_bytes())?;
+            out.write_all(&code.unwrap_or(-1).to_le_bytes())?;
             out.write_all(&(msg.len() as u32).to_le_bytes())?;
             out.write_all(msg.as_bytes())?;
         }
