@@ -889,29 +889,23 @@ fn issue10_run_on_a_full_disk_reports_the_first_failure() {
 /// (ENOSPC or EIO, by kernel). Root, loop devices and mkfs.ext4 only.
 #[test]
 fn a_failed_sync_after_a_chunk_is_reported_as_that_sync() {
-    let mnt = tmp("failing-sync");
-    std::fs::create_dir_all(&mnt).unwrap();
-    let script = format!(
-        "mount -t tmpfs -o size=6m gearbox-test '{m}' || exit 97; \
-         truncate -s 64m '{m}/img' && mkfs.ext4 -q '{m}/img' && mkdir '{m}/d' && mount -o loop '{m}/img' '{m}/d' || exit 98; \
-         '{bin}' simulate --duration 10 --output '{m}/d/bag' --ros-args -p simulation.vibration_sample_rate_hz:=51200.0; \
-         rc=$?; umount '{m}/d'; exit $rc",
-        m = mnt.display(),
-        bin = env!("CARGO_BIN_EXE_gearbox-sim")
+    let keep = tmp("failing-sync");
+    // At `$D/bag`, which `on_small_tmpfs` copies out (not looked at: the disk is failing).
+    let cmd = format!(
+        "truncate -s 64m \"$D/img\" && mkfs.ext4 -q \"$D/img\" && mkdir \"$D/bag\" \\
+         && mount -o loop \"$D/img\" \"$D/bag\" || exit 98; \\
+         '{}' simulate --duration 10 --output \"$D/bag/bag\" --ros-args -p simulation.vibration_sample_rate_hz:=51200.0",
+        env!("CARGO_BIN_EXE_gearbox-sim")
     );
-    let out = Command::new("unshare")
-        .args(["--mount", "--propagation", "private", "sh", "-c", &script])
-        .output()
-        .expect("unshare (util-linux)");
+    let (out, mnt) = on_small_tmpfs("6m", &cmd, &keep);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_ne!(out.status.code(), Some(97), "mounting a tmpfs needs root");
     assert_ne!(
         out.status.code(),
         Some(98),
         "a loop-mounted ext4 (losetup, mkfs.ext4): {stderr}"
     );
     assert_eq!(out.status.code(), Some(1), "the run stops on the failure: {stderr}");
-    let file = format!("error: cannot write {}/d/bag/bag_0.mcap", mnt.display());
+    let file = format!("error: cannot write {}/bag/bag/bag_0.mcap", mnt.display());
     let at = stderr.find(&file).unwrap_or_else(|| panic!("{file} not in: {stderr}"));
     let first = &stderr[at..stderr[at..].find("; then: ").map_or(stderr.len(), |e| at + e)];
     let said = "fdatasync after the chunk before failed (this one was not written): ";
@@ -923,6 +917,7 @@ fn a_failed_sync_after_a_chunk_is_reported_as_that_sync() {
         cause.contains("(os error 28)") || cause.contains("(os error 5)"),
         "the OS cause: {stderr}"
     );
+    let _ = std::fs::remove_dir_all(&keep);
     let _ = std::fs::remove_dir_all(&mnt);
 }
 

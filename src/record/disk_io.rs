@@ -47,6 +47,15 @@ impl SyncMode {
             SyncMode::After => 2,
         }
     }
+
+    /// The mode of a frame's sync byte (an unknown one: no sync).
+    fn of_byte(b: u8) -> Self {
+        match b {
+            1 => SyncMode::Before,
+            2 => SyncMode::After,
+            _ => SyncMode::Never,
+        }
+    }
 }
 
 /// Applies commits to the file: the tail on disk always starts at `at`, and
@@ -298,14 +307,12 @@ pub fn helper_main(path: Option<&OsStr>) -> ExitCode {
         if input.read_exact(&mut bytes).is_err() {
             return ExitCode::SUCCESS;
         }
+        let sync = SyncMode::of_byte(header[16]);
         let (r, context) = match failed_sync.take() {
             Some(e) => (Err(e), DEFERRED_SYNC_FAILED),
-            None => (
-                committer.commit(&bytes, data_len, header[16] == SyncMode::Before.byte()),
-                "",
-            ),
+            None => (committer.commit(&bytes, data_len, sync == SyncMode::Before), ""),
         };
-        let sync_after = r.is_ok() && header[16] == SyncMode::After.byte();
+        let sync_after = r.is_ok() && sync == SyncMode::After;
         if answer(&mut output, r, context).is_err() {
             // The parent is gone; what it sent is on disk (and synced, if it asked).
             if sync_after {
