@@ -74,6 +74,7 @@ pub(super) fn run_node(
         start_paused: paused,
         realtime,
         scenario: None,
+        lossless_sink: false,
     };
     // Open the bag before anything starts: a bad directory is an error up front.
     let recording = match bag {
@@ -95,6 +96,7 @@ pub(super) fn run_node(
     };
     let opts = crate::node::PhysicsOptions {
         scenario: scenario.map(std::sync::Arc::new),
+        lossless_sink: recording.is_some(),
         ..opts
     };
     let report = crate::node::run(cfg, parameters, settings, opts, recording, live)?;
@@ -112,6 +114,9 @@ pub(super) fn run_node(
         report.lateness_max_us,
         report.final_drift_ms
     );
+    if report.stopped_by_signal {
+        eprintln!("gearbox-sim run: stopped by SIGINT/SIGTERM");
+    }
     if let Some(dir) = &report.bag_dir {
         eprintln!(
             "recorded {} messages to {} ({} lost, {} dropped)",

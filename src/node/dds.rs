@@ -533,6 +533,12 @@ pub(super) fn run(
         settings.namespace,
         tick_rate
     );
+    let mut rec = RecorderQueue {
+        tx: recorder.as_ref(),
+        counters: &rec_counters,
+        shutdown: &shutdown,
+        lossless: false,
+    };
 
     loop {
         let mut disconnected = false;
@@ -555,21 +561,13 @@ pub(super) fn run(
                     last_integrator = out.integrator.clone();
                     if let Some(due) = schematic.tick(&msgs) {
                         // Recorded as published (a full recorder queue drops them, counted).
-                        if recorder.is_some() {
-                            offer(
-                                recorder.as_ref(),
-                                RecordItem::Tf(due.t_ns, due.tf.clone()),
-                                &rec_counters.dropped,
-                            );
+                        if rec.is_some() {
+                            let _ = rec.offer(RecordItem::Tf(due.t_ns, due.tf.clone()));
                         }
                         let _ = topics.tf.publish(due.tf);
                         if let Some(m) = due.markers {
-                            if recorder.is_some() {
-                                offer(
-                                    recorder.as_ref(),
-                                    RecordItem::Markers(due.t_ns, m.clone()),
-                                    &rec_counters.dropped,
-                                );
+                            if rec.is_some() {
+                                let _ = rec.offer(RecordItem::Markers(due.t_ns, m.clone()));
                             }
                             let _ = topics.markers.publish(m);
                         }
@@ -588,7 +586,7 @@ pub(super) fn run(
                         };
                         offer(Some(v), LiveItem::Tick(Box::new(tick)), &counters.viz_dropped);
                     }
-                    forward(out, recorder.as_ref(), &pool, &rec_counters);
+                    rec.forward(out, &pool);
                     next = samples.try_recv().ok();
                 }
             }
@@ -601,7 +599,7 @@ pub(super) fn run(
         let mut torque_cmd = None;
         while let Ok(Some((m, _))) = torque_sub.take() {
             // Every received command is recorded, accepted or not.
-            offer(recorder.as_ref(), RecordItem::Torque(now_ns, m), &rec_counters.dropped);
+            let _ = rec.offer(RecordItem::Torque(now_ns, m));
             if m.data.is_finite() {
                 offer(
                     viz.as_ref(),
@@ -625,7 +623,7 @@ pub(super) fn run(
         }
         let mut aero_cmd = None;
         while let Ok(Some((w, _))) = aero_sub.take() {
-            offer(recorder.as_ref(), RecordItem::Aero(now_ns, w), &rec_counters.dropped);
+            let _ = rec.offer(RecordItem::Aero(now_ns, w));
             offer(viz.as_ref(), LiveItem::Aero(now_ns as i64, w), &counters.viz_dropped);
             match validate_wrench(&w, settings.max_force_n, settings.max_torque_n_m) {
                 Ok(c) => aero_cmd = Some(c),
@@ -688,11 +686,10 @@ pub(super) fn run(
                 .lock()
                 .map(|f| FaultState::of(f.t_secs, &f.faults))
                 .unwrap_or_default();
-            offer(
-                recorder.as_ref(),
-                RecordItem::Faults(msg.header.stamp.as_nanos().max(0) as u64, msg.clone()),
-                &rec_counters.dropped,
-            );
+            let _ = rec.offer(RecordItem::Faults(
+                msg.header.stamp.as_nanos().max(0) as u64,
+                msg.clone(),
+            ));
             offer(
                 viz.as_ref(),
                 LiveItem::Faults(Box::new(msg.clone())),
@@ -733,12 +730,11 @@ pub(super) fn run(
                 fault,
                 &settings.node_name,
             );
-            if recorder.is_some() {
-                offer(
-                    recorder.as_ref(),
-                    RecordItem::Diagnostics(counters.sim_time_ns.load(Ordering::Relaxed), d.clone()),
-                    &rec_counters.dropped,
-                );
+            if rec.is_some() {
+                let _ = rec.offer(RecordItem::Diagnostics(
+                    counters.sim_time_ns.load(Ordering::Relaxed),
+                    d.clone(),
+                ));
             }
             let _ = topics.diagnostics.publish(d);
             if disconnected {
@@ -1051,23 +1047,44 @@ fn offer<T>(queue: Option<&Sender<T>>, item: T, dropped: &std::sync::atomic::Ato
     }
 }
 
-/// Hands a published tick to the recorder; a full recorder queue drops it
-/// (counted) and the buffer goes back to the pool.
-fn forward(out: TickOut, recorder: Option<&Sender<RecordItem>>, pool: &Sender<TickOut>, rec_counters: &RecordCounters) {
-    let out = match recorder {
-        Some(r) => match r.try_send(RecordItem::Tick(out)) {
-            Ok(()) => return,
-            Err(e) => {
-                rec_counters.dropped.fetch_add(1, Ordering::Relaxed);
-                match e.into_inner() {
-                    RecordItem::Tick(o) => o,
-                    _ => unreachable!("sent a tick"),
-                }
-            }
-        },
-        None => out,
-    };
-    let _ = pool.try_send(out);
+/// The recorder's queue: a full one drops (counted), except while the
+/// ticks are lossless (real-time factor 0 with a recorder, issue 32),
+/// when this thread waits for room, as the physics thread waits for it.
+struct RecorderQueue<'a> {
+    tx: Option<&'a Sender<RecordItem>>,
+    counters: &'a RecordCounters,
+    shutdown: &'a AtomicBool,
+    /// As the last tick received.
+    lossless: bool,
+}
+
+impl RecorderQueue<'_> {
+    fn is_some(&self) -> bool {
+        self.tx.is_some()
+    }
+
+    /// Queues `item`; the item back if it was dropped (counted).
+    #[allow(clippy::result_large_err, reason = "the tick's buffer goes back to the pool, not to the heap")]
+    fn offer(&self, item: RecordItem) -> Result<(), RecordItem> {
+        let Some(tx) = self.tx else { return Ok(()) };
+        super::send_or_drop(tx, item, self.lossless, self.shutdown).inspect_err(|_| {
+            self.counters.dropped.fetch_add(1, Ordering::Relaxed);
+        })
+    }
+
+    /// Hands a published tick to the recorder, or its buffer back to the pool.
+    fn forward(&mut self, out: TickOut, pool: &Sender<TickOut>) {
+        self.lossless = out.lossless;
+        let out = match self.tx {
+            None => out,
+            Some(_) => match self.offer(RecordItem::Tick(out)) {
+                Ok(()) => return,
+                Err(RecordItem::Tick(o)) => o,
+                Err(_) => unreachable!("sent a tick"),
+            },
+        };
+        let _ = pool.try_send(out);
+    }
 }
 
 /// The cumulative counts the diagnostics level looks at over its window.

@@ -41,6 +41,36 @@ pub enum NodeError {
     Fault(#[from] Fault),
     #[error("a node thread panicked")]
     Panicked,
+    /// Issue 32: the node ends within this bound of SIGINT/SIGTERM or a
+    /// stop on a recording failure; a thread still running then is left
+    /// behind (the bag as a killed run leaves it: readable, `repair` ends it).
+    #[error("the {thread} thread did not stop within {bound_secs} s of the shutdown request")]
+    StopTimeout { thread: &'static str, bound_secs: f64 },
+}
+
+/// How long the node may take to stop once shutdown is requested.
+pub const STOP_BOUND: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Joins `h`; once shutdown is requested, only within [`STOP_BOUND`] of
+/// the moment `stop_seen` first saw it.
+fn join_within<T>(
+    h: std::thread::JoinHandle<T>,
+    thread: &'static str,
+    shutdown: &AtomicBool,
+    stop_seen: &mut Option<Instant>,
+) -> Result<T, NodeError> {
+    loop {
+        if h.is_finished() {
+            return h.join().map_err(|_| NodeError::Panicked);
+        }
+        if shutdown.load(Ordering::Relaxed) && stop_seen.get_or_insert_with(Instant::now).elapsed() > STOP_BOUND {
+            return Err(NodeError::StopTimeout {
+                thread,
+                bound_secs: STOP_BOUND.as_secs_f64(),
+            });
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
 }
 
 /// Why the physics thread stopped early.
@@ -104,6 +134,9 @@ pub struct TickOut {
     pub lateness_ns: u64,
     /// Wall instant the sample was handed to the I/O thread.
     pub due_wall: Instant,
+    /// Recorded without loss (real-time factor 0 with a recorder): the
+    /// I/O thread waits for room in the recorder's queue instead of dropping.
+    pub lossless: bool,
 }
 
 /// Counters shared by the threads (lock-free).
@@ -192,6 +225,8 @@ pub struct RunReport {
     /// See `Counters::regimes_built`.
     pub regimes_built: u64,
     pub fault: Option<String>,
+    /// Ended by SIGINT or SIGTERM (else by `--duration`, or a fault).
+    pub stopped_by_signal: bool,
     /// The bag, when recording.
     pub bag_dir: Option<std::path::PathBuf>,
     pub bag_messages: u64,
@@ -221,11 +256,15 @@ pub fn run(
     live: Option<crate::viz::Sink>,
 ) -> Result<RunReport, NodeError> {
     let shutdown = Arc::new(AtomicBool::new(false));
+    let signalled = Arc::new(AtomicBool::new(false));
     {
-        let s = shutdown.clone();
+        let (s, g) = (shutdown.clone(), signalled.clone());
         // SIGINT and SIGTERM (ctrlc's `termination` feature).
-        ctrlc::set_handler(move || s.store(true, Ordering::Relaxed))
-            .map_err(|e| NodeError::Environment(format!("signal handler: {e}")))?;
+        ctrlc::set_handler(move || {
+            g.store(true, Ordering::Relaxed);
+            s.store(true, Ordering::Relaxed)
+        })
+        .map_err(|e| NodeError::Environment(format!("signal handler: {e}")))?;
     }
     // Before any thread starts: they inherit the CPU mask and locked memory.
     // The CPU claim is held until the run ends.
@@ -257,6 +296,7 @@ pub fn run(
                 integrator: Statistics::default(),
                 lateness_ns: 0,
                 due_wall: Instant::now(),
+                lossless: false,
             });
         }
     }
@@ -336,18 +376,20 @@ pub fn run(
             })
             .expect("spawn physics thread")
     };
-    let physics_result = physics.join().map_err(|_| NodeError::Panicked)?;
+    // Once shutdown is requested every join below shares one bound.
+    let mut stop_seen = None;
+    let physics_result = join_within(physics, "physics", &shutdown, &mut stop_seen)?;
     let fault = physics_result.as_ref().err().map(|f| f.to_string());
     // The I/O thread publishes what is queued, an ERROR diagnostic on a
     // fault, then stops once the physics side has hung up.
-    let io_result = io.join().map_err(|_| NodeError::Panicked)?;
+    let io_result = join_within(io, "dds-io", &shutdown, &mut stop_seen)?;
     let viz_result = match viz_thread {
-        Some(h) => Some(h.join().map_err(|_| NodeError::Panicked)?),
+        Some(h) => Some(join_within(h, "rerun", &shutdown, &mut stop_seen)?),
         None => None,
     };
     // The I/O thread has hung up on the recorder: it finishes the bag.
     let bag = match rec_thread {
-        Some(h) => Some(h.join().map_err(|_| NodeError::Panicked)?),
+        Some(h) => Some(join_within(h, "recorder", &shutdown, &mut stop_seen)?),
         None => None,
     };
     let lateness = io_result?;
@@ -375,6 +417,7 @@ pub fn run(
         warm_requests_skipped: counters.warm_requests_skipped.load(Ordering::Relaxed),
         regimes_built: counters.regimes_built.load(Ordering::Relaxed),
         fault,
+        stopped_by_signal: signalled.load(Ordering::Relaxed),
         bag_dir: None,
         bag_messages: 0,
         bag_lost_messages: rec_counters.lost.load(Ordering::Relaxed),
@@ -411,6 +454,26 @@ pub fn run(
         }
     }
     Ok(report)
+}
+
+/// How long a lossless wait sleeps between looks at the shutdown flag.
+const SHUTDOWN_POLL: std::time::Duration = std::time::Duration::from_millis(10);
+
+/// Sends `item`: at once, or (`lossless`) as soon as there is room,
+/// unless shutdown is requested meanwhile; the item back if not sent.
+fn send_or_drop<T>(tx: &crossbeam_channel::Sender<T>, item: T, lossless: bool, shutdown: &AtomicBool) -> Result<(), T> {
+    use crossbeam_channel::SendTimeoutError;
+    if !lossless {
+        return tx.try_send(item).map_err(crossbeam_channel::TrySendError::into_inner);
+    }
+    let mut item = item;
+    loop {
+        match tx.send_timeout(item, SHUTDOWN_POLL) {
+            Ok(()) => return Ok(()),
+            Err(SendTimeoutError::Timeout(i)) if !shutdown.load(Ordering::Relaxed) => item = i,
+            Err(e) => return Err(e.into_inner()),
+        }
+    }
 }
 
 /// Histogram of tick lateness in 1 us bins (up to 100 ms).

@@ -11,7 +11,7 @@ use crate::ros::faults;
 use crate::scenario::{Player, Scenario, TIME_EPS_SECS};
 use crate::sensors::Sensors;
 use crate::sim::{SimError, Simulation};
-use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -36,6 +36,9 @@ pub struct PhysicsOptions {
     pub realtime: rt::RealtimeOptions,
     /// Loads and faults over time; the commands act on top (see `apply_scenario`).
     pub scenario: Option<Arc<Scenario>>,
+    /// A lossless sink (the recorder) takes every published tick: at
+    /// real-time factor 0 the run then waits for it instead of dropping.
+    pub lossless_sink: bool,
 }
 
 /// Runs until the duration is reached, shutdown is requested, or a fault
@@ -95,7 +98,7 @@ fn run_inner(
         .scenario
         .clone()
         .map(|s| Player::new(s, config.faults.clone(), tick_secs));
-    let mut sim = start(config, player.as_ref(), vib_period)?;
+    let mut sim = start(config, player.as_ref(), vib_period, &shutdown)?;
     // What the prewarm built is not built between ticks.
     let mut built_before = sim.regimes_built();
     // Faults `inject_fault` added (and `clear_faults` has not removed): a
@@ -186,7 +189,7 @@ fn run_inner(
                     if let Some(p) = player.as_mut() {
                         p.reset();
                     }
-                    sim = start(config, player.as_ref(), vib_period)?;
+                    sim = start(config, player.as_ref(), vib_period, &shutdown)?;
                     built_before = sim.regimes_built();
                     injected.clear();
                     loads = sim.model().loads().clone();
@@ -329,21 +332,26 @@ fn run_inner(
         }
         let publish = stepping || sim.tick() % publish_every == 0;
         if publish {
-            match pool.try_recv() {
-                Ok(mut buf) => {
+            // As fast as possible with a recorder: paced by the slowest
+            // lossless sink (issue 32), whose buffers come back to the pool;
+            // a shutdown ends the wait.
+            let lossless = rtf == 0.0 && opts.lossless_sink;
+            match take_buffer(&pool, lossless, &shutdown) {
+                Some(mut buf) => {
                     sim.fill_sample(&mut buf.sample);
                     buf.lateness_ns = lateness_ns;
                     buf.due_wall = Instant::now();
                     buf.sensors.copy_from(vib.batch());
                     buf.integrator = sim.stats().clone();
+                    buf.lossless = lossless;
                     vib.clear();
-                    if let Err(TrySendError::Full(b)) | Err(TrySendError::Disconnected(b)) = out.try_send(buf) {
+                    if let Err(b) = super::send_or_drop(out, buf, lossless, &shutdown) {
                         counters.dropped_samples.fetch_add(1, Ordering::Relaxed);
                         // Back to the pool, so no buffer is ever lost.
                         let _ = pool_return.try_send(b);
                     }
                 }
-                Err(_) => {
+                None => {
                     // No free buffer: the I/O side is behind.
                     counters.dropped_samples.fetch_add(1, Ordering::Relaxed);
                     vib.clear();
@@ -395,6 +403,21 @@ fn apply_scenario(
         t_secs: sim.t_secs(),
         detail: e.to_string(),
     })
+}
+
+/// A free sample buffer: at once, or (`lossless`) when the sinks give one
+/// back, unless shutdown is requested meanwhile.
+fn take_buffer(pool: &Receiver<TickOut>, lossless: bool, shutdown: &AtomicBool) -> Option<TickOut> {
+    if !lossless {
+        return pool.try_recv().ok();
+    }
+    loop {
+        match pool.recv_timeout(super::SHUTDOWN_POLL) {
+            Ok(b) => return Some(b),
+            Err(RecvTimeoutError::Timeout) if !shutdown.load(Ordering::Relaxed) => {}
+            Err(_) => return None,
+        }
+    }
 }
 
 /// Publishes the physics thread's page faults and preemptions since the
@@ -486,8 +509,14 @@ fn check_fifo(fifo: &mut rt::FifoWhileIdle, counters: &Counters) {
 
 /// A simulation at `t = 0` with the faults of the start (the scenario's,
 /// if any, with theirs), prewarmed for them: set after the prewarm, the
-/// list would throw the regimes it built away.
-fn start(config: &Config, player: Option<&Player>, vib_period: Option<f64>) -> Result<Simulation, Fault> {
+/// list would throw the regimes it built away. A shutdown cuts the
+/// prewarm short (the loop then ends at once).
+fn start(
+    config: &Config,
+    player: Option<&Player>,
+    vib_period: Option<f64>,
+    shutdown: &AtomicBool,
+) -> Result<Simulation, Fault> {
     let mut sim = Simulation::new(config).map_err(|e| Fault::Start(format!("{e:#}")))?;
     if let Some(p) = player {
         sim.set_faults(p.faults()).map_err(|e| Fault::Scenario {
@@ -497,7 +526,7 @@ fn start(config: &Config, player: Option<&Player>, vib_period: Option<f64>) -> R
     }
     // Ahead and back (see `prewarm_secs`): the first real-time cycles then
     // find every regime propagator built.
-    sim.prewarm(prewarm_secs(config, &sim), vib_period)
+    sim.prewarm_unless(prewarm_secs(config, &sim), vib_period, shutdown)
         .map_err(|e| Fault::Start(format!("{e:#}")))?;
     Ok(sim)
 }
@@ -736,7 +765,7 @@ mod tests {
     #[test]
     fn scenario_updates_keep_the_injected_faults_and_the_prewarm() {
         let (config, mut p) = player("seed: 1\ngrowth_update_s: 0.005\ntimeline:\n  - fault: { at_s: 0.0, name: c, kind: crack, gear: sun, tooth: 0, severity: 0.1 }\n  - fault_growth: { at_s: 0.0, fault: c, duration_s: 0.02, to_severity: 0.3 }\n");
-        let mut sim = start(&config, Some(&p), None).unwrap();
+        let mut sim = start(&config, Some(&p), None, &AtomicBool::new(false)).unwrap();
         let prewarmed = sim.regimes_built();
         assert!(prewarmed > 0);
         let mut loads = sim.model().loads().clone();

@@ -20,7 +20,8 @@ use crate::model::Fault;
 use crate::scenario::TIME_EPS_SECS;
 use crate::sim::Simulation;
 use crossbeam_channel::{bounded, Receiver, Sender};
-use std::thread::JoinHandle;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// Requests queued while the helper works: only the newest is run.
 const QUEUE: usize = 16;
@@ -55,7 +56,9 @@ pub struct Warmer {
     /// oldest dropped first), each held until the run gets there.
     held: Vec<Request>,
     leftovers: Option<Sender<Simulation>>,
-    handle: Option<JoinHandle<()>>,
+    /// Set when the run ends: the helper stops at its next tick boundary
+    /// (issue 32: joining it instead deadlocked the physics thread).
+    cancel: Arc<AtomicBool>,
 }
 
 impl Warmer {
@@ -67,6 +70,8 @@ impl Warmer {
         let (req_tx, req_rx) = bounded::<Order>(QUEUE);
         let (res_tx, res_rx) = bounded::<Request>(1);
         let (left_tx, left_rx) = bounded::<Simulation>(QUEUE);
+        let cancel = Arc::new(AtomicBool::new(false));
+        let cancelled = cancel.clone();
         let handle = std::thread::Builder::new()
             .name("regime-warmer".into())
             .spawn(move || loop {
@@ -77,6 +82,10 @@ impl Warmer {
                         while let Ok(newer) = req_rx.try_recv() {
                             req = newer;
                         }
+                        // Requests still queued when the run ended are not run.
+                        if cancelled.load(Ordering::Relaxed) {
+                            return;
+                        }
                         let ((target, secs, mut sim), faults) = req;
                         // A list the live run would refuse is its to report.
                         if faults.is_some_and(|f| sim.set_faults(&f).is_err()) {
@@ -84,8 +93,12 @@ impl Warmer {
                         }
                         // A failure ahead (a numerical fault) is the live run's
                         // to meet and report; here it only means no warm-up.
-                        if sim.prewarm(secs, sample_period_secs).is_ok() && res_tx.send((target, secs, sim)).is_err() {
-                            return;
+                        // A full result slot blocks here, never the physics
+                        // thread: once the `Warmer` is gone, the send fails.
+                        match sim.prewarm_unless(secs, sample_period_secs, &cancelled) {
+                            Ok(false) => return,
+                            Ok(true) if res_tx.send((target, secs, sim)).is_err() => return,
+                            _ => {}
                         }
                     }
                     recv(left_rx) -> done => {
@@ -96,11 +109,11 @@ impl Warmer {
             })
             .ok();
         Warmer {
-            requests: handle.as_ref().map(|_| req_tx),
+            requests: handle.map(|_| req_tx),
             results: res_rx,
             held: Vec::with_capacity(HELD),
             leftovers: Some(left_tx),
-            handle,
+            cancel,
         }
     }
 
@@ -200,15 +213,12 @@ impl Warmer {
     }
 }
 
+/// The helper is not joined: the physics thread never waits on it. It
+/// stops within a tick of the copy it runs (the cancel flag), or at once
+/// if it is waiting (its channels close with this).
 impl Drop for Warmer {
     fn drop(&mut self) {
-        drop(self.requests.take());
-        drop(self.leftovers.take());
-        // Unblock a helper waiting to hand over a result.
-        while self.results.try_recv().is_ok() {}
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
-        }
+        self.cancel.store(true, Ordering::Relaxed);
     }
 }
 

@@ -484,8 +484,21 @@ impl Simulation {
     /// `sample_period_secs`: that of the handler the run will use (the
     /// exact stepper's propagators depend on it).
     pub fn prewarm(&mut self, secs: f64, sample_period_secs: Option<f64>) -> Result<(), SimError> {
+        self.prewarm_unless(secs, sample_period_secs, &std::sync::atomic::AtomicBool::new(false))
+            .map(|_| ())
+    }
+
+    /// [`prewarm`](Self::prewarm), giving up (returning `Ok(false)`) at the
+    /// first tick boundary at which `cancel` is set: a copy running ahead
+    /// on another thread must stop within a tick of its run's end.
+    pub fn prewarm_unless(
+        &mut self,
+        secs: f64,
+        sample_period_secs: Option<f64>,
+        cancel: &std::sync::atomic::AtomicBool,
+    ) -> Result<bool, SimError> {
         if !matches!(self.engine, Engine::Exact(_)) {
-            return Ok(());
+            return Ok(true);
         }
         let (t, y, tick) = (self.t_secs(), self.state().to_vec(), self.tick);
         // Not past a distributed-fault onset: the stepper is rebuilt there,
@@ -494,6 +507,9 @@ impl Simulation {
         let before_onset = ((self.model.next_structure_change_secs() - t) / self.tick_secs).ceil() - 1.0;
         let ticks = (secs / self.tick_secs).round().min(before_onset).max(0.0) as u64;
         for _ in 0..ticks {
+            if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+                return Ok(false);
+            }
             self.advance_tick(&mut PeriodOnly(sample_period_secs))?;
         }
         self.engine.reset(t, &y);
@@ -505,7 +521,7 @@ impl Simulation {
         }
         self.tick = tick;
         self.next_sample = sample_period_secs.map_or(1, |p| (t / p + 1e-6).floor() as u64 + 1);
-        Ok(())
+        Ok(true)
     }
 
     /// Writes the current state into a preallocated sample.
