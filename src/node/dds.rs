@@ -92,7 +92,7 @@ macro_rules! log {
     };
 }
 
-/// QoS of each topic (documented in the README).
+/// QoS of each topic (documented in docs/NODE.md).
 fn telemetry_qos() -> QosProfile {
     // What `ros2 topic echo` and rosbag2 request by default.
     QosProfile::publisher_default()

@@ -1,11 +1,16 @@
 //! `gearbox-sim run`: the real-time ROS 2 node.
 //!
-//! Threads: physics (owns the model, paces ticks, never blocks on I/O),
-//! DDS I/O (publishers, subscriptions, services, parameters) and the
-//! ros2-client spinner (parameter services, graph). They talk through
-//! bounded crossbeam channels; sample buffers circulate through a fixed pool,
-//! so the physics thread does not allocate, and anything that cannot be
-//! delivered is dropped and counted, never silently.
+//! Threads: `physics` (owns the model, paces ticks, never blocks on I/O),
+//! `regime-warmer` (started by it: builds the regimes of coming faults on a
+//! copy of the run, `warmer`), `dds-io` (publishers, subscriptions,
+//! services, parameters, `/diagnostics`; it hands each tick on to the
+//! recorder and the viewer), the ros2-client spinner `ros2-spinner`
+//! (parameter services, graph), and, when asked for, `recorder` (the bag,
+//! written through the `__bag-io` helper process) and `rerun` (the live
+//! view). They talk through bounded crossbeam channels; sample buffers
+//! circulate through a fixed pool, so the physics thread does not allocate,
+//! and anything that cannot be delivered is dropped and counted, never
+//! silently.
 
 mod dds;
 pub mod env;

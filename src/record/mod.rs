@@ -8,9 +8,11 @@
 //! Every MCAP file: profile `ros2`; one schema per type named
 //! `pkg/msg/Type`, encoding `ros2msg`, data the full definition with its
 //! dependencies ([`crate::msgdef::schema_text`]); channels with message
-//! encoding `cdr` and metadata `offered_qos_profiles` (+ `topic_type_hash`,
-//! empty: no RIHS01 hashes yet); payloads CDR little-endian with the
-//! encapsulation header; zstd chunks; message indexes, chunk indexes,
+//! encoding `cdr` and metadata `offered_qos_profiles` and `topic_type_hash`
+//! (the type's REP 2016 RIHS01 hash, as `metadata.yaml`'s
+//! `type_description_hash`); payloads CDR little-endian with the
+//! encapsulation header; chunks compressed as [`ChunkCompression`] says
+//! (zstd level 1 by default, lz4, or none); message indexes, chunk indexes,
 //! statistics and summary. Each file is self-contained: schemas, channels,
 //! the `gearbox_sim/config.json` attachment and the `gearbox_sim` metadata
 //! record (program version, seed, configuration) are written at its start,
