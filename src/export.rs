@@ -20,6 +20,7 @@ mod sensors;
 pub use faults::FaultTimeline;
 
 use crate::columnar::{Cell, Column, Kind, TableError, TableWriter};
+use crate::record::read::OnDamage;
 use crate::record::{decode_cdr, RecordError};
 use crate::ros::faults::{FaultState, ToothContactsMsg};
 use crate::ros::wire::{BearingLoads, Float64, GearboxState, MeshStates, Message, ToothForces, Vibration};
@@ -200,6 +201,8 @@ pub struct ExportReport {
     pub skipped: BTreeMap<String, String>,
     /// A recorded scenario set the torque: `ticks` has no `carrier_torque_n_m`.
     pub torque_from_scenario: bool,
+    /// Damaged regions skipped, per file (their messages are not exported).
+    pub damaged: Vec<(PathBuf, crate::record::Damage)>,
 }
 
 /// Exports the bag in `bag` into `<out>/*.parquet`.
@@ -224,12 +227,13 @@ pub fn export_parquet(bag: &Path, out: &Path) -> Result<ExportReport, ExportErro
     let mut skipped = BTreeMap::new();
     let mut found = Vec::new();
     let mut failure = None;
+    let mut damaged = Vec::new();
     for path in &files {
         let buf = crate::record::read::read(path)?;
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
         // Channel id -> (topic, type, tables, messages so far).
         let mut chans: BTreeMap<u16, (String, String, Vec<usize>, u64)> = BTreeMap::new();
-        crate::record::read::scan(path, &buf, |rec| {
+        let end = crate::record::read::scan(path, &buf, OnDamage::Skip, |rec| {
             match rec {
                 Record::Schema { header, .. } => {
                     schemas.insert(header.id, header.name);
@@ -270,6 +274,7 @@ pub fn export_parquet(bag: &Path, out: &Path) -> Result<ExportReport, ExportErro
             Ok(())
         })
         .map_err(|e| failure.take().unwrap_or(e.into()))?;
+        damaged.extend(end.damage.into_iter().map(|d| (path.clone(), d)));
     }
     for (t, s) in tables.iter_mut().zip(&mut sinks) {
         t.end(s)?;
@@ -295,6 +300,7 @@ pub fn export_parquet(bag: &Path, out: &Path) -> Result<ExportReport, ExportErro
         files: written,
         skipped,
         torque_from_scenario: ctx.scenario_yaml.as_deref().is_some_and(scenario_drives_torque),
+        damaged,
     })
 }
 
@@ -308,7 +314,8 @@ fn context(files: &[PathBuf]) -> Result<BagContext, ExportError> {
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
         // Channels of the faults topic: id -> (topic, messages so far).
         let mut faults: BTreeMap<u16, (String, u64)> = BTreeMap::new();
-        crate::record::read::scan(path, &buf, |rec| {
+        // Damage is reported by the export pass, which reads the same files.
+        crate::record::read::scan(path, &buf, OnDamage::Skip, |rec| {
             match rec {
                 Record::Schema { header, .. } => {
                     schemas.insert(header.id, header.name);

@@ -13,6 +13,9 @@ pub(super) fn export(bag: &Path, out: &Path) -> Result<()> {
     for (path, rows) in &r.files {
         println!("{} ({rows} rows)", path.display());
     }
+    for (path, d) in &r.damaged {
+        eprintln!("skipped: {} {d}: its messages are not exported", path.display());
+    }
     for (topic, ty) in &r.skipped {
         eprintln!("not exported: {topic} ({ty}): no table for this type yet");
     }

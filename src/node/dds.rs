@@ -599,7 +599,22 @@ pub(super) fn run(
         // Commands: drain, validate, keep the last good one of each kind.
         let now_ns = counters.sim_time_ns.load(Ordering::Relaxed);
         let mut torque_cmd = None;
-        while let Ok(Some((m, _))) = torque_sub.take() {
+        // A payload that does not decode is consumed by the reader and counted
+        // here as a rejected command; the loop goes on to the next sample.
+        while let Some(taken) = taken(torque_sub.take()) {
+            let m = match taken {
+                Ok((m, _)) => m,
+                Err(why) => {
+                    reject(
+                        &logger,
+                        &counters,
+                        &mut last_warn,
+                        &mut suppressed_warnings,
+                        &format!("carrier_torque rejected: {why}"),
+                    );
+                    continue;
+                }
+            };
             // Every received command is recorded, accepted or not.
             offer(recorder.as_ref(), RecordItem::Torque(now_ns, m), &rec_counters.dropped);
             if m.data.is_finite() {
@@ -624,7 +639,20 @@ pub(super) fn run(
             send_command(&controls, &counters, Control::CarrierTorque(t));
         }
         let mut aero_cmd = None;
-        while let Ok(Some((w, _))) = aero_sub.take() {
+        while let Some(taken) = taken(aero_sub.take()) {
+            let w = match taken {
+                Ok((w, _)) => w,
+                Err(why) => {
+                    reject(
+                        &logger,
+                        &counters,
+                        &mut last_warn,
+                        &mut suppressed_warnings,
+                        &format!("aero_load rejected: {why}"),
+                    );
+                    continue;
+                }
+            };
             offer(recorder.as_ref(), RecordItem::Aero(now_ns, w), &rec_counters.dropped);
             offer(viz.as_ref(), LiveItem::Aero(now_ns as i64, w), &counters.viz_dropped);
             match validate_wrench(&w, settings.max_force_n, settings.max_torque_n_m) {
@@ -649,7 +677,20 @@ pub(super) fn run(
             (&services.step, "step"),
             (&services.reset, "reset"),
         ] {
-            while let Ok(Some((id, _))) = srv.receive_request() {
+            while let Some(request) = taken(srv.receive_request()) {
+                let id = match request {
+                    Ok((id, _)) => id,
+                    Err(why) => {
+                        reject(
+                            &logger,
+                            &counters,
+                            &mut last_warn,
+                            &mut suppressed_warnings,
+                            &format!("{what} request rejected: {why}"),
+                        );
+                        continue;
+                    }
+                };
                 let (control, ok, message) = match what {
                     "pause" => {
                         paused = true;
@@ -844,7 +885,14 @@ impl FaultRequests {
             log!(logger, LogLevel::Warn, "{what} refused: {why}; the model is unchanged");
         };
         let queue_full = "the simulation is not accepting changes (its command queue is full)";
-        while let Ok(Some((id, req))) = inject.receive_request() {
+        while let Some(request) = taken(inject.receive_request()) {
+            let (id, req) = match request {
+                Ok(r) => r,
+                Err(why) => {
+                    refused("inject_fault", &why);
+                    continue;
+                }
+            };
             // "Now" is the physics thread's to say (this thread's view of the
             // time lags, and a reset takes it back to 0): it lifts an onset
             // in the past to its current time.
@@ -864,7 +912,14 @@ impl FaultRequests {
                 }
             }
         }
-        while let Ok(Some((id, req))) = clear.receive_request() {
+        while let Some(request) = taken(clear.receive_request()) {
+            let (id, req) = match request {
+                Ok(r) => r,
+                Err(why) => {
+                    refused("clear_faults", &why);
+                    continue;
+                }
+            };
             let (tx, rx) = crossbeam_channel::bounded(1);
             match controls.try_send(Control::ClearFaults {
                 names: req.names,
@@ -1021,6 +1076,17 @@ fn send_command(controls: &Sender<Control>, counters: &Counters, c: Control) {
         counters.accepted_commands.fetch_add(1, Ordering::Relaxed);
     } else {
         counters.rejected_commands.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// One sample from a reader's `take`: `None` when there is none, `Err` (the
+/// reason) when its payload did not decode. The reader has consumed such a
+/// sample, so the caller counts it and goes on.
+fn taken<T, E: std::fmt::Display>(r: Result<Option<T>, E>) -> Option<Result<T, String>> {
+    match r {
+        Ok(None) => None,
+        Ok(Some(v)) => Some(Ok(v)),
+        Err(e) => Some(Err(format!("malformed payload ({e})"))),
     }
 }
 

@@ -49,7 +49,8 @@ mod writer;
 pub use disk_io::{helper_main as bag_io_main, HELPER_ARG as BAG_IO_ARG};
 pub use metadata::{Durability, History, Qos, Reliability};
 pub use read::{
-    bag_files, decode_cdr, info, repair, BagInfo, FileInfo, RepairReport, RepairedFile, TopicInfo, WedgingEvents,
+    bag_files, decode_cdr, info, repair, BagInfo, Damage, FileInfo, RepairReport, RepairedFile, TopicInfo,
+    WedgingEvents,
 };
 pub use sensors::SensorTopics;
 pub use sink::{dof_names, SinkOptions, TelemetryRecorder, TELEMETRY_TOPICS};
@@ -109,6 +110,9 @@ pub enum RecordError {
     Read { path: PathBuf, source: std::io::Error },
     #[error("{path}: not a readable MCAP file")]
     Mcap { path: PathBuf, source: mcap::McapError },
+    /// A damaged region of a file (a reader that stops at damage: `replay`).
+    #[error("{path}: damaged {damage}")]
+    Damaged { path: PathBuf, damage: read::Damage },
     #[error("{path}: not a bag ({reason})")]
     NotABag { path: PathBuf, reason: String },
     #[error("{path}: message {index} on {topic} does not decode as {type_name}")]

@@ -5,6 +5,11 @@
 //! Both read one file at a time into memory; split long recordings
 //! (`max_file_size_bytes`) to bound that.
 
+mod scan;
+
+pub use scan::Damage;
+pub(crate) use scan::OnDamage;
+
 use super::metadata::{write_atomically, BagMetadata, FileEntry, TopicEntry};
 use super::RecordError;
 use crate::ros::wire::{MeshStates, Message};
@@ -50,6 +55,10 @@ pub struct FileInfo {
     pub cut: Option<String>,
     /// A recorder (or the write helper of a killed one) holds the file's lock: it is still growing.
     pub being_written: bool,
+    /// Damaged regions skipped (their messages are not counted).
+    pub damage: Vec<Damage>,
+    /// Messages read but skipped: they do not decode as their type.
+    pub undecodable: Vec<String>,
 }
 
 /// What [`info`] reports.
@@ -156,6 +165,14 @@ impl fmt::Display for BagInfo {
                 x.cut.as_deref().unwrap_or("no footer")
             )?;
         }
+        for x in &self.files {
+            for d in &x.damage {
+                writeln!(f, "Damaged:           {} {d} (skipped)", x.path.display())?;
+            }
+            for m in &x.undecodable {
+                writeln!(f, "Undecodable:       {} {m} (skipped)", x.path.display())?;
+            }
+        }
         if !self.has_metadata_yaml {
             writeln!(
                 f,
@@ -200,58 +217,63 @@ pub fn bag_files(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
 pub(crate) struct ScanEnd {
     pub complete: bool,
     pub cut: Option<String>,
+    /// Damaged regions skipped ([`OnDamage::Skip`]).
+    pub damage: Vec<Damage>,
 }
 
-/// Calls `on` for every data-section record of `buf` (chunks flattened) up
-/// to the data end, or up to the first unreadable record of a cut file.
-pub(crate) fn scan<'a>(
+/// Calls `on` for every data-section record of `buf` (chunks opened) up to
+/// the data end, or up to the cut end of a file its writer did not finish.
+/// Damage is skipped and listed, or (`OnDamage::Stop`) the error.
+pub(crate) fn scan(
     path: &Path,
-    buf: &'a [u8],
-    mut on: impl FnMut(Record<'a>) -> Result<(), RecordError>,
+    buf: &[u8],
+    on_damage: OnDamage,
+    mut on: impl FnMut(Record<'_>) -> Result<(), RecordError>,
 ) -> Result<ScanEnd, RecordError> {
-    // Errors are the cut end of a file, unless its writer finished it.
-    let finished = finalized(buf);
-    let mut it = mcap::read::ChunkFlattener::new_with_options(buf, mcap::read::Options::IgnoreEndMagic.into())
-        .map_err(|source| RecordError::Mcap {
+    let summary = scan::summary(buf);
+    let finished = finalized_by(&summary);
+    let w = scan::walk(buf, &summary, on_damage, &mut on).map_err(|e| match e {
+        scan::Stopped::Caller(e) => e,
+        scan::Stopped::Damage(damage) => RecordError::Damaged {
             path: path.into(),
-            source,
-        })?;
-    loop {
-        match it.next() {
-            None => {
-                return Ok(ScanEnd {
-                    complete: false,
-                    cut: Some("ends without a data end record".into()),
-                })
-            }
-            Some(Ok(Record::DataEnd(_))) => {
-                return Ok(ScanEnd {
-                    complete: finished,
-                    cut: (!finished).then(|| "not finalized: the recording did not finish".into()),
-                })
-            }
-            Some(Ok(r)) => on(r)?,
-            Some(Err(source)) if finished => {
-                return Err(RecordError::Mcap {
-                    path: path.into(),
-                    source,
-                })
-            }
-            Some(Err(e)) => {
-                return Ok(ScanEnd {
-                    complete: false,
-                    cut: Some(format!("cut: {e}")),
-                })
-            }
-        }
+            damage,
+        },
+    })?;
+    let mut end = ScanEnd {
+        complete: finished && w.data_end,
+        cut: w.cut,
+        damage: w.damage,
+    };
+    if w.data_end && !finished {
+        end.cut = Some("not finalized: the recording did not finish".into());
     }
+    // A finished file has a data end: a walk that does not reach it met damage.
+    if finished && !w.data_end {
+        let what = end.cut.take().unwrap_or_default();
+        let d = Damage {
+            offset: buf.len() as u64,
+            what: format!("{what}, though its summary says it was finished"),
+        };
+        if on_damage == OnDamage::Stop {
+            return Err(RecordError::Damaged {
+                path: path.into(),
+                damage: d,
+            });
+        }
+        end.damage.push(d);
+    }
+    Ok(end)
 }
 
 /// Finished by its writer: a summary that indexes the `rosbag2` metadata
 /// record. The provisional summary of a file still being written (or cut
 /// by a kill) has no metadata index.
 pub(crate) fn finalized(buf: &[u8]) -> bool {
-    matches!(mcap::Summary::read(buf), Ok(Some(s)) if s.metadata_indexes.iter().any(|m| m.name == "rosbag2"))
+    finalized_by(&scan::summary(buf))
+}
+
+fn finalized_by(s: &scan::SummaryView) -> bool {
+    s.intact && s.metadata_names.iter().any(|m| m == "rosbag2")
 }
 
 /// Refuses a file that does not start with the MCAP magic.
@@ -331,7 +353,8 @@ pub fn info(dir: impl AsRef<Path>) -> Result<BagInfo, RecordError> {
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
         let mut chans: BTreeMap<u16, usize> = BTreeMap::new();
         let mut count = 0u64;
-        let end = scan(&path, &buf, |r| {
+        let mut undecodable = Vec::new();
+        let end = scan(&path, &buf, OnDamage::Skip, |r| {
             match r {
                 Record::Schema { header, .. } => {
                     schemas.insert(header.id, header.name);
@@ -371,13 +394,18 @@ pub fn info(dir: impl AsRef<Path>) -> Result<BagInfo, RecordError> {
                     t.last_ns = t.last_ns.max(header.log_time);
                     count += 1;
                     if t.type_name == MeshStates::TYPE_NAME {
-                        let m = decode_cdr::<MeshStates>(&data).map_err(|source| RecordError::Decode {
-                            path: path.clone(),
-                            topic: t.name.clone(),
-                            type_name: t.type_name.clone(),
-                            index: t.message_count - 1,
-                            source,
-                        })?;
+                        let m = match decode_cdr::<MeshStates>(&data) {
+                            Ok(m) => m,
+                            Err(e) => {
+                                undecodable.push(format!(
+                                    "message {} on {} does not decode as {}: {e}",
+                                    t.message_count - 1,
+                                    t.name,
+                                    t.type_name
+                                ));
+                                return Ok(());
+                            }
+                        };
                         let states = m.sun_state.iter().zip(&m.ring_state).flat_map(|(s, r)| [*s, *r]);
                         for (k, s) in states.enumerate() {
                             if wedge.len() <= k {
@@ -407,6 +435,8 @@ pub fn info(dir: impl AsRef<Path>) -> Result<BagInfo, RecordError> {
             complete: end.complete,
             cut: end.cut,
             being_written,
+            damage: end.damage,
+            undecodable,
         });
     }
     for t in &mut out.topics {
@@ -460,7 +490,7 @@ pub(crate) fn readable(path: &Path) -> Result<Readable, RecordError> {
         per_topic: BTreeMap::new(),
         bounds_ns: None,
     };
-    scan(path, &buf, |rec| {
+    scan(path, &buf, OnDamage::Skip, |rec| {
         match rec {
             Record::Channel(c) => {
                 topics.insert(c.id, c.topic);
@@ -496,9 +526,11 @@ pub fn decode_cdr<T: serde::de::DeserializeOwned>(data: &[u8]) -> Result<T, cdr_
 pub struct RepairedFile {
     pub path: PathBuf,
     pub message_count: u64,
-    /// It was cut and has been rewritten (otherwise it was complete and left as is).
+    /// It was cut or damaged and has been rewritten (otherwise it was complete and left as is).
     pub rewritten: bool,
     pub cut: Option<String>,
+    /// Damaged regions left out of the rewritten file (a chunk whose CRC fails, ...).
+    pub lost: Vec<Damage>,
 }
 
 /// What [`repair`] did.
@@ -521,6 +553,13 @@ impl fmt::Display for RepairReport {
                 )?;
             } else {
                 writeln!(f, "kept {}: complete, {} messages", x.path.display(), x.message_count)?;
+            }
+            for d in &x.lost {
+                writeln!(
+                    f,
+                    "lost {} {d}: its messages are not in the rewritten file",
+                    x.path.display()
+                )?;
             }
         }
         writeln!(f, "wrote {}", self.metadata_yaml.display())
@@ -558,7 +597,7 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
     for path in files {
         let buf = read(&path)?;
         let rel = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
-        let file = if finalized(&buf) {
+        let file = if finalized(&buf) && undamaged(&path, &buf)? {
             let f = collect(&path, &buf, &mut meta, None)?;
             recorded_custom = f.rosbag2_custom_data.or(recorded_custom);
             RepairedFile {
@@ -566,6 +605,7 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
                 message_count: f.message_count,
                 rewritten: false,
                 cut: None,
+                lost: vec![],
             }
         } else {
             let tmp = path.with_extension("mcap.repairing");
@@ -586,6 +626,7 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
                 message_count: f.message_count,
                 rewritten: true,
                 cut: f.cut.clone(),
+                lost: f.damage,
             }
         };
         report.files.push(file);
@@ -610,6 +651,15 @@ pub fn repair(dir: impl AsRef<Path>) -> Result<RepairReport, RecordError> {
         }
     })?;
     Ok(report)
+}
+
+/// Whether a finished file reads without damage (then `repair` keeps it as it is).
+fn undamaged(path: &Path, buf: &[u8]) -> Result<bool, RecordError> {
+    match scan(path, buf, OnDamage::Stop, |_| Ok(())) {
+        Ok(_) => Ok(true),
+        Err(RecordError::Damaged { .. }) => Ok(false),
+        Err(e) => Err(e),
+    }
 }
 
 /// `custom_data` of a BagMetadata mapping (string values only, as rosbag2 writes them).
@@ -682,6 +732,7 @@ struct Collected {
     message_count: u64,
     bounds_ns: Option<(u64, u64)>,
     cut: Option<String>,
+    damage: Vec<Damage>,
     /// `custom_data` of the file's `rosbag2` record (the bag as its writer last described it).
     rosbag2_custom_data: Option<BTreeMap<String, String>>,
 }
@@ -703,6 +754,7 @@ fn collect(
         message_count: 0,
         bounds_ns: None,
         cut: None,
+        damage: vec![],
         rosbag2_custom_data: None,
     };
     let werr = |tmp: &Path, source| RecordError::Write {
@@ -710,7 +762,7 @@ fn collect(
         lost: 0,
         source,
     };
-    let end = scan(path, buf, |r| {
+    let end = scan(path, buf, OnDamage::Skip, |r| {
         match r {
             Record::Schema { header, data } => {
                 schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
@@ -805,6 +857,7 @@ fn collect(
         Ok(())
     })?;
     c.cut = end.cut;
+    c.damage = end.damage;
     let (s, e) = c.bounds_ns.unwrap_or((0, 0));
     let rel = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
     meta.files.push(FileEntry {

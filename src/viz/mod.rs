@@ -349,7 +349,8 @@ pub fn replay(bag: &Path, rec: rerun::RecordingStream, opts: &LoggerOptions) -> 
         // Channel id -> (topic, type, kind, messages so far).
         let mut chans: BTreeMap<u16, (String, String, Option<Kind>, u64)> = BTreeMap::new();
         let mut failure: Option<VizError> = None;
-        let end = crate::record::read::scan(path, &buf, |rec| {
+        // A damaged region stops the replay: a view with a silent gap would mislead.
+        let end = crate::record::read::scan(path, &buf, crate::record::read::OnDamage::Stop, |rec| {
             match rec {
                 Record::Schema { header, .. } => {
                     schemas.insert(header.id, header.name);
