@@ -5,7 +5,8 @@
 //! loaded by the function the commands call. An error must name the file.
 //!
 //! `GEARBOX_FUZZ_CASES` (default 200) sets the cases per kind;
-//! `GEARBOX_FUZZ_SEED` the first seed (case i uses seed + i).
+//! `GEARBOX_FUZZ_SEED` the first seed (case i uses seed + i);
+//! `GEARBOX_FUZZ_KEEP=DIR` writes each case there before loading it.
 
 use gearbox_sim::config::ConfigSource;
 use rand::{Rng, SeedableRng};
@@ -174,6 +175,10 @@ fn fuzz(kind: &str, dir: &Path, load: &dyn Fn(&Path) -> Result<(), String>, unna
         let (bytes, what) = mutate(&std::fs::read(base).unwrap(), &mut rng);
         let path = base.with_file_name(format!("fuzz_{}", base.file_name().unwrap().to_string_lossy()));
         std::fs::write(&path, &bytes).unwrap();
+        // To look at a case that aborts (no unwinding to catch): keep it first.
+        if let Some(keep) = std::env::var_os("GEARBOX_FUZZ_KEEP") {
+            std::fs::write(Path::new(&keep).join(format!("{kind}-seed-{}.yaml", seed + i)), &bytes).unwrap();
+        }
         match catch_unwind(AssertUnwindSafe(|| load(&path))) {
             Ok(Ok(())) => ok += 1,
             Ok(Err(msg)) => {
