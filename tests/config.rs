@@ -38,7 +38,8 @@ fn each_bad_value_names_its_field_and_constraint() {
     let cases: &[(&str, &str, &str)] = &[
         ("sun.mass_kg:=-5.0", "sun.mass_kg", "must be > 0"),
         ("planet.mass_kg:=.nan", "planet.mass_kg", "finite"),
-        ("planets.count:=1", "planets.count", ">= 2"),
+        ("planets.count:=1", "planets.count", "must be in [2, 32]"),
+        ("planets.count:=4294967296", "planets.count", "must be in [2, 32]"),
         (
             "carrier_ring_bearing.clearance_mm:=-0.1",
             "carrier_ring_bearing.clearance_mm",

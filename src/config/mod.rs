@@ -346,8 +346,13 @@ const DEG: f64 = PI / 180.0;
 pub fn validate(r: &RawConfig) -> Result<Config, ConfigError> {
     let mut c = Checker { errors: Vec::new() };
 
-    c.check_count("planets.count", r.planets.count);
-    let n = r.planets.count.max(0) as usize;
+    // Only a count within its bound sizes anything (issue 31: 2^32 planets
+    // allocated 32 GiB before the error could be reported).
+    let n = if c.check_count("planets.count", r.planets.count) {
+        r.planets.count as usize
+    } else {
+        r.planets.angles_deg.as_ref().map_or(0, Vec::len)
+    };
     let angles_rad: Vec<f64> = match &r.planets.angles_deg {
         None => crate::model::equally_spaced(n.max(2)),
         Some(a) => {

@@ -166,7 +166,7 @@ const BEARING: [(&str, &str, Bound, &str); 2] = [
 
 /// Parameters that occur once: `(name, unit, bound, description, runtime)`.
 const SINGLE: &[(&str, &str, Bound, &str, bool)] = &[
-    ("planets.count", "", Bound::AtLeast(2.0), "Number of planets.", false),
+    ("planets.count", "", Bound::Range(2.0, 32.0), "Number of planets.", false),
     (
         "planets.angles_deg",
         "deg",

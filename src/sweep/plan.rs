@@ -382,6 +382,11 @@ fn grid_axis(key: &Value, v: &Value, path: &Path) -> Result<Axis, SweepError> {
     Ok(Axis { names, points })
 }
 
+/// The most cases one sweep file may make: each is a run with its own
+/// folder, and the plan holds them all (issue 31: a case count taken from
+/// the file sized an allocation before anything bounded it).
+const MAX_CASES: usize = 1_000_000;
+
 fn grid_cases(grid: &Mapping, seed: u64, path: &Path) -> Result<(Vec<Parameter>, Vec<Case>), SweepError> {
     let mut axes: Vec<Axis> = Vec::new();
     for (k, v) in grid {
@@ -404,7 +409,15 @@ fn grid_cases(grid: &Mapping, seed: u64, path: &Path) -> Result<(Vec<Parameter>,
             })
         })
         .collect();
-    let total: usize = axes.iter().map(|a| a.points.len()).product();
+    let total = axes
+        .iter()
+        .try_fold(1usize, |n, a| n.checked_mul(a.points.len()))
+        .filter(|&n| n <= MAX_CASES)
+        .ok_or_else(|| SweepError::Field {
+            path: path.into(),
+            field: "grid".into(),
+            message: format!("makes more than {MAX_CASES} cases"),
+        })?;
     let cases = (0..total)
         .map(|index| {
             // Mixed radix, the last axis fastest.
@@ -430,6 +443,13 @@ fn grid_cases(grid: &Mapping, seed: u64, path: &Path) -> Result<(Vec<Parameter>,
 }
 
 fn random_cases(r: &RandomFile, seed: u64, path: &Path) -> Result<(Vec<Parameter>, Vec<Case>), SweepError> {
+    if r.cases > MAX_CASES {
+        return Err(SweepError::Field {
+            path: path.into(),
+            field: "random.cases".into(),
+            message: format!("is {}, more than the {MAX_CASES} cases a sweep may make", r.cases),
+        });
+    }
     let mut draws = Vec::new();
     for (name, v) in names_of(&r.parameters, "random.parameters", path)? {
         let field = format!("random.parameters.{name}");
