@@ -1130,7 +1130,10 @@ impl RecorderQueue<'_> {
     }
 
     /// Queues `item`; the item back if it was dropped (counted).
-    #[allow(clippy::result_large_err, reason = "the tick's buffer goes back to the pool, not to the heap")]
+    #[allow(
+        clippy::result_large_err,
+        reason = "the tick's buffer goes back to the pool, not to the heap"
+    )]
     fn offer(&self, item: RecordItem) -> Result<(), RecordItem> {
         let Some(tx) = self.tx else { return Ok(()) };
         super::send_or_drop(tx, item, self.lossless, self.shutdown).inspect_err(|_| {
