@@ -5,7 +5,7 @@
 //! 40 us later (half a period of the stop's 12.5 kHz).
 
 use gearbox_sim::integrate::piecewise::{first_dip, Guard, HarmonicForcing, PiecewiseLinear};
-use gearbox_sim::integrate::{Dopri5, Dopri5Options, NoObserver, OdeSystem, PiecewiseExact, PiecewiseOptions};
+use gearbox_sim::integrate::{Dopri5, Dopri5Options, NoHandler, OdeSystem, PiecewiseExact, PiecewiseOptions};
 use gearbox_sim::integrate::{Rk4, Stepper};
 use std::f64::consts::{PI, TAU};
 
@@ -126,7 +126,7 @@ fn exact(watch_guards: bool, t_end: f64) -> PiecewiseExact {
     let mut sys = sys;
     let mut e = PiecewiseExact::new(&sys, opts, fallback, 0.0, &y0);
     while e.t() < t_end {
-        e.step(&mut sys, t_end).unwrap();
+        e.step(&mut sys, t_end, &mut NoHandler).unwrap();
     }
     e
 }
@@ -134,7 +134,7 @@ fn exact(watch_guards: bool, t_end: f64) -> PiecewiseExact {
 fn reference(t_end: f64) -> Vec<f64> {
     let mut sys = system();
     let mut rk = Rk4::new(1e-8, 0.0, &start());
-    rk.advance_to(&mut sys, t_end, &mut NoObserver).unwrap();
+    rk.advance_to(&mut sys, t_end, &mut NoHandler).unwrap();
     rk.y().to_vec()
 }
 

@@ -3,7 +3,7 @@
 
 mod common;
 use gearbox_sim::config::Config;
-use gearbox_sim::integrate::{NoObserver, Rk4, Stepper};
+use gearbox_sim::integrate::{Rk4, Stepper};
 use gearbox_sim::model::GearboxModel;
 use gearbox_sim::sim::{initial_state, Engine, NoHandler, Simulation};
 use gearbox_sim::telemetry::Sample;
@@ -86,10 +86,10 @@ fn exact_on_a_linear_problem_is_exact() {
     // Converged RK4 (error ~1e-16 m at 0.25 us) as the reference.
     let t_end = 0.0123;
     let mut rk = Rk4::new(0.25e-6, 0.0, &y0);
-    rk.advance_to(&mut model, t_end, &mut NoObserver).unwrap();
+    rk.advance_to(&mut model, t_end, &mut NoHandler).unwrap();
     let mut engine = gearbox_sim::sim::build_engine(&cfg.integrator, &model, 0.0, &y0);
     while engine.t() < t_end {
-        engine.step(&mut model, t_end).unwrap();
+        engine.step(&mut model, t_end, &mut NoHandler).unwrap();
     }
     assert_eq!(engine.t(), t_end);
     let err = (0..n).map(|i| (engine.y()[i] - rk.y()[i]).abs()).fold(0.0, f64::max);

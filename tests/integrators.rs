@@ -2,7 +2,7 @@
 //! tick times and breakpoints.
 
 mod common;
-use gearbox_sim::integrate::{Dopri5, Dopri5Options, NoObserver, OdeSystem, Rk4, Stepper};
+use gearbox_sim::integrate::{Dopri5, Dopri5Options, NoHandler, OdeSystem, Rk4, Stepper};
 use gearbox_sim::model::GearboxModel;
 use gearbox_sim::sim::initial_state;
 
@@ -32,7 +32,7 @@ fn linear_problem() -> (GearboxModel, Vec<f64>) {
 
 fn rk4_final(model: &mut GearboxModel, y0: &[f64], h: f64, t_end: f64) -> Vec<f64> {
     let mut s = Rk4::new(h, 0.0, y0);
-    s.advance_to(model, t_end, &mut NoObserver).unwrap();
+    s.advance_to(model, t_end, &mut NoHandler).unwrap();
     assert_eq!(s.t(), t_end);
     s.y().to_vec()
 }
@@ -90,7 +90,7 @@ fn dopri5_converges_with_tolerance_and_lands_on_the_stop_time() {
         );
         // Stop at every 1 ms tick, as the simulation does.
         for k in 1..=10 {
-            s.advance_to(&mut model, k as f64 * 1e-3, &mut NoObserver).unwrap();
+            s.advance_to(&mut model, k as f64 * 1e-3, &mut NoHandler).unwrap();
             assert_eq!(s.t(), k as f64 * 1e-3);
         }
         let e = err(s.y(), &reference, n);
@@ -120,7 +120,7 @@ fn energy_drift_is_bounded_and_shrinks_with_the_order_of_rk4() {
         let mut worst = 0.0f64;
         let mut scratch = vec![0.0; n];
         for k in 1..=50 {
-            s.advance_to(model, k as f64 * 1e-3, &mut NoObserver).unwrap();
+            s.advance_to(model, k as f64 * 1e-3, &mut NoHandler).unwrap();
             worst = worst.max((model.energy(s.t(), s.y(), &mut scratch) - e0).abs());
         }
         worst / kick
@@ -152,7 +152,7 @@ fn steppers_land_on_every_mesh_stiffness_switch() {
         if bp > 0.1 {
             break;
         }
-        s.advance_to(&mut model, bp, &mut NoObserver).unwrap();
+        s.advance_to(&mut model, bp, &mut NoHandler).unwrap();
         assert_eq!(s.t(), bp);
         t = bp;
         switches += 1;

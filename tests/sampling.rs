@@ -27,7 +27,7 @@ struct Recorder {
     ends: Vec<f64>,
 }
 
-impl StepHandler for Recorder {
+impl StepHandler<GearboxModel> for Recorder {
     fn on_step(&mut self, _: &GearboxModel, t_prev: f64, t: f64, _: &[f64]) {
         assert!(t > t_prev, "steps reported in order: {t_prev} then {t}");
         self.ends.push(t);
@@ -173,7 +173,7 @@ struct OutputRecorder {
     outputs: Vec<Vec<f64>>,
 }
 
-impl StepHandler for OutputRecorder {
+impl StepHandler<GearboxModel> for OutputRecorder {
     fn on_step(&mut self, _: &GearboxModel, _: f64, _: f64, _: &[f64]) {}
     fn sample_period_secs(&self) -> Option<f64> {
         Some(self.period_secs)

@@ -31,7 +31,7 @@ struct Spy {
     times: Vec<f64>,
 }
 
-impl StepHandler for Spy {
+impl StepHandler<GearboxModel> for Spy {
     fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]) {
         self.sensors.on_step(model, t_prev, t, y);
     }

@@ -2,7 +2,7 @@
 //! Solving ODEs I, sec. II.4), first-same-as-last, landing exactly on stop
 //! times and breakpoints.
 
-use super::{step_end, IntegrateError, OdeSystem, Statistics, Stepper, StopReason};
+use super::{step_end, IntegrateError, OdeSystem, Statistics, StepEndSampler, StepHandler, Stepper, StopReason};
 
 /// Tolerances and step limits.
 #[derive(Debug, Clone)]
@@ -29,6 +29,7 @@ pub struct Dopri5 {
     fac_old: f64,
     last_rejected: bool,
     stats: Statistics,
+    samples: StepEndSampler,
 }
 
 const C2: f64 = 1.0 / 5.0;
@@ -78,33 +79,36 @@ impl Dopri5 {
             fac_old: 1e-4,
             last_rejected: false,
             stats: Statistics::default(),
+            samples: StepEndSampler::default(),
         }
     }
     pub fn options(&self) -> &Dopri5Options {
         &self.opts
     }
-}
-
-impl Stepper for Dopri5 {
-    fn t(&self) -> f64 {
+    pub fn t(&self) -> f64 {
         self.t
     }
-    fn y(&self) -> &[f64] {
+    pub fn y(&self) -> &[f64] {
         &self.y
     }
-    fn stats(&self) -> &Statistics {
+    pub fn stats(&self) -> &Statistics {
         &self.stats
     }
-    fn reset(&mut self, t: f64, y: &[f64]) {
+    pub fn reset(&mut self, t: f64, y: &[f64]) {
         self.t = t;
         self.y.copy_from_slice(y);
         self.fsal_valid = false;
+        self.samples.restart();
     }
-    fn invalidate(&mut self) {
+    /// The right-hand side changed: the derivative kept for the next step
+    /// (first same as last) is stale.
+    pub fn drop_derivative(&mut self) {
         self.fsal_valid = false;
     }
 
-    fn step<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
+    /// One step towards `t_stop` (see [`Stepper::step`]), telling no one
+    /// (the exact stepper's fallback samples for itself).
+    pub(crate) fn advance<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
         if t_stop < self.t {
             return Err(IntegrateError::StopTimeBehind {
                 t_secs: self.t,
@@ -221,5 +225,35 @@ impl Stepper for Dopri5 {
                 });
             }
         }
+    }
+}
+
+impl<S: OdeSystem> Stepper<S> for Dopri5 {
+    fn t(&self) -> f64 {
+        self.t
+    }
+    fn y(&self) -> &[f64] {
+        &self.y
+    }
+    fn stats(&self) -> &Statistics {
+        &self.stats
+    }
+    fn reset(&mut self, t: f64, y: &[f64]) {
+        Dopri5::reset(self, t, y);
+    }
+    fn invalidate(&mut self, _: &S) {
+        self.drop_derivative();
+    }
+    fn step<H: StepHandler<S>>(
+        &mut self,
+        sys: &mut S,
+        t_stop: f64,
+        handler: &mut H,
+    ) -> Result<StopReason, IntegrateError> {
+        let t_prev = self.t;
+        let reason = self.advance(sys, t_stop)?;
+        handler.on_step(sys, t_prev, self.t, &self.y);
+        self.samples.after_step(sys, (t_prev, self.t), &self.y, handler);
+        Ok(reason)
     }
 }

@@ -1,15 +1,20 @@
 //! Step-wise ODE integrators. The problem ([`OdeSystem`]), the solver
 //! ([`Stepper`]) and its state are separate; a stepper advances towards a
-//! stop time one step at a time, says why it stopped, and keeps statistics.
+//! stop time one step at a time, says why it stopped, keeps statistics,
+//! and tells a [`StepHandler`] about every step and the sample times in it.
 //! No allocation happens after construction.
 
 mod dopri5;
+mod handler;
 pub mod piecewise;
 mod rk4;
 
 pub use dopri5::{Dopri5, Dopri5Options};
+pub use handler::{NoHandler, StepHandler};
 pub use piecewise::{PiecewiseExact, PiecewiseOptions, SampleKind};
 pub use rk4::Rk4;
+
+pub(crate) use handler::StepEndSampler;
 
 use serde::Serialize;
 use thiserror::Error;
@@ -27,6 +32,13 @@ pub trait OdeSystem {
     /// Called before each step over `[t0, t1]`, which holds no breakpoint
     /// inside: the system may freeze its piecewise-constant parts.
     fn prepare_interval(&mut self, _t0: f64, _t1: f64) {}
+    /// How many outputs the system has (what a sampler reads instead of the
+    /// state; see [`SampleKind::Outputs`]); 0: none.
+    fn output_count(&self) -> usize {
+        0
+    }
+    /// The outputs at state `y = [x, v]` with accelerations `a`.
+    fn outputs(&self, _y: &[f64], _a: &[f64], _out: &mut [f64]) {}
 }
 
 /// Why `step` returned.
@@ -72,36 +84,36 @@ impl Statistics {
     }
 }
 
-/// Called after every accepted step (for peak tracking, time-weighted
-/// statistics and the like).
-pub trait StepObserver {
-    fn on_step(&mut self, t_prev: f64, t: f64, y: &[f64]);
-}
-
-/// An observer that ignores everything.
-pub struct NoObserver;
-impl StepObserver for NoObserver {
-    fn on_step(&mut self, _: f64, _: f64, _: &[f64]) {}
-}
-
-/// Common interface of the steppers.
-pub trait Stepper {
+/// Common interface of the steppers of a system `S`.
+pub trait Stepper<S: OdeSystem> {
     fn t(&self) -> f64;
     fn y(&self) -> &[f64];
     fn stats(&self) -> &Statistics;
     /// Replaces the state (and forgets any cached derivative).
     fn reset(&mut self, t: f64, y: &[f64]);
-    /// The system's right-hand side changed (new loads): drop cached derivatives.
-    fn invalidate(&mut self);
-    /// One step towards `t_stop`, never past it nor past a breakpoint.
-    fn step<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError>;
-
-    /// Steps until exactly `t_stop`, calling `obs` after every step.
-    fn advance_to<S: OdeSystem, O: StepObserver>(
+    /// The system's loads changed: drop what depends on them.
+    fn invalidate(&mut self, sys: &S);
+    /// The system's structure changed (its elements or faults): drop what
+    /// was learnt about it, keep the state.
+    fn rebuild(&mut self, sys: &S) {
+        self.invalidate(sys);
+    }
+    /// One step towards `t_stop`, never past it nor past a breakpoint; then
+    /// `handler` sees the step ([`StepHandler::on_step`]) and the sample
+    /// times of its period in it.
+    fn step<H: StepHandler<S>>(
         &mut self,
         sys: &mut S,
         t_stop: f64,
-        obs: &mut O,
+        handler: &mut H,
+    ) -> Result<StopReason, IntegrateError>;
+
+    /// Steps until exactly `t_stop`, telling `handler` about every step.
+    fn advance_to<H: StepHandler<S>>(
+        &mut self,
+        sys: &mut S,
+        t_stop: f64,
+        handler: &mut H,
     ) -> Result<StopReason, IntegrateError> {
         if t_stop < self.t() {
             return Err(IntegrateError::StopTimeBehind {
@@ -110,10 +122,7 @@ pub trait Stepper {
             });
         }
         while self.t() < t_stop {
-            let t_prev = self.t();
-            let reason = self.step(sys, t_stop)?;
-            obs.on_step(t_prev, self.t(), self.y());
-            if reason == StopReason::StopTimeReached {
+            if self.step(sys, t_stop, handler)? == StopReason::StopTimeReached {
                 break;
             }
         }
@@ -165,7 +174,7 @@ macro_rules! dispatch {
     };
 }
 
-impl Stepper for AnyStepper {
+impl<S: OdeSystem> Stepper<S> for AnyStepper {
     fn t(&self) -> f64 {
         dispatch!(self, s => s.t())
     }
@@ -178,10 +187,15 @@ impl Stepper for AnyStepper {
     fn reset(&mut self, t: f64, y: &[f64]) {
         dispatch!(self, s => s.reset(t, y))
     }
-    fn invalidate(&mut self) {
-        dispatch!(self, s => s.invalidate())
+    fn invalidate(&mut self, sys: &S) {
+        dispatch!(self, s => s.invalidate(sys))
     }
-    fn step<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
-        dispatch!(self, s => s.step(sys, t_stop))
+    fn step<H: StepHandler<S>>(
+        &mut self,
+        sys: &mut S,
+        t_stop: f64,
+        handler: &mut H,
+    ) -> Result<StopReason, IntegrateError> {
+        dispatch!(self, s => s.step(sys, t_stop, handler))
     }
 }

@@ -1,6 +1,6 @@
 //! Classical fixed-step fourth-order Runge-Kutta.
 
-use super::{step_end, IntegrateError, OdeSystem, Statistics, Stepper, StopReason};
+use super::{step_end, IntegrateError, OdeSystem, Statistics, StepEndSampler, StepHandler, Stepper, StopReason};
 
 /// Fixed-step RK4. Steps are shortened only to land on stop times and
 /// breakpoints.
@@ -12,6 +12,7 @@ pub struct Rk4 {
     k: [Vec<f64>; 4],
     tmp: Vec<f64>,
     stats: Statistics,
+    samples: StepEndSampler,
 }
 
 impl Rk4 {
@@ -25,30 +26,29 @@ impl Rk4 {
             k: std::array::from_fn(|_| vec![0.0; n]),
             tmp: vec![0.0; n],
             stats: Statistics::default(),
+            samples: StepEndSampler::default(),
         }
     }
     pub fn step_secs(&self) -> f64 {
         self.h
     }
-}
-
-impl Stepper for Rk4 {
-    fn t(&self) -> f64 {
+    pub fn t(&self) -> f64 {
         self.t
     }
-    fn y(&self) -> &[f64] {
+    pub fn y(&self) -> &[f64] {
         &self.y
     }
-    fn stats(&self) -> &Statistics {
+    pub fn stats(&self) -> &Statistics {
         &self.stats
     }
-    fn reset(&mut self, t: f64, y: &[f64]) {
+    pub fn reset(&mut self, t: f64, y: &[f64]) {
         self.t = t;
         self.y.copy_from_slice(y);
+        self.samples.restart();
     }
-    fn invalidate(&mut self) {}
 
-    fn step<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
+    /// One step towards `t_stop` (see [`Stepper::step`]), telling no one.
+    fn advance<S: OdeSystem>(&mut self, sys: &mut S, t_stop: f64) -> Result<StopReason, IntegrateError> {
         if t_stop < self.t {
             return Err(IntegrateError::StopTimeBehind {
                 t_secs: self.t,
@@ -96,5 +96,33 @@ impl Stepper for Rk4 {
         } else {
             StopReason::InternalStep
         })
+    }
+}
+
+impl<S: OdeSystem> Stepper<S> for Rk4 {
+    fn t(&self) -> f64 {
+        self.t
+    }
+    fn y(&self) -> &[f64] {
+        &self.y
+    }
+    fn stats(&self) -> &Statistics {
+        &self.stats
+    }
+    fn reset(&mut self, t: f64, y: &[f64]) {
+        Rk4::reset(self, t, y);
+    }
+    fn invalidate(&mut self, _: &S) {}
+    fn step<H: StepHandler<S>>(
+        &mut self,
+        sys: &mut S,
+        t_stop: f64,
+        handler: &mut H,
+    ) -> Result<StopReason, IntegrateError> {
+        let t_prev = self.t;
+        let reason = self.advance(sys, t_stop)?;
+        handler.on_step(sys, t_prev, self.t, &self.y);
+        self.samples.after_step(sys, (t_prev, self.t), &self.y, handler);
+        Ok(reason)
     }
 }

@@ -686,6 +686,14 @@ impl OdeSystem for GearboxModel {
             self.drive[e] = d;
         }
     }
+
+    fn output_count(&self) -> usize {
+        GearboxModel::output_count(self)
+    }
+
+    fn outputs(&self, y: &[f64], a: &[f64], out: &mut [f64]) {
+        self.outputs_from_state(y, a, out);
+    }
 }
 
 /// The regime bits of mesh `e` in key `key`.
@@ -792,16 +800,8 @@ impl PiecewiseLinear for GearboxModel {
         }
     }
 
-    fn output_count(&self) -> usize {
-        GearboxModel::output_count(self)
-    }
-
     fn regime_outputs(&self, key: u128, cs: &mut [f64], ca: &mut [f64], d: &mut [f64]) {
         self.regime_outputs_into(key, cs, ca, d);
-    }
-
-    fn outputs(&self, y: &[f64], a: &[f64], out: &mut [f64]) {
-        self.outputs_from_state(y, a, out);
     }
 
     fn inv_mass(&self) -> &[f64] {

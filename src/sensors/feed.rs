@@ -76,7 +76,7 @@ impl SensorFeed {
     }
 }
 
-impl StepHandler for SensorFeed {
+impl StepHandler<GearboxModel> for SensorFeed {
     fn sample_period_secs(&self) -> Option<f64> {
         Some(self.period_secs)
     }

@@ -322,7 +322,7 @@ impl Sensors {
     }
 }
 
-impl StepHandler for Sensors {
+impl StepHandler<GearboxModel> for Sensors {
     fn sample_period_secs(&self) -> Option<f64> {
         Some(self.period_secs)
     }

@@ -2,10 +2,11 @@
 //! (`gearbox-sim simulate`, the dynamics tests).
 
 use super::summary::{RunSummary, SummaryAccumulator};
-use super::{Engine, SimError, Simulation, StepHandler};
+use super::{SimError, Simulation, StepHandler};
 use crate::config::Config;
 use crate::integrate::piecewise::PiecewiseStatistics;
 use crate::integrate::Statistics;
+use crate::model::GearboxModel;
 use crate::telemetry::Sample;
 use serde::Serialize;
 
@@ -28,7 +29,7 @@ pub const PROGRESS_EVERY_TICKS: u64 = 1000;
 /// step and `on_tick` every tick's sample, with the handler. `progress`
 /// gets `(ticks done, ticks in all)` every [`PROGRESS_EVERY_TICKS`] ticks
 /// and once at the end.
-pub fn simulate_with<H: StepHandler, E: From<SimError>>(
+pub fn simulate_with<H: StepHandler<GearboxModel>, E: From<SimError>>(
     cfg: &Config,
     duration_secs: f64,
     handler: &mut H,
@@ -40,7 +41,7 @@ pub fn simulate_with<H: StepHandler, E: From<SimError>>(
 
 /// As [`simulate_with`], with `inputs` setting the loads (and faults) of
 /// each tick on the simulation before it is advanced (a scenario).
-pub fn simulate_with_inputs<H: StepHandler, E: From<SimError>>(
+pub fn simulate_with_inputs<H: StepHandler<GearboxModel>, E: From<SimError>>(
     cfg: &Config,
     duration_secs: f64,
     mut inputs: impl FnMut(&mut Simulation) -> Result<(), E>,
@@ -67,10 +68,7 @@ pub fn simulate_with_inputs<H: StepHandler, E: From<SimError>>(
     Ok(SimulateReport {
         summary: acc.finish(),
         integrator: sim.stats().clone(),
-        exact_stepper: match sim.engine() {
-            Engine::Exact(e) => Some(e.piecewise_stats().clone()),
-            _ => None,
-        },
+        exact_stepper: sim.engine().exact_stats().cloned(),
         ticks,
         wall_secs: wall,
         real_time_factor: sim.t_secs() / wall.max(1e-12),

@@ -1,14 +1,16 @@
 //! The simulation loop: a model, a stepper and a tick clock. `advance_tick`
-//! moves the state to the next tick time exactly, reporting every
-//! integrator step to a [`StepHandler`] (for peaks that fall between ticks).
+//! moves the state to the next tick time exactly; the stepper reports every
+//! integrator step, and the sample times in it, to a [`StepHandler`] (for
+//! peaks that fall between ticks, sensors sampled inside steps).
 
 pub mod batch;
 pub mod summary;
 
 use crate::config::{Config, IntegratorSettings};
+use crate::integrate::piecewise::PiecewiseStatistics;
 use crate::integrate::{
-    AnyStepper, Dopri5, Dopri5Options, IntegrateError, OdeSystem, PiecewiseExact, PiecewiseOptions, Rk4, SampleKind,
-    Statistics, Stepper, StopReason,
+    AnyStepper, Dopri5, Dopri5Options, IntegrateError, PiecewiseExact, PiecewiseOptions, Rk4, Statistics, Stepper,
+    StopReason,
 };
 use crate::model::statics::{self, StaticOptions};
 use crate::model::{Fault, FaultError, GearboxModel, Loads, ModelError};
@@ -30,111 +32,17 @@ pub enum SimError {
     },
 }
 
-/// Side effects of integrator steps (rapier's event-handler pattern).
-pub trait StepHandler {
-    /// After every accepted integrator step; `y` is the state at `t`.
-    fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]);
-    /// A sampling period (s): [`on_sample`](Self::on_sample) is called at
-    /// its multiples.
-    fn sample_period_secs(&self) -> Option<f64> {
-        None
-    }
-    /// Whether [`on_sample`](Self::on_sample) needs the whole state; else
-    /// only [`on_outputs`](Self::on_outputs) is called, which the exact
-    /// stepper produces at a fraction of the cost.
-    fn sample_states(&self) -> bool {
-        false
-    }
-    /// At every multiple `t` of the sampling period, in order, when
-    /// [`sample_states`](Self::sample_states), with the state `y = [x, v]`
-    /// and the accelerations `a` there. With the exact stepper these are
-    /// the exact values at `t`; with the generic ones, those of the first
-    /// step end at or past `t`.
-    fn on_sample(&mut self, _model: &GearboxModel, _t: f64, _y: &[f64], _a: &[f64]) {}
-    /// At the same times, the model's outputs there (`model::outputs`).
-    fn on_outputs(&mut self, _model: &GearboxModel, _t: f64, _o: &[f64]) {}
-    /// Several sample times of one step at once, in order, with
-    /// `model.output_count()` outputs per time (what the exact stepper
-    /// produces per window); by default, one
-    /// [`on_outputs`](Self::on_outputs) per time.
-    fn on_output_batch(&mut self, model: &GearboxModel, times: &[f64], outputs: &[f64]) {
-        let k = model.output_count();
-        for (&t, o) in times.iter().zip(outputs.chunks_exact(k)) {
-            self.on_outputs(model, t, o);
-        }
-    }
-}
-
-/// Both handlers see every step, in order.
-impl<A: StepHandler, B: StepHandler> StepHandler for (&mut A, &mut B) {
-    fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]) {
-        self.0.on_step(model, t_prev, t, y);
-        self.1.on_step(model, t_prev, t, y);
-    }
-    fn sample_period_secs(&self) -> Option<f64> {
-        // One sampling stream: the first handler's, else the second's.
-        self.0.sample_period_secs().or(self.1.sample_period_secs())
-    }
-    fn sample_states(&self) -> bool {
-        self.0.sample_states() || self.1.sample_states()
-    }
-    fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
-        self.0.on_sample(model, t, y, a);
-        self.1.on_sample(model, t, y, a);
-    }
-    fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
-        self.0.on_outputs(model, t, o);
-        self.1.on_outputs(model, t, o);
-    }
-    fn on_output_batch(&mut self, model: &GearboxModel, times: &[f64], outputs: &[f64]) {
-        self.0.on_output_batch(model, times, outputs);
-        self.1.on_output_batch(model, times, outputs);
-    }
-}
-
-/// `None` ignores every step.
-impl<H: StepHandler> StepHandler for Option<H> {
-    fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]) {
-        if let Some(h) = self {
-            h.on_step(model, t_prev, t, y);
-        }
-    }
-    fn sample_period_secs(&self) -> Option<f64> {
-        self.as_ref().and_then(|h| h.sample_period_secs())
-    }
-    fn sample_states(&self) -> bool {
-        self.as_ref().is_some_and(|h| h.sample_states())
-    }
-    fn on_sample(&mut self, model: &GearboxModel, t: f64, y: &[f64], a: &[f64]) {
-        if let Some(h) = self {
-            h.on_sample(model, t, y, a);
-        }
-    }
-    fn on_outputs(&mut self, model: &GearboxModel, t: f64, o: &[f64]) {
-        if let Some(h) = self {
-            h.on_outputs(model, t, o);
-        }
-    }
-    fn on_output_batch(&mut self, model: &GearboxModel, times: &[f64], outputs: &[f64]) {
-        if let Some(h) = self {
-            h.on_output_batch(model, times, outputs);
-        }
-    }
-}
+/// Side effects of integrator steps on the gearbox (the integrators'
+/// one observer trait, for the model).
+pub use crate::integrate::{NoHandler, StepHandler};
 
 /// Ignores every step but asks for a sampling period (prewarming).
 struct PeriodOnly(Option<f64>);
-impl StepHandler for PeriodOnly {
+impl StepHandler<GearboxModel> for PeriodOnly {
     fn on_step(&mut self, _: &GearboxModel, _: f64, _: f64, _: &[f64]) {}
     fn sample_period_secs(&self) -> Option<f64> {
         self.0
     }
-}
-
-/// Ignores every step.
-pub struct NoHandler;
-impl StepHandler for NoHandler {
-    fn on_step(&mut self, _: &GearboxModel, _: f64, _: f64, _: &[f64]) {}
 }
 
 /// What advances the model: a generic ODE stepper, or the exact
@@ -145,50 +53,93 @@ pub enum Engine {
     Exact(Box<PiecewiseExact>),
 }
 
-impl Engine {
-    pub fn t(&self) -> f64 {
+impl Stepper<GearboxModel> for Engine {
+    fn t(&self) -> f64 {
         match self {
-            Engine::Generic(s) => s.t(),
+            Engine::Generic(s) => Stepper::<GearboxModel>::t(s),
             Engine::Exact(s) => s.t(),
         }
     }
-    pub fn y(&self) -> &[f64] {
+    fn y(&self) -> &[f64] {
         match self {
-            Engine::Generic(s) => s.y(),
+            Engine::Generic(s) => Stepper::<GearboxModel>::y(s),
             Engine::Exact(s) => s.y(),
         }
     }
-    pub fn stats(&self) -> &Statistics {
+    fn stats(&self) -> &Statistics {
         match self {
-            Engine::Generic(s) => s.stats(),
+            Engine::Generic(s) => Stepper::<GearboxModel>::stats(s),
             Engine::Exact(s) => s.stats(),
         }
     }
-    pub fn step(&mut self, model: &mut GearboxModel, t_stop: f64) -> Result<StopReason, IntegrateError> {
+    fn reset(&mut self, t: f64, y: &[f64]) {
         match self {
-            Engine::Generic(s) => s.step(model, t_stop),
-            Engine::Exact(s) => s.step(model, t_stop),
+            Engine::Generic(s) => Stepper::<GearboxModel>::reset(s, t, y),
+            Engine::Exact(s) => s.reset_state(t, y),
         }
     }
     /// The model's loads changed.
-    pub fn invalidate(&mut self, model: &GearboxModel) {
+    fn invalidate(&mut self, model: &GearboxModel) {
         match self {
-            Engine::Generic(s) => s.invalidate(),
+            Engine::Generic(s) => s.invalidate(model),
             Engine::Exact(s) => s.invalidate(model),
         }
     }
     /// The model's elements or faults changed: drop everything learnt
     /// about it (the exact stepper's probe and regimes), keep the state.
-    pub fn rebuild(&mut self, model: &GearboxModel) {
+    fn rebuild(&mut self, model: &GearboxModel) {
         match self {
-            Engine::Generic(s) => s.invalidate(),
+            Engine::Generic(s) => s.rebuild(model),
             Engine::Exact(s) => s.rebuild(model),
         }
     }
-    pub fn reset(&mut self, t: f64, y: &[f64]) {
+    fn step<H: StepHandler<GearboxModel>>(
+        &mut self,
+        model: &mut GearboxModel,
+        t_stop: f64,
+        handler: &mut H,
+    ) -> Result<StopReason, IntegrateError> {
         match self {
-            Engine::Generic(s) => s.reset(t, y),
-            Engine::Exact(s) => s.reset(t, y),
+            Engine::Generic(s) => s.step(model, t_stop, handler),
+            Engine::Exact(s) => s.step(model, t_stop, handler),
+        }
+    }
+}
+
+/// Warm-up: what only the exact stepper learns (its regime propagators),
+/// and how it is carried across threads (`integrate::piecewise::handoff`).
+impl Engine {
+    /// Whether stepping ahead leaves something worth keeping (a prewarm).
+    pub fn learns(&self) -> bool {
+        matches!(self, Engine::Exact(_))
+    }
+    /// The exact stepper's own counters.
+    pub fn exact_stats(&self) -> Option<&PiecewiseStatistics> {
+        match self {
+            Engine::Exact(e) => Some(e.piecewise_stats()),
+            Engine::Generic(_) => None,
+        }
+    }
+    /// Zeroes the counters (what was learnt stays).
+    pub fn reset_statistics(&mut self) {
+        if let Engine::Exact(e) = self {
+            e.reset_statistics();
+        }
+    }
+    /// A copy at the same time and state that has learnt nothing, to run
+    /// ahead on another thread; `None` when nothing would be learnt.
+    pub fn fresh(&self, model: &GearboxModel) -> Option<Engine> {
+        match self {
+            Engine::Exact(e) => Some(Engine::Exact(Box::new(e.fresh(model)))),
+            Engine::Generic(_) => None,
+        }
+    }
+    /// Takes what `other` learnt that this one lacks; returns how many
+    /// regimes.
+    pub fn adopt(&mut self, other: &mut Engine) -> usize {
+        match (self, other) {
+            (Engine::Exact(a), Engine::Exact(b)) => a.adopt(b),
+            _ => 0,
         }
     }
 }
@@ -269,12 +220,6 @@ pub struct Simulation {
     engine: Engine,
     tick_secs: f64,
     tick: u64,
-    /// Generic steppers: index of the next sample time, and a right-hand
-    /// side buffer for the accelerations there.
-    next_sample: u64,
-    dy: Vec<f64>,
-    /// The model's outputs at a sample time (from a state).
-    outputs: Vec<f64>,
     /// Distributed-fault onsets met (each rebuilt the stepper).
     structure_changes: u64,
 }
@@ -295,16 +240,11 @@ impl Simulation {
         model.set_faults(&config.faults).map_err(SimError::Faults)?;
         let y0 = initial_state(&model).map_err(SimError::Initial)?;
         let engine = build(&model, &y0);
-        let dy = vec![0.0; 2 * model.dofs()];
-        let outputs = vec![0.0; model.output_count()];
         Ok(Simulation {
             model,
             engine,
             tick_secs: 1.0 / config.simulation.tick_rate_hz,
             tick: 0,
-            next_sample: 1,
-            dy,
-            outputs,
             structure_changes: 0,
         })
     }
@@ -314,17 +254,11 @@ impl Simulation {
     /// another thread and hand what it learns to
     /// [`adopt_regimes`](Self::adopt_regimes); `None` with a generic stepper.
     pub fn fresh_copy(&self) -> Option<Simulation> {
-        let Engine::Exact(e) = &self.engine else {
-            return None;
-        };
         Some(Simulation {
             model: self.model.clone(),
-            engine: Engine::Exact(Box::new(e.fresh(&self.model))),
+            engine: self.engine.fresh(&self.model)?,
             tick_secs: self.tick_secs,
             tick: self.tick,
-            next_sample: self.next_sample,
-            dy: self.dy.clone(),
-            outputs: self.outputs.clone(),
             structure_changes: self.structure_changes,
         })
     }
@@ -333,10 +267,7 @@ impl Simulation {
     /// `PiecewiseExact::adopt`); `other` must simulate the same model, which
     /// the caller vouches for. Returns how many.
     pub fn adopt_regimes(&mut self, other: &mut Simulation) -> usize {
-        match (&mut self.engine, &mut other.engine) {
-            (Engine::Exact(a), Engine::Exact(b)) => a.adopt(b),
-            _ => 0,
-        }
+        self.engine.adopt(&mut other.engine)
     }
 
     pub fn model(&self) -> &GearboxModel {
@@ -352,10 +283,7 @@ impl Simulation {
     /// Regime propagators the exact stepper built (a prewarm's included;
     /// not those adopted); 0 with a generic stepper.
     pub fn regimes_built(&self) -> u64 {
-        match &self.engine {
-            Engine::Exact(e) => e.piecewise_stats().regimes_built,
-            Engine::Generic(_) => 0,
-        }
+        self.engine.exact_stats().map_or(0, |p| p.regimes_built)
     }
     pub fn tick(&self) -> u64 {
         self.tick
@@ -403,65 +331,20 @@ impl Simulation {
     }
 
     /// Advances to the next tick time `(tick + 1) / rate`, exactly.
-    pub fn advance_tick<H: StepHandler>(&mut self, handler: &mut H) -> Result<(), SimError> {
+    pub fn advance_tick<H: StepHandler<GearboxModel>>(&mut self, handler: &mut H) -> Result<(), SimError> {
         // Tick times by multiplication: no accumulated drift.
         let t_next = (self.tick + 1) as f64 * self.tick_secs;
-        // The exact stepper gives the state at every sample time of the
-        // handler inside its steps, from the exact solution; the generic
-        // steppers keep their own steps (a sampler then reads the first
-        // step end past each time).
-        let period = handler.sample_period_secs();
-        let states = handler.sample_states();
-        if let Engine::Exact(e) = &mut self.engine {
-            let kind = if states {
-                SampleKind::States
-            } else {
-                SampleKind::Outputs
-            };
-            e.set_sampling(period, kind, self.outputs.len());
-        }
-        let n = self.model.dofs();
         while self.engine.t() < t_next {
             // A distributed-fault onset before the tick: stop there exactly.
             let stop = self.structure_stop(t_next);
             loop {
-                let t_prev = self.engine.t();
-                let reason = self
-                    .engine
-                    .step(&mut self.model, stop)
-                    .map_err(|source| SimError::Integrate {
-                        tick: self.tick,
-                        source,
-                    })?;
-                handler.on_step(&self.model, t_prev, self.engine.t(), self.engine.y());
-                match (&self.engine, period) {
-                    (Engine::Exact(e), _) if states => {
-                        let (times, states, accels) = e.samples();
-                        for ((&t, y), a) in times.iter().zip(states.chunks_exact(2 * n)).zip(accels.chunks_exact(n)) {
-                            handler.on_sample(&self.model, t, y, a);
-                            self.model.outputs_from_state(y, a, &mut self.outputs);
-                            handler.on_outputs(&self.model, t, &self.outputs);
-                        }
-                    }
-                    (Engine::Exact(e), _) => {
-                        let (times, outputs) = e.sample_outputs();
-                        if !times.is_empty() {
-                            handler.on_output_batch(&self.model, times, outputs);
-                        }
-                    }
-                    (Engine::Generic(g), Some(p)) => {
-                        // The first step end at or past each sample time.
-                        let t = g.t();
-                        if t + 1e-9 * p >= self.next_sample as f64 * p {
-                            self.next_sample = (t / p + 1e-6).floor() as u64 + 1;
-                            self.model.rhs(t, g.y(), &mut self.dy);
-                            handler.on_sample(&self.model, t, g.y(), &self.dy[n..]);
-                            self.model.outputs_from_state(g.y(), &self.dy[n..], &mut self.outputs);
-                            handler.on_outputs(&self.model, t, &self.outputs);
-                        }
-                    }
-                    (Engine::Generic(_), None) => {}
-                }
+                let reason =
+                    self.engine
+                        .step(&mut self.model, stop, handler)
+                        .map_err(|source| SimError::Integrate {
+                            tick: self.tick,
+                            source,
+                        })?;
                 if reason == StopReason::StopTimeReached {
                     if self.model.set_structure_time(self.engine.t()) {
                         self.engine.rebuild(&self.model);
@@ -484,7 +367,7 @@ impl Simulation {
     /// `sample_period_secs`: that of the handler the run will use (the
     /// exact stepper's propagators depend on it).
     pub fn prewarm(&mut self, secs: f64, sample_period_secs: Option<f64>) -> Result<(), SimError> {
-        if !matches!(self.engine, Engine::Exact(_)) {
+        if !self.engine.learns() {
             return Ok(());
         }
         let (t, y, tick) = (self.t_secs(), self.state().to_vec(), self.tick);
@@ -500,11 +383,8 @@ impl Simulation {
         if self.model.set_structure_time(t) {
             self.engine.rebuild(&self.model);
         }
-        if let Engine::Exact(e) = &mut self.engine {
-            e.reset_statistics();
-        }
+        self.engine.reset_statistics();
         self.tick = tick;
-        self.next_sample = sample_period_secs.map_or(1, |p| (t / p + 1e-6).floor() as u64 + 1);
         Ok(())
     }
 

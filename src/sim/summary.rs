@@ -111,7 +111,7 @@ impl SummaryAccumulator {
     }
 }
 
-impl StepHandler for SummaryAccumulator {
+impl StepHandler<GearboxModel> for SummaryAccumulator {
     fn on_step(&mut self, model: &GearboxModel, t_prev: f64, t: f64, y: &[f64]) {
         let dt = t - t_prev;
         let x = &y[..model.dofs()];
