@@ -375,6 +375,11 @@ fn bad_sweep_files_are_refused_naming_the_field() {
             "scenario: x.yaml\ngrid:\n  operating.carrier_torque_n_m: [1.0]\n",
             "`scenario` cannot read",
         ),
+        // Issue 31: this count sized the case list first (an abort).
+        (
+            "duration_s: 1\nrandom:\n  cases: 171798691840\n  parameters:\n    sun_mesh.backlash_mm: {uniform: [0.1, 1.0]}\n",
+            "is 171798691840, more than the 1000000 cases a sweep may make",
+        ),
         (
             "grid:\n  operating.carrier_torque_n_m: [1.0]\n",
             "`duration_s` is missing",
