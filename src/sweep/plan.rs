@@ -134,10 +134,8 @@ impl Plan {
         };
         let base_config = file.base_config.map(relative);
         if let Some(b) = &base_config {
-            let base = std::fs::read(b).map_err(|source| SweepError::Read {
-                path: b.clone(),
-                source,
-            })?;
+            // Named as the scenario is: the sweep file's field, then the file it names.
+            let base = std::fs::read(b).map_err(|e| bad("base_config", format!("cannot read {}: {e}", b.display())))?;
             hash.update(&base);
         }
         let scenario_name = file.scenario.as_ref().map(|p| p.display().to_string());
