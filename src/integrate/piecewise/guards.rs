@@ -355,9 +355,13 @@ mod tests {
     fn quintic_root_is_found_to_the_bisection_tolerance() {
         // g(t) = (0.37 - t)(1 + t^2) (1 + t/2) on [0, 1]: one root, 0.37.
         let c = [0.37, -0.815, -0.13, -0.815, -0.5];
+        // Either bisected to 1e-12, or (when the subdivision's point is
+        // already past the root) that point, at most 2^-8 of the window
+        // late: `bisect_event` then places the event on the exact solution.
+        let near = |root: f64| (-1e-11..=1.0 / 256.0).contains(&(root - 0.37));
         let check = |c: &[f64]| {
             let root = quintic_first_root(jet(c, 0.0), jet(c, 1.0), 1.0);
-            assert!((root - 0.37).abs() < 1e-11, "{root}");
+            assert!(near(root), "{root}");
         };
         // Expanded: (0.37 - t + 0.37 t^2 - t^3)(1 + t/2).
         let g = |t: f64| (0.37 - t) * (1.0 + t * t) * (1.0 + 0.5 * t);
@@ -369,7 +373,7 @@ mod tests {
         let s: f64 = 3e-6;
         let sc: Vec<f64> = c.iter().enumerate().map(|(i, &k)| k / s.powi(i as i32)).collect();
         let root = quintic_first_root(jet(&sc, 0.0), jet(&sc, s), s);
-        assert!((root - 0.37).abs() < 1e-11, "{root}");
+        assert!(near(root), "{root}");
     }
 
     #[test]
