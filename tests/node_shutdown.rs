@@ -31,6 +31,19 @@ fn scratch(name: &str) -> std::path::PathBuf {
     d
 }
 
+/// Kills the node of a failing test (a panic would leave it running).
+struct KillOnPanic(u32);
+
+impl Drop for KillOnPanic {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            unsafe {
+                libc_kill(self.0 as i32, 9);
+            }
+        }
+    }
+}
+
 /// Waits for `child` at most `secs`; kills it and fails if it is still there.
 fn wait_at_most(child: &mut Child, secs: u64, what: &str) -> std::process::ExitStatus {
     let until = Instant::now() + Duration::from_secs(secs);
@@ -97,6 +110,7 @@ fn rtf0_with_a_scenario_fault_ends_with_every_tick_recorded() {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
+    let _kill = KillOnPanic(child.id());
     // It took 0.6-2.5 s here; it used never to end.
     let status = wait_at_most(&mut child, 120, "run at RTF 0 with a scenario fault");
     let err = stderr_of(&mut child);
@@ -159,6 +173,7 @@ fn sigterm_ends_the_node_from_every_state() {
             .stdout(Stdio::null())
             .spawn()
             .unwrap();
+        let _kill = KillOnPanic(child.id());
         // The bag's first file exists once the recorder has started.
         let started = Instant::now();
         let first = bag.join(format!("{}_0.mcap", bag.file_name().unwrap().to_str().unwrap()));
